@@ -1,0 +1,364 @@
+"""A robot: a URDF plus the small description a gait problem needs (feet, symmetry, actuation, bounds).
+
+Why a description beside the URDF: a URDF says what the body is, not how it walks. Which frames are
+feet, which joints are driven, how the left/right symmetry relabels the state at each step and what the
+default limits are, are facts about the walker, kept as data (``robots/<name>/robot.toml``) so that no
+robot-specific equation ever appears in the formulation code.
+
+Parametric robots are xacro files: ``load_robot("compass", leg_length=1.2)`` renders the URDF with that
+argument. yourdfpy validates every URDF before Pinocchio sees it, so a malformed file gets a readable
+error instead of a parser crash.
+"""
+
+from __future__ import annotations
+
+import io
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+#: Coordinates a root joint adds, in Pinocchio's order (all are also velocity coordinates).
+ROOT_JOINTS: dict[str, tuple[str, ...]] = {
+    "fixed": (),
+    "sagittal-translation": ("base_x", "base_z"),
+    "sagittal": ("base_x", "base_z", "base_pitch"),
+    "floating-euler": ("base_x", "base_y", "base_z", "base_yaw", "base_pitch", "base_roll"),
+    "free-flyer": ("base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw"),
+}
+_ROOT_PARTS = {
+    "base_x": pin.JointModelPX,
+    "base_y": pin.JointModelPY,
+    "base_z": pin.JointModelPZ,
+    "base_yaw": pin.JointModelRZ,
+    "base_pitch": pin.JointModelRY,
+    "base_roll": pin.JointModelRX,
+}
+CONTACTS = {"planar": (0, 2), "point": (0, 1, 2)}  # world axes of the foot's reaction force
+
+
+class RobotError(ValueError):
+    """A robot, URDF or description that cannot be used; the message says what and how to fix it."""
+
+
+def robots_dir() -> Path:
+    """Where the shipped robots live (installed package data, or the source tree's ``robots/``)."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "robots", here.parent / "robots"):
+        if candidate.is_dir():
+            return candidate
+    raise RobotError("gaitopt's robots/ folder is missing; reinstall gaitopt")
+
+
+def shipped_robots() -> list[str]:
+    """Names accepted by :func:`load_robot`."""
+    return sorted(p.parent.name for p in robots_dir().glob("*/robot.toml"))
+
+
+def root_joint_model(kind: str) -> pin.JointModel | None:
+    """The Pinocchio joint that attaches a URDF's root link to the world."""
+    if kind not in ROOT_JOINTS:
+        raise RobotError(f"unknown root joint {kind!r}; choose one of {', '.join(ROOT_JOINTS)}")
+    if kind == "fixed":
+        return None
+    if kind == "free-flyer":
+        return pin.JointModelFreeFlyer()
+    composite = pin.JointModelComposite()
+    for coordinate in ROOT_JOINTS[kind]:
+        composite.addJoint(_ROOT_PARTS[coordinate]())
+    return composite
+
+
+def render_urdf(path: str | Path, parameters: dict[str, Any] | None = None) -> str:
+    """The URDF text of ``path``; ``.xacro`` files are expanded with ``parameters`` as arguments."""
+    path = Path(path)
+    if not path.is_file():
+        raise RobotError(f"URDF file not found: {path}")
+    if path.name.endswith(".xacro"):
+        import xacro
+
+        mappings = {k: repr(float(v)) for k, v in (parameters or {}).items()}
+        try:
+            return xacro.process_file(str(path), mappings=mappings).toxml()
+        except Exception as exc:  # xacro raises its own XacroException and xml errors
+            raise RobotError(f"cannot expand xacro file {path}: {exc}") from exc
+    if parameters:
+        raise RobotError(f"{path} is a plain URDF; parameters {sorted(parameters)} need a .xacro")
+    return path.read_text()
+
+
+def validate_urdf(xml: str, source: str = "URDF") -> None:
+    """Raise :class:`RobotError` naming the problem if ``xml`` is not a usable URDF."""
+    import yourdfpy
+
+    try:
+        urdf = yourdfpy.URDF.load(
+            io.StringIO(xml), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+        )
+    except Exception as exc:
+        raise RobotError(f"malformed {source}: {exc}") from exc
+    if not urdf.robot.links:
+        raise RobotError(f"{source} has no links")
+
+
+def load_model(
+    urdf: str | Path, root_joint: str = "fixed", parameters: dict[str, Any] | None = None
+) -> pin.Model:
+    """A Pinocchio model of a URDF (or xacro) file, attached to the world by ``root_joint``."""
+    xml = render_urdf(urdf, parameters)
+    validate_urdf(xml, str(urdf))
+    return model_from_xml(xml, root_joint)
+
+
+def model_from_xml(xml: str, root_joint: str = "fixed") -> pin.Model:
+    joint = root_joint_model(root_joint)
+    try:
+        if joint is None:
+            return pin.buildModelFromXML(xml)
+        return pin.buildModelFromXML(xml, joint, "root")
+    except Exception as exc:
+        raise RobotError(f"Pinocchio cannot build a model from this URDF: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Default limits of a gait problem; every one can be overridden per problem."""
+
+    torque: float = 50.0
+    joint_velocity: float = 10.0
+    base_velocity: float = 10.0
+    step_time: tuple[float, float] = (0.2, 3.0)
+    friction: float = 0.7
+    position: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """The walking facts about a URDF (see ``robots/compass/robot.toml`` for a commented example)."""
+
+    name: str
+    urdf: Path
+    root_joint: str
+    feet: tuple[str, str]
+    hip_frame: str
+    actuated: tuple[str, ...]
+    contact: str = "planar"
+    swing_clearance: bool = False
+    clearance_height: float = 0.0
+    swap: tuple[tuple[str, str], ...] = ()
+    negate: tuple[str, ...] = ()
+    parameters: dict[str, float] = field(default_factory=dict)
+    bounds: Bounds = field(default_factory=Bounds)
+    summary: str = ""
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> RobotDescription:
+        path = Path(path)
+        if not path.is_file():
+            raise RobotError(f"robot description not found: {path}")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise RobotError(f"malformed robot description {path}: {exc}") from exc
+        return cls.from_dict(data, base=path.parent, source=str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict, base: Path = Path("."), source: str = "description"):
+        required = ("name", "urdf", "root_joint", "feet", "hip_frame", "actuated")
+        missing = [k for k in required if k not in data]
+        if missing:
+            raise RobotError(f"{source} lacks required keys: {', '.join(missing)}")
+        if len(data["feet"]) != 2:
+            raise RobotError(f"{source}: 'feet' must name two frames, [stance, swing]")
+        b = dict(data.get("bounds", {}))
+        bounds = Bounds(
+            torque=float(b.get("torque", Bounds.torque)),
+            joint_velocity=float(b.get("joint_velocity", Bounds.joint_velocity)),
+            base_velocity=float(b.get("base_velocity", Bounds.base_velocity)),
+            step_time=tuple(b.get("step_time", Bounds().step_time)),
+            friction=float(b.get("friction", Bounds.friction)),
+            position={k: tuple(v) for k, v in b.get("position", {}).items()},
+        )
+        sym = data.get("symmetry", {})
+        if data.get("contact", "planar") not in CONTACTS:
+            raise RobotError(f"{source}: contact must be one of {', '.join(CONTACTS)}")
+        return cls(
+            name=data["name"],
+            urdf=(base / data["urdf"]).resolve(),
+            root_joint=data["root_joint"],
+            feet=tuple(data["feet"]),
+            hip_frame=data["hip_frame"],
+            actuated=tuple(data["actuated"]),
+            contact=data.get("contact", "planar"),
+            swing_clearance=bool(data.get("swing_clearance", False)),
+            clearance_height=float(data.get("clearance_height", 0.0)),
+            swap=tuple(tuple(p) for p in sym.get("swap", ())),
+            negate=tuple(sym.get("negate", ())),
+            parameters={k: float(v) for k, v in data.get("parameters", {}).items()},
+            bounds=bounds,
+            summary=data.get("summary", ""),
+        )
+
+
+class Robot:
+    """A Pinocchio model with its description: coordinates, actuation, symmetry and bounds as arrays."""
+
+    def __init__(self, description: RobotDescription, parameters: dict[str, Any] | None = None):
+        unknown = sorted(set(parameters or {}) - set(description.parameters))
+        if unknown:
+            known = ", ".join(description.parameters) or "none"
+            raise RobotError(
+                f"robot {description.name!r} has no parameter {', '.join(unknown)}; "
+                f"its parameters are: {known}"
+            )
+        self.description = description
+        self.parameters = {**description.parameters, **(parameters or {})}
+        overrides = {k: v for k, v in self.parameters.items()}
+        self.urdf_xml = render_urdf(description.urdf, overrides if overrides else None)
+        validate_urdf(self.urdf_xml, str(description.urdf))
+        self.model = model_from_xml(self.urdf_xml, description.root_joint)
+        self._check()
+
+    @property
+    def name(self) -> str:
+        return self.description.name
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nq={self.model.nq}, nv={self.model.nv}, nu={self.nu})"
+
+    # --- coordinates -------------------------------------------------------------------------
+    @cached_property
+    def coordinate_names(self) -> list[str]:
+        """One name per velocity coordinate: root coordinates, then each joint's."""
+        names = list(ROOT_JOINTS[self.description.root_joint])
+        if self.description.root_joint == "free-flyer":
+            names = [*names[:3], "base_wx", "base_wy", "base_wz"]
+        for joint_id in range(1, self.model.njoints):
+            joint = self.model.joints[joint_id]
+            name = self.model.names[joint_id]
+            if name == "root" and self.description.root_joint != "fixed":
+                continue
+            names += [name] if joint.nv == 1 else [f"{name}_{i}" for i in range(joint.nv)]
+        return names
+
+    def index(self, coordinate: str) -> int:
+        """Velocity index of a named coordinate (a joint name or a base coordinate)."""
+        try:
+            return self.coordinate_names.index(coordinate)
+        except ValueError:
+            raise RobotError(
+                f"robot {self.name!r} has no coordinate {coordinate!r}; "
+                f"its coordinates are: {', '.join(self.coordinate_names)}"
+            ) from None
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def nu(self) -> int:
+        return len(self.description.actuated)
+
+    @property
+    def ncontact(self) -> int:
+        return len(CONTACTS[self.description.contact])
+
+    @property
+    def contact_axes(self) -> tuple[int, ...]:
+        return CONTACTS[self.description.contact]
+
+    @property
+    def forward_index(self) -> int:
+        """The base coordinate shifted by one step length at each step."""
+        return self.index("base_x")
+
+    @cached_property
+    def actuation(self) -> np.ndarray:
+        """B (nv × nu): generalized force of each actuator."""
+        selection = np.zeros((self.nv, self.nu))
+        for k, joint in enumerate(self.description.actuated):
+            selection[self.index(joint), k] = 1.0
+        return selection
+
+    @cached_property
+    def symmetry(self) -> np.ndarray:
+        """S (nv × nv), a signed permutation: the state seen with the legs' roles swapped."""
+        perm = np.arange(self.nv)
+        for left, right in self.description.swap:
+            i, j = self.index(left), self.index(right)
+            perm[i], perm[j] = j, i
+        sign = np.ones(self.nv)
+        for name in self.description.negate:
+            sign[self.index(name)] = -1.0
+        return np.diag(sign)[perm]
+
+    # --- bounds ------------------------------------------------------------------------------
+    def position_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
+        for name, (a, b) in self.description.bounds.position.items():
+            i = self.index(name)
+            lo[i], hi[i] = a, b
+        return lo, hi
+
+    def velocity_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        b = self.description.bounds
+        base = set(ROOT_JOINTS[self.description.root_joint])
+        limit = np.array(
+            [b.base_velocity if n in base else b.joint_velocity for n in self.coordinate_names]
+        )
+        return -limit, limit
+
+    # --- checks ------------------------------------------------------------------------------
+    def _check(self) -> None:
+        d = self.description
+        frames = [f.name for f in self.model.frames]
+        for frame in (*d.feet, d.hip_frame):
+            if frame not in frames:
+                raise RobotError(
+                    f"robot {d.name!r}: frame {frame!r} is not in the URDF; frames are: "
+                    + ", ".join(frames)
+                )
+        for joint in d.actuated:
+            self.index(joint)
+        for pair in d.swap:
+            for name in pair:
+                self.index(name)
+        for name in (*d.negate, *d.bounds.position):
+            self.index(name)
+        if d.root_joint != "fixed" and "base_x" not in self.coordinate_names:
+            raise RobotError(f"robot {d.name!r}: a walking robot needs a root joint with base_x")
+
+    @cached_property
+    def dynamics(self):
+        """The robot's :class:`gaitopt.dynamics.SymbolicDynamics` (generated or cached)."""
+        from gaitopt.dynamics import symbolic_dynamics
+
+        return symbolic_dynamics(self.model)
+
+
+def load_robot(robot: str | Path | Robot, **parameters: float) -> Robot:
+    """A shipped robot by name (``"compass"``, ``"five_link"``), or a path to a ``robot.toml``.
+
+    Keyword arguments set the robot's xacro parameters, e.g. ``load_robot("compass", leg_mass=4)``.
+    """
+    if isinstance(robot, Robot):
+        if parameters:
+            return Robot(robot.description, {**robot.parameters, **parameters})
+        return robot
+    path = Path(robot)
+    if path.suffix == ".toml" or path.is_file():
+        return Robot(RobotDescription.from_toml(path), parameters)
+    if str(robot) in shipped_robots():
+        return Robot(RobotDescription.from_toml(robots_dir() / str(robot) / "robot.toml"), parameters)
+    raise RobotError(
+        f"unknown robot {str(robot)!r}: give a shipped name ({', '.join(shipped_robots())}) "
+        "or the path to a robot.toml that names its URDF"
+    )
