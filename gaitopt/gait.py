@@ -32,7 +32,7 @@ class GaitSpec:
     robot_parameters: dict[str, float] = field(default_factory=dict)
     scheme: str = "lgr"
     intervals: int = 10
-    degree: int = 3
+    degree: int = 4
     step_length: float = 0.5
     cost: dict[str, float] = field(default_factory=lambda: {"effort": 1.0})
     friction: float = 0.7

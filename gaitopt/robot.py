@@ -13,7 +13,6 @@ error instead of a parser crash.
 from __future__ import annotations
 
 import io
-import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+import tomllib
 
 #: Coordinates a root joint adds, in Pinocchio's order (all are also velocity coordinates).
 ROOT_JOINTS: dict[str, tuple[str, ...]] = {
@@ -97,7 +97,10 @@ def validate_urdf(xml: str, source: str = "URDF") -> None:
 
     try:
         urdf = yourdfpy.URDF.load(
-            io.StringIO(xml), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+            io.StringIO(xml),
+            build_scene_graph=False,
+            load_meshes=False,
+            load_collision_meshes=False,
         )
     except Exception as exc:
         raise RobotError(f"malformed {source}: {exc}") from exc
@@ -357,7 +360,9 @@ def load_robot(robot: str | Path | Robot, **parameters: float) -> Robot:
     if path.suffix == ".toml" or path.is_file():
         return Robot(RobotDescription.from_toml(path), parameters)
     if str(robot) in shipped_robots():
-        return Robot(RobotDescription.from_toml(robots_dir() / str(robot) / "robot.toml"), parameters)
+        return Robot(
+            RobotDescription.from_toml(robots_dir() / str(robot) / "robot.toml"), parameters
+        )
     raise RobotError(
         f"unknown robot {str(robot)!r}: give a shipped name ({', '.join(shipped_robots())}) "
         "or the path to a robot.toml that names its URDF"

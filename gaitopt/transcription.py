@@ -29,6 +29,10 @@ class Transcription:
     A: np.ndarray  # (m, n) defect coefficients on values
     B: np.ndarray  # (m, n) defect coefficients on derivatives
     weights: np.ndarray  # (n,) quadrature weights on [0, 1]
+    #: Local points whose controls define the interval's control polynomial. All of them for
+    #: trapezoidal and Hermite–Simpson; only the collocation points for LGR, whose interval start is
+    #: not a collocation point (controls may jump between intervals there).
+    control_nodes: np.ndarray | None = None
 
     def __init__(self, intervals: int) -> None:
         if int(intervals) < 1:
@@ -75,23 +79,43 @@ class Transcription:
             w[self.interval_slice(k)] += self.weights / self.intervals
         return w
 
+    def local_control_nodes(self) -> np.ndarray:
+        return np.arange(len(self.tau)) if self.control_nodes is None else self.control_nodes
+
+    def interval_of(self, t: float, step_time: float) -> int:
+        return int(np.clip(int(t / step_time * self.intervals), 0, self.intervals - 1))
+
     def interpolate(
-        self, t: np.ndarray | float, times: np.ndarray, values: np.ndarray
+        self, t: np.ndarray | float, times: np.ndarray, values: np.ndarray, control: bool = False
     ) -> np.ndarray:
         """Values between points by the scheme's own polynomial on each interval.
 
         ``times`` (P,) and ``values`` (P, ...) as stored in a gait; returns values at ``t``.
         Why Lagrange on the interval's points: it is the polynomial the scheme assumes (linear for
-        trapezoidal controls, quadratic for Hermite–Simpson, degree d for LGR).
+        trapezoidal controls, quadratic for Hermite–Simpson, degree d for LGR). With
+        ``control=True`` only the interval's control nodes are used.
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        T = times[-1]
-        k = np.clip((t / T * self.intervals).astype(int), 0, self.intervals - 1)
         out = np.empty((t.size, *values.shape[1:]))
-        for i, (ti, ki) in enumerate(zip(t, k, strict=True)):
-            s = self.interval_slice(ki)
-            out[i] = lagrange(times[s], values[s], ti)
+        for i, ti in enumerate(t):
+            idx = self.nodes_of(self.interval_of(ti, times[-1]), control)
+            out[i] = lagrange(times[idx], values[idx], ti)
         return out
+
+    def nodes_of(self, k: int, control: bool = False) -> np.ndarray:
+        """Global indices of interval k's points (or of its control nodes)."""
+        local = self.local_control_nodes() if control else np.arange(len(self.tau))
+        return k * self.per_interval + local
+
+    def start_control_weights(self) -> np.ndarray | None:
+        """If the first point is not a control node: the weights extrapolating interval 0's control
+        polynomial to t = 0 (so the first point's control, forces and path constraints are the
+        motion's own); None otherwise."""
+        nodes = self.local_control_nodes()
+        if nodes[0] == 0:
+            return None
+        tau = self.tau[nodes]
+        return np.array([lagrange(tau, np.eye(len(tau))[j], 0.0) for j in range(len(tau))])
 
 
 def lagrange(nodes: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
@@ -134,7 +158,7 @@ class Radau(Transcription):
 
     name = "lgr"
 
-    def __init__(self, intervals: int, degree: int = 3) -> None:
+    def __init__(self, intervals: int, degree: int = 4) -> None:
         super().__init__(intervals)
         if int(degree) < 1:
             raise ValueError(f"LGR degree must be a positive integer, got {degree!r}")
@@ -142,9 +166,11 @@ class Radau(Transcription):
         roots = np.array(ca.collocation_points(self.degree, "radau"))
         self.tau = np.concatenate([[0.0], roots])
         # Derivative of the interpolating polynomial through all d+1 points, at the d roots.
-        self.A = np.array([[_lagrange_derivative(self.tau, r, t) for r in range(len(self.tau))]
-                           for t in roots])
+        self.A = np.array(
+            [[_lagrange_derivative(self.tau, r, t) for r in range(len(self.tau))] for t in roots]
+        )
         self.B = np.hstack([np.zeros((self.degree, 1)), np.eye(self.degree)])
+        self.control_nodes = np.arange(1, self.degree + 1)
         # Radau quadrature: integrate the polynomial through the d roots (exact to degree 2d−2).
         self.weights = np.concatenate([[0.0], _integrals(roots)])
 
@@ -177,7 +203,7 @@ def _integrals(nodes: np.ndarray) -> np.ndarray:
 SCHEMES = {"trapezoidal": Trapezoidal, "hermite-simpson": HermiteSimpson, "lgr": Radau}
 
 
-def make_transcription(scheme: str, intervals: int, degree: int = 3) -> Transcription:
+def make_transcription(scheme: str, intervals: int, degree: int = 4) -> Transcription:
     """A scheme by name: ``"lgr"`` (with ``degree``), ``"hermite-simpson"`` or ``"trapezoidal"``."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r}; choose one of {', '.join(SCHEMES)}")

@@ -1,0 +1,276 @@
+"""The periodic hybrid gait problem: one step of single support, a plastic impact, and periodicity.
+
+Decision variables, at every transcription point j: configuration q, velocity v, acceleration a,
+actuator torques u, stance-foot reaction force λ; once: the step time T, the post-impact velocity v⁺
+and the swing-foot impact impulse Λ. Constraints, all in terms of the robot's symbolic dynamics:
+
+- swing phase (every point): ``rnea(q, v, a) = B u + J_stᵀ λ`` and ``J_st a + J̇_st v = 0``
+  (the stance foot does not accelerate); ``λ_N ≥ ε`` and friction ``|λ_T| ≤ μ λ_N``;
+- the transcription's defects between [q; v] and [v; a];
+- landing: the swing foot is at (TL, ground) at T;
+- impact (plastic, impulsive): ``M (v⁺ − v⁻) = J_swᵀ Λ`` and ``J_sw v⁺ = 0``; optionally valid
+  (``Λ_N ≥ 0`` and the trailing foot lifts off);
+- periodicity through the relabelling S of the robot's symmetry: ``q(0) = S q(T) − TL e_x``,
+  ``v(0) = S v⁺``. This also pins the stance foot at the origin at t = 0.
+
+Nothing here knows which robot it is: all of it is the robot's description and dynamics. The problem
+is built once (CasADi SX) with the step length, friction and cost weights as parameters, so a sweep
+re-solves it without rebuilding.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from gaitopt.costs import BUILTIN_COSTS, Kinematics, Point, as_point_function
+from gaitopt.robot import Robot, load_robot
+from gaitopt.transcription import Transcription, make_transcription
+
+#: Default resolution per scheme: chosen so the verified state error at the benchmark gait
+#: (compass, TL = 0.5, effort) is below 1e-4; slow steps need mesh refinement (see solver).
+DEFAULT_INTERVALS = {"lgr": 10, "hermite-simpson": 40, "trapezoidal": 120}
+
+
+@dataclass
+class UserConstraint:
+    name: str
+    fn: Callable[[Point], ca.SX]
+    lower: float | np.ndarray
+    upper: float | np.ndarray
+
+
+class Layout:
+    """Named blocks of a flat decision vector (or parameter vector), with bounds and guesses."""
+
+    def __init__(self) -> None:
+        self.blocks: dict[str, tuple[int, tuple[int, ...]]] = {}
+        self.size = 0
+        self.symbols: list[ca.SX] = []
+
+    def add(self, name: str, shape: tuple[int, ...]) -> ca.SX:
+        n = int(np.prod(shape))
+        self.blocks[name] = (self.size, shape)
+        self.size += n
+        sym = ca.SX.sym(name, *shape) if len(shape) == 2 else ca.SX.sym(name, n)
+        self.symbols.append(ca.vec(sym))
+        return sym
+
+    def vector(self) -> ca.SX:
+        return ca.vertcat(*self.symbols)
+
+    def slice(self, name: str) -> slice:
+        start, shape = self.blocks[name]
+        return slice(start, start + int(np.prod(shape)))
+
+    def get(self, flat: np.ndarray, name: str) -> np.ndarray:
+        """The block ``name`` of a flat numeric vector, in its shape (matrices column-major)."""
+        _, shape = self.blocks[name]
+        return np.asarray(flat[self.slice(name)]).reshape(shape, order="F")
+
+    def put(self, flat: np.ndarray, name: str, value) -> None:
+        _, shape = self.blocks[name]
+        flat[self.slice(name)] = np.broadcast_to(value, shape).ravel(order="F")
+
+
+@dataclass
+class Constraints:
+    """Constraint residuals with their bounds, collected in order, each block named."""
+
+    exprs: list[ca.SX] = field(default_factory=list)
+    lower: list[np.ndarray] = field(default_factory=list)
+    upper: list[np.ndarray] = field(default_factory=list)
+    names: list[tuple[str, int, int]] = field(default_factory=list)
+    size: int = 0
+
+    def add(self, name: str, expr, lower=0.0, upper=0.0) -> None:
+        expr = ca.vec(ca.SX(expr))
+        n = expr.numel()
+        self.exprs.append(expr)
+        self.lower.append(np.broadcast_to(np.asarray(lower, float), (n,)).copy())
+        self.upper.append(np.broadcast_to(np.asarray(upper, float), (n,)).copy())
+        self.names.append((name, self.size, self.size + n))
+        self.size += n
+
+    def equal(self, name: str, expr) -> None:
+        self.add(name, expr, 0.0, 0.0)
+
+    def positive(self, name: str, expr) -> None:
+        self.add(name, expr, 0.0, np.inf)
+
+
+class GaitProblem:
+    """A periodic walking step of ``robot`` under transcription ``scheme``.
+
+    Structural choices are made here (robot, scheme, resolution, which constraints exist); the values
+    that change between gaits (step length, cost weights, friction, torque and step-time limits) are
+    given to :meth:`solve`, which re-uses the same built problem.
+    """
+
+    def __init__(
+        self,
+        robot: Robot | str = "compass",
+        scheme: str = "lgr",
+        intervals: int | None = None,
+        degree: int = 4,
+        *,
+        impact_validity: bool = False,
+        swing_clearance: bool | None = None,
+        clearance_height: float | None = None,
+        min_normal_force: float = 1e-3,
+    ) -> None:
+        self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
+        if self.robot.nq != self.robot.nv:
+            raise ValueError(
+                f"robot {self.robot.name!r} has nq={self.robot.nq} != nv={self.robot.nv} "
+                "(a quaternion free-flyer); use root_joint = 'floating-euler' for gait problems"
+            )
+        self.transcription: Transcription = make_transcription(
+            scheme, intervals or DEFAULT_INTERVALS[scheme], degree
+        )
+        self.scheme = scheme
+        d = self.robot.description
+        self.impact_validity = bool(impact_validity)
+        self.swing_clearance = d.swing_clearance if swing_clearance is None else swing_clearance
+        self.clearance_height = d.clearance_height if clearance_height is None else clearance_height
+        self.min_normal_force = float(min_normal_force)
+        self.costs: dict[str, Callable[[Point], ca.SX]] = dict(BUILTIN_COSTS)
+        self.user_constraints: list[UserConstraint] = []
+        self._built = None
+
+    def __repr__(self) -> str:
+        return f"GaitProblem({self.robot.name!r}, {self.transcription!r})"
+
+    # --- extension API -----------------------------------------------------------------------
+    def add_cost(self, name: str, fn: Callable) -> None:
+        """Register a running cost ``∫ fn dt``; ``fn(t, x, u, lam)`` or ``fn(point)``."""
+        self._check_unbuilt()
+        if name in self.costs:
+            raise ValueError(f"a cost named {name!r} exists already")
+        self.costs[name] = as_point_function(fn)
+
+    def add_constraint(self, name: str, fn: Callable, lower=0.0, upper=np.inf) -> None:
+        """Register a path constraint ``lower ≤ fn ≤ upper`` at every point."""
+        self._check_unbuilt()
+        self.user_constraints.append(UserConstraint(name, as_point_function(fn), lower, upper))
+
+    def _check_unbuilt(self) -> None:
+        if self._built is not None:
+            raise RuntimeError("the problem is built already; add costs and constraints first")
+
+    @property
+    def cost_names(self) -> list[str]:
+        return list(self.costs)
+
+    # --- the NLP -----------------------------------------------------------------------------
+    @property
+    def built(self) -> BuiltProblem:
+        if self._built is None:
+            self._built = BuiltProblem(self)
+        return self._built
+
+
+class BuiltProblem:
+    """The NLP of a :class:`GaitProblem` as CasADi SX expressions, with its variable layout."""
+
+    def __init__(self, problem: GaitProblem) -> None:
+        self.problem = problem
+        robot, tr = problem.robot, problem.transcription
+        self.kin = Kinematics(robot)
+        nq, nv, nu, nc, P = robot.nq, robot.nv, robot.nu, robot.ncontact, tr.n_points
+        self.n_points = P
+        self.tau = tr.points()
+
+        x = self.x = Layout()
+        T = x.add("T", (1,))
+        Q, V, A = x.add("q", (nq, P)), x.add("v", (nv, P)), x.add("a", (nv, P))
+        U, L = x.add("u", (nu, P)), x.add("lam", (nc, P))
+        v_plus, impulse = x.add("v_plus", (nv,)), x.add("impulse", (nc,))
+
+        p = self.p = Layout()
+        step_length, friction = p.add("step_length", (1,)), p.add("friction", (1,))
+        weights = p.add("weights", (len(problem.costs),))
+
+        g = self.g = Constraints()
+        B = ca.DM(robot.actuation)
+        points = [
+            Point(T * self.tau[j], Q[:, j], V[:, j], A[:, j], U[:, j], L[:, j], self.kin)
+            for j in range(P)
+        ]
+        for j, pt in enumerate(points):
+            self._swing_phase(g, pt, B, friction, j)
+        for k, defect in enumerate(
+            tr.defects(ca.vertcat(Q, V), ca.vertcat(V, A), T / tr.intervals)
+        ):
+            g.equal(f"defect[{k}]", defect)
+        extrapolate = tr.start_control_weights()
+        if extrapolate is not None:
+            nodes = tr.nodes_of(0, control=True)
+            g.equal("start_control", U[:, 0] - U[:, nodes] @ ca.DM(extrapolate))
+        self._boundary(g, Q[:, -1], V[:, -1], v_plus, impulse, Q[:, 0], V[:, 0], step_length)
+
+        w = tr.quadrature()
+        terms = [
+            T * sum(w[j] * fn(pt) for j, pt in enumerate(points) if w[j] != 0.0)
+            for fn in problem.costs.values()
+        ]
+        self.cost_terms = ca.Function("cost_terms", [x.vector()], [ca.vertcat(*terms)])
+        self.objective = ca.dot(weights, ca.vertcat(*terms))
+        self.nlp = {
+            "x": x.vector(),
+            "p": p.vector(),
+            "f": self.objective,
+            "g": ca.vertcat(*g.exprs),
+        }
+        self.lbg, self.ubg = np.concatenate(g.lower), np.concatenate(g.upper)
+
+    def _swing_phase(self, g: Constraints, pt: Point, B, friction, j: int) -> None:
+        kin, robot, prob = self.kin, self.problem.robot, self.problem
+        J = kin.contact_jacobian(kin.stance, pt.q)
+        dyn = robot.dynamics
+        g.equal(f"dynamics[{j}]", dyn.rnea(pt.q, pt.v, pt.a) - B @ pt.u - J.T @ pt.lam)
+        g.equal(f"contact[{j}]", J @ pt.a + kin.contact_drift(kin.stance, pt.q, pt.v))
+        normal, tangential = pt.lam[-1], pt.lam[:-1]
+        g.add(f"normal_force[{j}]", normal, prob.min_normal_force, np.inf)
+        if robot.description.contact == "planar":
+            g.positive(
+                f"friction[{j}]",
+                ca.vertcat(friction * normal - tangential, friction * normal + tangential),
+            )
+        else:  # friction cone, written as μ²λ_N² − |λ_T|² ≥ 0 with λ_N ≥ ε > 0
+            g.positive(f"friction[{j}]", (friction * normal) ** 2 - ca.sumsqr(tangential))
+        tau = self.tau[j]
+        if prob.swing_clearance and 0.0 < tau < 1.0:
+            height = kin.position(kin.swing, pt.q)[2]
+            g.positive(f"clearance[{j}]", height - prob.clearance_height * 4.0 * tau * (1.0 - tau))
+        for c in prob.user_constraints:
+            g.add(f"{c.name}[{j}]", c.fn(pt), c.lower, c.upper)
+
+    def _boundary(self, g, q_end, v_minus, v_plus, impulse, q0, v0, step_length) -> None:
+        kin, robot = self.kin, self.problem.robot
+        landing = kin.position(kin.swing, q_end)
+        target = ca.SX.zeros(3)
+        target[0] = step_length
+        g.equal("landing", landing[kin.axes] - target[kin.axes])
+        J_sw = kin.contact_jacobian(kin.swing, q_end)
+        M = robot.dynamics.mass_matrix(q_end)
+        g.equal("impact_momentum", M @ (v_plus - v_minus) - J_sw.T @ impulse)
+        g.equal("impact_rest", J_sw @ v_plus)
+        S = ca.DM(robot.symmetry)
+        shift = np.zeros(robot.nq)
+        shift[robot.forward_index] = 1.0
+        g.equal("periodic_q", q0 - (S @ q_end - step_length * ca.DM(shift)))
+        g.equal("periodic_v", v0 - S @ v_plus)
+        if self.problem.impact_validity:
+            g.positive("impact_normal_impulse", impulse[-1])
+            trailing = kin.contact_jacobian(kin.stance, q_end) @ v_plus
+            g.positive("trailing_liftoff", trailing[-1])
+
+    def constraint_block(self, name: str) -> slice:
+        for block, start, stop in self.g.names:
+            if block == name:
+                return slice(start, stop)
+        raise KeyError(name)

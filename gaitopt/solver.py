@@ -1,0 +1,277 @@
+"""IPOPT on a built gait problem: bounds and parameters per solve, warm starts, mesh refinement.
+
+Why separate from the problem: building the NLP (symbolic graph, exact Hessian) is the expensive,
+structural part; a solve only sets numbers — step length, cost weights, friction, limits, a guess.
+A sweep builds once and calls :meth:`GaitSolver.solve` hundreds of times.
+
+Warm starts come in two strengths. Any earlier gait (any scheme or resolution) is resampled as the
+primal guess. A gait from the *same* solver also carries IPOPT's multipliers; then IPOPT starts
+near the solution with a small barrier parameter, which is what makes a continuation step cost a few
+iterations.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from gaitopt.costs import cost_weights
+from gaitopt.gait import Gait, GaitSpec
+from gaitopt.guess import default_guess, resample_gait
+from gaitopt.problem import GaitProblem
+
+IPOPT_DEFAULTS: dict[str, Any] = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+    "ipopt.max_iter": 1000,
+    "ipopt.tol": 1e-8,
+    "ipopt.linear_solver": "mumps",
+    # MUMPS' own scaling costs more than it saves on these small, well-scaled KKT systems.
+    "ipopt.mumps_scaling": 0,
+    "ipopt.mumps_permuting_scaling": 0,
+}
+WARM_START = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_bound_frac": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_frac": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+}
+
+
+class GaitError(ValueError):
+    """A gait request that cannot be posed (found before any solve); the message says why."""
+
+
+def leg_length(robot) -> float:
+    """Distance from the hip frame to a foot along the kinematic chain (joint offsets summed)."""
+    model = robot.model
+    foot = model.frames[model.getFrameId(robot.description.feet[1])]
+    hip = model.frames[model.getFrameId(robot.description.hip_frame)]
+    length = float(np.linalg.norm(foot.placement.translation))
+    joint = foot.parentJoint
+    while joint > hip.parentJoint and joint > 0:
+        length += float(np.linalg.norm(model.jointPlacements[joint].translation))
+        joint = model.parents[joint]
+    return length
+
+
+class GaitSolver:
+    """Solves a :class:`GaitProblem` again and again with different numbers."""
+
+    def __init__(self, problem: GaitProblem, ipopt_options: dict[str, Any] | None = None) -> None:
+        self.problem = problem
+        self.options = {**IPOPT_DEFAULTS, **(ipopt_options or {})}
+        self._solvers: dict[bool, ca.Function] = {}
+        self._reach = 2.0 * leg_length(problem.robot)
+
+    @property
+    def built(self):
+        return self.problem.built
+
+    def _solver(self, warm: bool) -> ca.Function:
+        if warm not in self._solvers:
+            opts = {**self.options, **(WARM_START if warm else {})}
+            self._solvers[warm] = ca.nlpsol("gait", "ipopt", self.built.nlp, opts)
+        return self._solvers[warm]
+
+    # --- one solve ---------------------------------------------------------------------------
+    def spec(
+        self,
+        step_length: float,
+        cost: str | dict[str, float] = "effort",
+        *,
+        friction: float | None = None,
+        torque_limit: float | None = None,
+        step_time: tuple[float, float] | None = None,
+    ) -> GaitSpec:
+        """The full, validated description of one gait request (raises :class:`GaitError`)."""
+        prob, robot = self.problem, self.problem.robot
+        bounds = robot.description.bounds
+        if not 0.0 < float(step_length) < self._reach:
+            raise GaitError(
+                f"step length {step_length} m is outside what {robot.name!r} can reach: choose "
+                f"0 < step_length < {self._reach:.3f} m (twice its leg length)"
+            )
+        try:
+            weights = cost_weights(cost, prob.cost_names)
+        except ValueError as exc:
+            raise GaitError(str(exc)) from None
+        step_time = tuple(float(t) for t in (step_time or bounds.step_time))
+        if not 0.0 < step_time[0] <= step_time[1]:
+            raise GaitError(f"step_time bounds must satisfy 0 < lower <= upper, got {step_time}")
+        tr = prob.transcription
+        return GaitSpec(
+            robot=robot.name,
+            robot_parameters=dict(robot.parameters),
+            scheme=prob.scheme,
+            intervals=tr.intervals,
+            degree=getattr(tr, "degree", 0),
+            step_length=float(step_length),
+            cost={k: w for k, w in weights.items() if w},
+            friction=float(bounds.friction if friction is None else friction),
+            torque_limit=float(bounds.torque if torque_limit is None else torque_limit),
+            step_time=step_time,
+            impact_validity=prob.impact_validity,
+            swing_clearance=prob.swing_clearance,
+        )
+
+    def solve(
+        self,
+        step_length: float,
+        cost: str | dict[str, float] = "effort",
+        *,
+        guess: Gait | None = None,
+        step_time_guess: float | None = None,
+        friction: float | None = None,
+        torque_limit: float | None = None,
+        step_time: tuple[float, float] | None = None,
+        verify: bool = True,
+    ) -> Gait:
+        """One gait. An infeasible problem is a Gait with ``success = False``, not an exception."""
+        spec = self.spec(
+            step_length, cost, friction=friction, torque_limit=torque_limit, step_time=step_time
+        )
+        return self.solve_spec(spec, guess=guess, step_time_guess=step_time_guess, verify=verify)
+
+    def solve_spec(
+        self,
+        spec: GaitSpec,
+        *,
+        guess: Gait | None = None,
+        step_time_guess: float | None = None,
+        verify: bool = True,
+    ) -> Gait:
+        built = self.built
+        lbx, ubx = self._bounds(spec)
+        p = np.zeros(built.p.size)
+        built.p.put(p, "step_length", spec.step_length)
+        built.p.put(p, "friction", spec.friction)
+        built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
+        args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": built.lbg, "ubg": built.ubg}
+        warm = guess is not None and guess.warm is not None and guess.warm["x"].size == built.x.size
+        if warm:
+            args.update(x0=guess.warm["x"], lam_x0=guess.warm["lam_x"], lam_g0=guess.warm["lam_g"])
+        elif guess is not None:
+            args["x0"] = resample_gait(built, guess, step_time_guess)
+        else:
+            T0 = step_time_guess or self.default_step_time()
+            args["x0"] = default_guess(built, spec.step_length, float(np.clip(T0, *spec.step_time)))
+        args["x0"] = np.clip(args["x0"], lbx, ubx)
+        solver = self._solver(warm)
+        start = time.perf_counter()
+        sol = solver(**args)
+        seconds = time.perf_counter() - start
+        gait = self._gait(spec, sol, solver.stats(), seconds)
+        if verify:
+            from gaitopt.verify import verify_gait
+
+            gait.verification = verify_gait(gait, self.problem.robot, self.problem)
+        return gait
+
+    def default_step_time(self) -> float:
+        """About the swing period of the legs as pendulums: 2 sqrt(L / g)."""
+        g = float(np.linalg.norm(self.problem.robot.model.gravity.linear))
+        return 2.0 * np.sqrt(leg_length(self.problem.robot) / g)
+
+    def _bounds(self, spec: GaitSpec) -> tuple[np.ndarray, np.ndarray]:
+        built, robot = self.built, self.problem.robot
+        x = built.x
+        lbx, ubx = np.full(x.size, -np.inf), np.full(x.size, np.inf)
+        q_lo, q_hi = robot.position_bounds()
+        v_lo, v_hi = robot.velocity_bounds()
+        P = built.n_points
+        x.put(lbx, "T", spec.step_time[0])
+        x.put(ubx, "T", spec.step_time[1])
+        x.put(lbx, "q", np.repeat(q_lo[:, None], P, axis=1))
+        x.put(ubx, "q", np.repeat(q_hi[:, None], P, axis=1))
+        x.put(lbx, "v", np.repeat(v_lo[:, None], P, axis=1))
+        x.put(ubx, "v", np.repeat(v_hi[:, None], P, axis=1))
+        x.put(lbx, "u", -spec.torque_limit)
+        x.put(ubx, "u", spec.torque_limit)
+        return lbx, ubx
+
+    def _gait(self, spec: GaitSpec, sol: dict, stats: dict, seconds: float) -> Gait:
+        built = self.built
+        w = np.array(sol["x"]).ravel()
+        x = built.x
+        T = float(x.get(w, "T")[0])
+        return Gait(
+            spec=spec,
+            times=built.tau * T,
+            q=x.get(w, "q").T.copy(),
+            v=x.get(w, "v").T.copy(),
+            a=x.get(w, "a").T.copy(),
+            u=x.get(w, "u").T.copy(),
+            lam=x.get(w, "lam").T.copy(),
+            v_plus=x.get(w, "v_plus").copy(),
+            impulse=x.get(w, "impulse").copy(),
+            success=bool(stats.get("success", False)),
+            status=str(stats.get("return_status", "unknown")),
+            cost=float(sol["f"]),
+            iterations=int(stats.get("iter_count", -1)),
+            solve_seconds=seconds,
+            coordinate_names=list(self.problem.robot.coordinate_names),
+            solver_stats={"t_wall_total": stats.get("t_wall_total")},
+            warm={
+                "x": w,
+                "lam_x": np.array(sol["lam_x"]).ravel(),
+                "lam_g": np.array(sol["lam_g"]).ravel(),
+            },
+        )
+
+
+def solve(
+    robot="compass",
+    step_length: float = 0.5,
+    cost: str | dict[str, float] = "effort",
+    *,
+    scheme: str = "lgr",
+    intervals: int | None = None,
+    degree: int = 4,
+    impact_validity: bool = False,
+    guess: Gait | None = None,
+    verify: bool = True,
+    **bounds,
+) -> Gait:
+    """Build and solve one gait in a call (for many gaits, keep a :class:`GaitSolver`)."""
+    problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
+    return GaitSolver(problem).solve(step_length, cost, guess=guess, verify=verify, **bounds)
+
+
+def refine(
+    gait: Gait,
+    robot,
+    tolerance: float = 1e-4,
+    max_intervals: int = 400,
+    **problem_options,
+) -> Gait:
+    """Re-solve on finer meshes (intervals doubled) until the verified state error is ≤ tolerance.
+
+    Why: slow steps (T near its bound) need far finer meshes than fast ones for the same accuracy,
+    and only an independent forward simulation can tell how fine is fine enough.
+    """
+    spec = gait.spec
+    while gait.verification.get("max_state_error", np.inf) > tolerance:
+        intervals = spec.intervals * 2
+        if intervals > max_intervals:
+            break
+        problem = GaitProblem(
+            robot,
+            spec.scheme,
+            intervals,
+            spec.degree or 4,
+            impact_validity=spec.impact_validity,
+            swing_clearance=spec.swing_clearance,
+            **problem_options,
+        )
+        spec = replace(spec, intervals=intervals)
+        gait = GaitSolver(problem).solve_spec(spec, guess=gait)
+    return gait
