@@ -1,0 +1,73 @@
+"""Views of gaitopt gaits: meshcat animation and standalone HTML, the stick-figure study figure, and
+trajectory plots against their limits.
+
+``show`` is what ``gaitopt show FILE [--html OUT]`` runs: it needs only the gait file, because the
+file names its robot and the robot's parameters.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import meshcat
+
+from gaitopt.gait import Gait
+from gaitopt.robot import Robot, load_robot
+
+from .animation import RecordingWindow, animate, build_scene, close, export_html
+from .plots import result_plots
+from .snapshots import snapshot_figure
+
+__all__ = [
+    "RecordingWindow",
+    "animate",
+    "build_scene",
+    "close",
+    "export_html",
+    "result_plots",
+    "show",
+    "snapshot_figure",
+]
+
+
+def show(
+    gait_or_path: Gait | str | os.PathLike,
+    robot: Robot | str | None = None,
+    html: str | os.PathLike | None = None,
+    open_browser: bool = True,
+    *,
+    block: bool = False,
+    steps: int = 4,
+    speed: float = 1.0,
+) -> meshcat.Visualizer | Path:
+    """Show a gait (or a ``.gait.npz`` file): write ``html`` if given, else serve it with meshcat.
+
+    The robot defaults to the one the gait names (``gait.spec.robot`` with its parameters). With a
+    server, its URL is printed, the browser opened if ``open_browser``, and the visualizer returned
+    (stop it with :func:`close`); ``block`` keeps serving until Ctrl-C, for a command-line tool
+    whose exit would otherwise stop the server. With ``html``, the file's path is returned.
+    """
+    gait = gait_or_path if isinstance(gait_or_path, Gait) else Gait.load(gait_or_path)
+    if robot is None:
+        robot = load_robot(gait.spec.robot, **gait.spec.robot_parameters)
+    elif not isinstance(robot, Robot):
+        robot = load_robot(robot, **gait.spec.robot_parameters)
+    if html is not None:
+        out = export_html(gait, robot, html, steps=steps, speed=speed)
+        print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, plays offline)")
+        return out
+    vis = meshcat.Visualizer()  # prints its URL; the server listens on 127.0.0.1
+    animate(gait, robot, vis, steps=steps, speed=speed)
+    if open_browser:
+        vis.open()
+    if block:
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            close(vis)
+    return vis

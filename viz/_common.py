@@ -1,0 +1,249 @@
+"""What every view of a gait needs: the robot's links as drawable parts, and the walk as poses.
+
+Why one module: the meshcat animation, the snapshot figure and the tests must agree on what "the
+robot at time t of step k" means (the same interpolation, the same leg relabelling, the same
+forward kinematics), so it is computed in one place.
+
+The URDF is read with yourdfpy (visual geometry, materials, the link tree); poses come from numeric
+Pinocchio forward kinematics of the frames Pinocchio made from the same URDF's links.
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import yourdfpy
+from scipy.interpolate import CubicHermiteSpline
+
+from gaitopt.gait import Gait
+from gaitopt.robot import ROOT_JOINTS, Robot
+
+#: Colour of links whose URDF gives none (RGBA).
+DEFAULT_RGBA = (0.55, 0.57, 0.62, 1.0)
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One URDF visual, in its link's frame.
+
+    ``size``: box (x, y, z) lengths; cylinder (radius, length); sphere (radius,); mesh scale (3,).
+    """
+
+    kind: str  # "box", "cylinder", "sphere" or "mesh"
+    size: tuple[float, ...]
+    origin: np.ndarray  # 4×4 pose in the link frame
+    rgba: tuple[float, float, float, float] | None
+    filename: str | None = None
+
+
+@dataclass(frozen=True)
+class Link:
+    """A URDF link: its Pinocchio frame, visuals, and where its child joints sit (link frame)."""
+
+    name: str
+    frame_id: int
+    visuals: tuple[Visual, ...]
+    children: tuple[np.ndarray, ...]  # xyz of each child joint's origin, in this link's frame
+    parent: str | None
+
+    @property
+    def rgba(self) -> tuple[float, float, float, float] | None:
+        """The first visual's colour (used for the link's lines and default look)."""
+        for visual in self.visuals:
+            if visual.rgba is not None:
+                return visual.rgba
+        return None
+
+    def segments(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The link as line segments in its own frame: what a stick figure draws.
+
+        Bones to child joints when there are any of non-zero length (a leg: hip to foot); otherwise
+        the long axis of its box or cylinder visuals (a torso drawn as its box's axis).
+        """
+        zero = np.zeros(3)
+        bones = [(zero, c) for c in self.children if np.linalg.norm(c) > 1e-9]
+        if bones:
+            return bones
+        axes = []
+        for visual in self.visuals:
+            if visual.kind == "cylinder":
+                half = np.array([0.0, 0.0, visual.size[1] / 2])
+            elif visual.kind == "box":
+                i = int(np.argmax(visual.size))
+                half = np.zeros(3)
+                half[i] = visual.size[i] / 2
+            else:
+                continue
+            rot, pos = visual.origin[:3, :3], visual.origin[:3, 3]
+            axes.append((pos - rot @ half, pos + rot @ half))
+        return axes
+
+
+def _rgba(material: yourdfpy.Material | None, materials: dict[str, yourdfpy.Material]) -> tuple:
+    if material is None:
+        return None
+    if material.color is None and material.name in materials:
+        material = materials[material.name]
+    if material.color is None:
+        return None
+    return tuple(float(c) for c in material.color.rgba)
+
+
+def robot_links(robot: Robot) -> list[Link]:
+    """The robot's URDF links (parsed from ``robot.urdf_xml`` by yourdfpy), with Pinocchio frames.
+
+    Links Pinocchio does not know as body frames are skipped (none in a valid model).
+    """
+    urdf = yourdfpy.URDF.load(
+        io.StringIO(robot.urdf_xml),
+        build_scene_graph=False,
+        load_meshes=False,
+        load_collision_meshes=False,
+    )
+    materials = {m.name: m for m in urdf.robot.materials if m.name}
+    mesh_dir = str(Path(robot.description.urdf).parent)
+    children: dict[str, list[np.ndarray]] = {}
+    parent: dict[str, str] = {}
+    for joint in urdf.robot.joints:
+        origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=float)
+        children.setdefault(joint.parent, []).append(origin[:3, 3].copy())
+        parent[joint.child] = joint.parent
+    links = []
+    for link in urdf.robot.links:
+        if not robot.model.existFrame(link.name, pin.FrameType.BODY):
+            continue
+        visuals = []
+        for v in link.visuals:
+            origin = np.eye(4) if v.origin is None else np.asarray(v.origin, dtype=float)
+            rgba = _rgba(v.material, materials)
+            g = v.geometry
+            if g.box is not None:
+                visuals.append(Visual("box", tuple(map(float, g.box.size)), origin, rgba))
+            elif g.cylinder is not None:
+                size = (float(g.cylinder.radius), float(g.cylinder.length))
+                visuals.append(Visual("cylinder", size, origin, rgba))
+            elif g.sphere is not None:
+                visuals.append(Visual("sphere", (float(g.sphere.radius),), origin, rgba))
+            elif g.mesh is not None:
+                scale = g.mesh.scale if g.mesh.scale is not None else 1.0
+                scale = tuple(float(s) for s in np.broadcast_to(scale, (3,)))
+                fname = yourdfpy.filename_handler_magic(g.mesh.filename, dir=mesh_dir)
+                visuals.append(Visual("mesh", scale, origin, rgba, fname))
+        links.append(
+            Link(
+                name=link.name,
+                frame_id=robot.model.getFrameId(link.name, pin.FrameType.BODY),
+                visuals=tuple(visuals),
+                children=tuple(children.get(link.name, ())),
+                parent=parent.get(link.name),
+            )
+        )
+    return links
+
+
+def is_base(robot: Robot, coordinate: str) -> bool:
+    """Whether a coordinate belongs to the root joint (metres/rad of the base, not a joint)."""
+    return coordinate in ROOT_JOINTS[robot.description.root_joint] or coordinate.startswith("base_")
+
+
+# --- the walk ------------------------------------------------------------------------------------
+def interpolator(gait: Gait) -> Callable[[np.ndarray], np.ndarray]:
+    """q(t) within one step: cubic Hermite through the gait's points using its velocities.
+
+    Why Hermite and not linear: a collocation gait has few points per step, and a straight line
+    between them lets a pinned stance foot visibly slide; q and v together fix a cubic per interval.
+    """
+    times = np.asarray(gait.times, dtype=float)
+    q, v = np.asarray(gait.q, dtype=float), np.asarray(gait.v, dtype=float)
+    keep = np.concatenate(([True], np.diff(times) > 1e-12))  # transcriptions may repeat knots
+    times, q, v = times[keep], q[keep], v[keep]
+    if q.shape[1] != v.shape[1]:
+        raise NotImplementedError(
+            "viz needs nq == nv (planar or Euler-angle bases); this gait's q has "
+            f"{q.shape[1]} coordinates and v {v.shape[1]}"
+        )
+    spline = CubicHermiteSpline(times, q, v, axis=0)
+    t0, t1 = times[0], times[-1]
+    return lambda t: spline(np.clip(np.asarray(t, dtype=float), t0, t1))
+
+
+def relabel(robot: Robot, q: np.ndarray, k: int, step_length: float) -> np.ndarray:
+    """The configurations of step ``k``: legs relabelled k times (S^k q), k step lengths ahead.
+
+    Why: a gait is one step with leg a in stance; the next step is the same motion with the legs'
+    roles swapped (the symmetry S), starting where the previous one ended.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    if q.shape[1] != robot.nv:
+        raise NotImplementedError("relabelling needs nq == nv (S acts on velocity coordinates)")
+    s_k = np.linalg.matrix_power(robot.symmetry, k)
+    out = q @ s_k.T
+    out[:, robot.forward_index] += k * step_length
+    return out
+
+
+def walk(
+    gait: Gait, robot: Robot, steps: int = 4, fps: float = 30.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Uniform samples of ``steps`` consecutive steps: (times, Q (N×nq), step index (N,)).
+
+    Each step is sampled on its own uniform grid that includes both ends; the shared instant between
+    two steps appears once (from the later step), so times are strictly increasing.
+    """
+    if steps < 1:
+        raise ValueError(f"steps must be at least 1, got {steps}")
+    if fps <= 0:
+        raise ValueError(f"fps must be positive, got {fps}")
+    q_of = interpolator(gait)
+    t0, period = float(gait.times[0]), float(gait.times[-1] - gait.times[0])
+    n = max(2, int(np.ceil(period * fps)))
+    local = np.linspace(t0, t0 + period, n + 1)
+    q_step = q_of(local)
+    times, configs, index = [], [], []
+    for k in range(steps):
+        last = k == steps - 1
+        sl = slice(None) if last else slice(0, -1)
+        times.append(k * period + local[sl] - t0)
+        configs.append(relabel(robot, q_step[sl], k, gait.spec.step_length))
+        index.append(np.full(len(local[sl]), k))
+    return np.concatenate(times), np.vstack(configs), np.concatenate(index)
+
+
+def frame_poses(robot: Robot, configs: np.ndarray, frame_ids: list[int]) -> np.ndarray:
+    """World poses (N × F × 4 × 4) of Pinocchio frames at each configuration (numeric FK)."""
+    model = robot.model
+    data = model.createData()
+    configs = np.atleast_2d(configs)
+    out = np.empty((len(configs), len(frame_ids), 4, 4))
+    for i, q in enumerate(configs):
+        pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
+        for j, fid in enumerate(frame_ids):
+            out[i, j] = data.oMf[fid].homogeneous
+    return out
+
+
+def frame_positions(robot: Robot, configs: np.ndarray, frames: list[str]) -> dict[str, np.ndarray]:
+    """World positions (N × 3) of named frames at each configuration."""
+    ids = [robot.model.getFrameId(name) for name in frames]
+    for name, fid in zip(frames, ids, strict=True):
+        if fid >= robot.model.nframes:
+            raise ValueError(f"robot {robot.name!r} has no frame {name!r}")
+    poses = frame_poses(robot, configs, ids)
+    return {name: poses[:, j, :3, 3] for j, name in enumerate(frames)}
+
+
+def robot_scale(robot: Robot, q: np.ndarray) -> float:
+    """A length to size default shapes by: the hip's distance to the farther foot at ``q``."""
+    d = robot.description
+    pos = frame_positions(robot, q, [d.hip_frame, *d.feet])
+    scale = max(float(np.linalg.norm(pos[d.hip_frame] - pos[f])) for f in d.feet)
+    if not np.isfinite(scale) or scale < 1e-6:
+        warnings.warn("robot has zero leg length; using 1 m for default shapes", stacklevel=2)
+        return 1.0
+    return scale
