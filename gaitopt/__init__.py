@@ -11,7 +11,6 @@ The pieces, in the order data flows through them:
 - :mod:`gaitopt.library` — stores of many gaits; ``viz`` (a sibling package) shows them.
 """
 
-from gaitopt.dynamics import SymbolicDynamics, symbolic_dynamics
 from gaitopt.gait import Gait, GaitSpec
 from gaitopt.robot import Robot, RobotError, load_model, load_robot, shipped_robots
 
@@ -28,3 +27,13 @@ __all__ = [
     "shipped_robots",
     "symbolic_dynamics",
 ]
+
+
+def __getattr__(name: str):
+    """Load the symbolic dynamics (CasADi, the compiled module) only when asked for: reading gait
+    files and libraries must work without them."""
+    if name in ("SymbolicDynamics", "symbolic_dynamics"):
+        from gaitopt import dynamics
+
+        return getattr(dynamics, name)
+    raise AttributeError(f"module 'gaitopt' has no attribute {name!r}")

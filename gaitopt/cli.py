@@ -179,17 +179,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _register_optional(sub) -> None:
     """Sub-commands that live in their own modules (sweep, studio)."""
-    try:
-        from gaitopt.sweep import register_cli as register_sweep
-    except ImportError:
-        register_sweep = None
-    if register_sweep:
-        register_sweep(sub)
+    from gaitopt.sweep import register_cli as register_sweep
+
+    register_sweep(sub)
     try:
         from viz.studio import register_cli as register_studio
-    except ImportError:
-        register_studio = None
-    if register_studio:
+    except ModuleNotFoundError as exc:  # the studio is being written; nothing else may be missing
+        if exc.name != "viz.studio":
+            raise
+    else:
         register_studio(sub)
 
 

@@ -183,9 +183,11 @@ class _FunctionCache:
         if self.dir is None:
             return None
         try:
-            return {n: ca.Function.deserialize(self._path(tag, n).read_text()) for n in names}
+            loaded = {n: ca.Function.deserialize(self._path(tag, n).read_text()) for n in names}
         except Exception:  # missing, truncated or foreign: regenerate
             return None
+        # An empty file deserializes to a null Function rather than failing.
+        return None if any(f.is_null() for f in loaded.values()) else loaded
 
     def _store(self, serialized: dict[str, str], tag: str) -> None:
         if self.dir is None:

@@ -173,7 +173,7 @@ class GaitSolver:
         if verify:
             from gaitopt.verify import verify_gait
 
-            gait.verification = verify_gait(gait, self.problem.robot, self.problem)
+            gait.verification = verify_gait(gait, self.problem.robot, self.problem.clearance_height)
         return gait
 
     def default_step_time(self) -> float:

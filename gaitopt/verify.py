@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from gaitopt.transcription import lagrange, make_transcription
+from gaitopt.transcription import make_transcription
 
 TOLERANCE = 1e-7  # what counts as a violation, in the constraint's own units
 
@@ -36,9 +36,17 @@ class ContactModel:
         self.data = robot.model.createData()
         self.axes = list(robot.contact_axes)
         self.B = robot.actuation
+        nv, nc = self.model.nv, len(self.axes)
+        self._kkt = np.zeros((nv + nc, nv + nc))  # re-used: this runs in the integrator's loop
+        self._rhs = np.zeros(nv + nc)
+        self._zero = np.zeros(nv)
+        self._lower = np.tril_indices(nv, -1)
+        self._ids: dict[str, int] = {}
 
     def frame_id(self, name: str) -> int:
-        return self.model.getFrameId(name)
+        if name not in self._ids:
+            self._ids[name] = self.model.getFrameId(name)
+        return self._ids[name]
 
     def jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
         J = pin.computeFrameJacobian(
@@ -50,29 +58,32 @@ class ContactModel:
         M = pin.crba(self.model, self.data, q)
         return np.triu(M) + np.triu(M, 1).T
 
+    def _solve_kkt(self, q, frame: str, top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
+        """Solve [M −Jᵀ; J 0] [x; y] = [top; bottom] (M from crba, J of ``frame``)."""
+        nv, K = self.model.nv, self._kkt
+        K[:nv, :nv] = pin.crba(self.model, self.data, q)  # upper triangle only
+        K[self._lower] = K[self._lower[1], self._lower[0]]
+        J = self.jacobian(q, frame)
+        K[nv:, :nv] = J
+        K[:nv, nv:] = -J.T
+        self._rhs[:nv], self._rhs[nv:] = top, bottom
+        return np.linalg.solve(K, self._rhs)
+
     def forward(self, q, v, u, frame: str) -> tuple[np.ndarray, np.ndarray]:
         """Acceleration and contact force with ``frame`` held still: the KKT system."""
         model, data = self.model, self.data
-        M = self.mass_matrix(q)
         b = pin.nonLinearEffects(model, data, q, v)
-        J = self.jacobian(q, frame)
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.forwardKinematics(model, data, q, v, self._zero)
         drift = pin.getFrameClassicalAcceleration(
             model, data, self.frame_id(frame), pin.LOCAL_WORLD_ALIGNED
         ).linear[self.axes]
-        nc = len(self.axes)
-        K = np.block([[M, -J.T], [J, np.zeros((nc, nc))]])
-        rhs = np.concatenate([self.B @ u - b, -drift])
-        sol = np.linalg.solve(K, rhs)
+        sol = self._solve_kkt(q, frame, self.B @ u - b, -drift)
         return sol[: model.nv], sol[model.nv :]
 
     def impact(self, q, v_minus, frame: str) -> tuple[np.ndarray, np.ndarray]:
         """Plastic impact at ``frame``: post-impact velocity and impulse."""
         M = self.mass_matrix(q)
-        J = self.jacobian(q, frame)
-        nc = len(self.axes)
-        K = np.block([[M, -J.T], [J, np.zeros((nc, nc))]])
-        sol = np.linalg.solve(K, np.concatenate([M @ v_minus, np.zeros(nc)]))
+        sol = self._solve_kkt(q, frame, M @ v_minus, np.zeros(len(self.axes)))
         return sol[: self.model.nv], sol[self.model.nv :]
 
     def position(self, q, frame: str) -> np.ndarray:
@@ -80,8 +91,28 @@ class ContactModel:
         return self.data.oMf[self.frame_id(frame)].translation.copy()
 
 
+class _Polynomial:
+    """An interval's control polynomial, fitted once (the integrator evaluates it hundreds of times)."""
+
+    def __init__(self, times: np.ndarray, values: np.ndarray) -> None:
+        self.t0 = times[0]
+        self.coeffs = np.polyfit(times - self.t0, values, len(times) - 1)
+
+    def __call__(self, t: float) -> np.ndarray:
+        s = t - self.t0
+        out = self.coeffs[0].copy()
+        for c in self.coeffs[1:]:
+            out = out * s + c
+        return out
+
+
 def verify_gait(
-    gait, robot, problem=None, rtol: float = 1e-10, atol: float = 1e-10, samples: int = 8
+    gait,
+    robot,
+    clearance_height: float | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    samples: int = 8,
 ) -> dict[str, Any]:
     """A report of how well ``gait`` is a real periodic motion of ``robot`` (see module docstring)."""
     spec = gait.spec
@@ -89,17 +120,18 @@ def verify_gait(
     contact = ContactModel(robot)
     stance, swing = robot.description.feet
     nq = robot.nq
-    state_errors, violations = [], _Violations()
+    if clearance_height is None:
+        clearance_height = robot.description.clearance_height
+    state_errors, violations = [], _Violations(clearance_height if spec.swing_clearance else None)
     x_end = None
     for k in range(tr.intervals):
         s = tr.interval_slice(k)
         c = tr.nodes_of(k, control=True)
-        t_nodes, u_nodes = gait.times[c], gait.u[c]
+        control = _Polynomial(gait.times[c], gait.u[c])
 
-        def rhs(t, x, t_nodes=t_nodes, u_nodes=u_nodes):
-            q, v = x[:nq], x[nq:]
-            a, _ = contact.forward(q, v, lagrange(t_nodes, u_nodes, t), stance)
-            return np.concatenate([v, a])
+        def rhs(t, x, control=control):
+            a, _ = contact.forward(x[:nq], x[nq:], control(t), stance)
+            return np.concatenate([x[nq:], a])
 
         x0 = np.concatenate([gait.q[s][0], gait.v[s][0]])
         t0, t1 = gait.times[s][0], gait.times[s][-1]
@@ -111,9 +143,7 @@ def verify_gait(
         target = np.concatenate([gait.q[s][-1], gait.v[s][-1]])
         state_errors.append(float(np.max(np.abs(x_end - target))))
         for t, x in zip(sim.t, sim.y.T, strict=True):
-            violations.check(
-                contact, robot, spec, problem, gait, t, x, lagrange(t_nodes, u_nodes, t)
-            )
+            violations.check(contact, robot, spec, gait, t, x, control(t))
     report = {
         "max_state_error": max(state_errors),
         "interval_state_errors": state_errors,
@@ -127,13 +157,14 @@ def verify_gait(
 class _Violations:
     """The worst violation of each path constraint seen along the simulated motion."""
 
-    def __init__(self) -> None:
+    def __init__(self, clearance_height: float | None) -> None:
         self.worst: dict[str, float] = {}
+        self.clearance_height = clearance_height
 
     def _note(self, name: str, amount: float) -> None:
         self.worst[name] = max(self.worst.get(name, 0.0), float(amount))
 
-    def check(self, contact, robot, spec, problem, gait, t, x, u) -> None:
+    def check(self, contact, robot, spec, gait, t, x, u) -> None:
         nq = robot.nq
         q, v = x[:nq], x[nq:]
         _, lam = contact.forward(q, v, u, robot.description.feet[0])
@@ -145,9 +176,9 @@ class _Violations:
         v_lo, v_hi = robot.velocity_bounds()
         self._note("position", max(0.0, np.max(q_lo - q), np.max(q - q_hi)))
         self._note("velocity", max(0.0, np.max(v_lo - v), np.max(v - v_hi)))
-        if spec.swing_clearance and problem is not None:
+        if self.clearance_height is not None:
             tau = t / gait.step_time
-            floor = problem.clearance_height * 4.0 * tau * (1.0 - tau)
+            floor = self.clearance_height * 4.0 * tau * (1.0 - tau)
             height = contact.position(q, robot.description.feet[1])[2]
             self._note("clearance", max(0.0, floor - height))
 

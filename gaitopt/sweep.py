@@ -1,0 +1,546 @@
+"""Sweeps: a grid of gait problems solved by continuation, multi-start, in parallel, into a library.
+
+How a sweep runs, and why:
+
+1. The grid is cut into *lines*: all points that differ only in step length. Along a line each
+   solution warm-starts the next (continuation), so most solves take a few iterations. One problem is
+   built per robot variant and resolution and re-solved with new parameters (the pattern behind
+   C-FROST's Cassie library), never rebuilt per gait.
+2. A grid point can have several local optima that look different (e.g. a fast single-swing step and
+   a slow one near the step-time bound). Each line is run from several step-time guesses, in both
+   directions; the distinct optima of a point are kept as distinct gaits (branches), lowest cost
+   first.
+3. A point no pass solved is retried from its nearest solved neighbours before it is called
+   infeasible (and then stored as such).
+4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.verify`) and written to the
+   library the moment it is ready. A restarted sweep skips the points its library already holds.
+
+Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process
+with ``executor="serial"``. Only the main process writes the library.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import time
+from collections import defaultdict
+from collections.abc import Iterable, Iterator
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import as_completed as futures_as_completed
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitopt.gait import Gait, GaitSpec
+
+STUDY_STEP_LENGTHS = tuple(np.round(np.arange(0.10, 0.9001, 0.01), 2))
+STUDY_COSTS = ("swing-angle", "swing-velocity", "constant", "effort")
+#: Solve-level parameters a grid may vary (besides robot parameters and the structural options).
+SOLVE_AXES = ("cost", "friction", "torque_limit", "step_time")
+STRUCTURE_AXES = ("scheme", "intervals", "degree", "impact_validity")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The points of a sweep: step lengths × every combination of the other axes.
+
+    ``robot_parameters`` maps a robot parameter (e.g. ``leg_length``) to the values to sweep.
+    """
+
+    robot: str = "compass"
+    step_length: tuple[float, ...] = STUDY_STEP_LENGTHS
+    cost: tuple[str, ...] = STUDY_COSTS
+    friction: tuple[float | None, ...] = (None,)
+    torque_limit: tuple[float | None, ...] = (None,)
+    step_time: tuple[tuple[float, float] | None, ...] = (None,)
+    robot_parameters: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    scheme: str = "lgr"
+    intervals: int | None = None
+    degree: int = 4
+    impact_validity: bool = False
+
+    def __len__(self) -> int:
+        return len(self.step_length) * len(list(self.lines()))
+
+    def lines(self) -> Iterator[Line]:
+        """Every combination of the non-step-length axes, as a :class:`Line`."""
+        names = sorted(self.robot_parameters)
+        variants = itertools.product(*(self.robot_parameters[n] for n in names))
+        for values in variants:
+            params = dict(zip(names, (float(v) for v in values), strict=True))
+            for cost, mu, torque, step_time in itertools.product(
+                self.cost, self.friction, self.torque_limit, self.step_time
+            ):
+                yield Line(
+                    robot=self.robot,
+                    robot_parameters=params,
+                    structure=(self.scheme, self.intervals, self.degree, self.impact_validity),
+                    solve={
+                        "cost": cost,
+                        "friction": mu,
+                        "torque_limit": torque,
+                        "step_time": step_time,
+                    },
+                    step_lengths=tuple(sorted(float(s) for s in self.step_length)),
+                )
+
+
+@dataclass(frozen=True)
+class Line:
+    """Grid points that differ only in step length: one continuation path."""
+
+    robot: str
+    robot_parameters: dict[str, float]
+    structure: tuple[str, int | None, int, bool]
+    solve: dict[str, Any]
+    step_lengths: tuple[float, ...]
+
+    @property
+    def group(self) -> tuple:
+        """Lines of a group share one built problem."""
+        return (self.robot, tuple(sorted(self.robot_parameters.items())), self.structure)
+
+
+# --- worker side: one solver per group and process ---------------------------------------------
+_SOLVERS: dict[tuple, Any] = {}
+
+
+def _solver(line: Line):
+    from gaitopt.problem import GaitProblem
+    from gaitopt.robot import load_robot
+    from gaitopt.solver import GaitSolver
+
+    if line.group not in _SOLVERS:
+        robot = load_robot(line.robot, **line.robot_parameters)
+        scheme, intervals, degree, impact_validity = line.structure
+        problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
+        _SOLVERS[line.group] = GaitSolver(problem)
+    return _SOLVERS[line.group]
+
+
+def _strip(gait: Gait) -> Gait:
+    """A gait without solver internals, small to send between processes."""
+    return replace(gait, warm=None)
+
+
+def run_pass(line: Line, step_time_guess: float | None, descending: bool) -> list[Gait]:
+    """One continuation pass along a line; a failed warm start is retried cold."""
+    solver = _solver(line)
+    order = line.step_lengths[::-1] if descending else line.step_lengths
+    out, previous = [], None
+    for step_length in order:
+        spec = solver.spec(step_length, **_solve_kwargs(line))
+        gait = None
+        if previous is not None and previous.success:
+            gait = solver.solve_spec(spec, guess=previous, verify=False)
+        if gait is None or not gait.success:
+            gait = solver.solve_spec(spec, step_time_guess=step_time_guess, verify=False)
+        previous = gait
+        out.append(_strip(gait))
+    return out
+
+
+def retry_point(line: Line, spec: GaitSpec, neighbours: list[Gait]) -> Gait:
+    """Try each neighbour (nearest first) as a guess; the last failure if none works."""
+    solver = _solver(line)
+    gait = None
+    for neighbour in neighbours:
+        gait = solver.solve_spec(spec, guess=neighbour, verify=False)
+        if gait.success:
+            break
+    return _strip(gait)
+
+
+def verify_many(line: Line, gaits: list[Gait]) -> list[Gait]:
+    from gaitopt.verify import verify_gait
+
+    solver = _solver(line)
+    for gait in gaits:
+        gait.verification = verify_gait(gait, solver.problem.robot, solver.problem.clearance_height)
+    return gaits
+
+
+def _solve_kwargs(line: Line) -> dict[str, Any]:
+    return {k: v for k, v in line.solve.items() if v is not None}
+
+
+# --- executors ---------------------------------------------------------------------------------
+class _Serial:
+    """Runs each task at submit time (debugging, tests, one-core machines)."""
+
+    def submit(self, fn, *args) -> Future:
+        future: Future = Future()
+        future.set_result(fn(*args))
+        return future
+
+    def as_completed(self, futures: Iterable) -> Iterator:
+        return iter(list(futures))
+
+    def close(self) -> None:
+        pass
+
+
+class _Local:
+    def __init__(self, workers: int | None) -> None:
+        self.pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count())
+
+    def submit(self, fn, *args) -> Future:
+        return self.pool.submit(fn, *args)
+
+    def as_completed(self, futures: Iterable) -> Iterator:
+        return futures_as_completed(list(futures))
+
+    def close(self) -> None:
+        self.pool.shutdown()
+
+
+class _Dask:
+    """A Dask ``distributed`` cluster: tasks go to its workers, results come back here."""
+
+    def __init__(self, scheduler: str | None, workers: int | None) -> None:
+        from distributed import Client, LocalCluster
+
+        if scheduler:
+            self.cluster, self.client = None, Client(scheduler)
+        else:
+            self.cluster = LocalCluster(
+                n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True
+            )
+            self.client = Client(self.cluster)
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+    def as_completed(self, futures: Iterable) -> Iterator:
+        from distributed import as_completed
+
+        return as_completed(list(futures))
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_executor(kind: str = "local", workers: int | None = None, scheduler: str | None = None):
+    if kind == "serial":
+        return _Serial()
+    if kind == "local":
+        return _Local(workers)
+    if kind == "dask":
+        return _Dask(scheduler, workers)
+    raise ValueError(f"unknown executor {kind!r}; choose 'local', 'serial' or 'dask'")
+
+
+# --- the sweep ---------------------------------------------------------------------------------
+@dataclass
+class SweepReport:
+    n_total: int
+    n_success: int
+    n_success_by_cost: dict[str, int]
+    n_gaits: int
+    n_skipped: int
+    wall_seconds: float
+    library: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def default_step_time_guesses(grid: Grid) -> tuple[float, ...]:
+    """A fast guess (the legs' pendulum time) and a slow one near the upper step-time bound."""
+    from gaitopt.robot import load_robot
+    from gaitopt.solver import leg_length
+
+    robot = load_robot(grid.robot)
+    g = float(np.linalg.norm(robot.model.gravity.linear))
+    fast = 2.0 * np.sqrt(leg_length(robot) / g)
+    slow = 0.9 * robot.description.bounds.step_time[1]
+    return (round(float(fast), 3), round(float(slow), 3))
+
+
+def sweep(
+    grid: Grid,
+    library: str | os.PathLike,
+    *,
+    executor: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    step_time_guesses: tuple[float, ...] | None = None,
+    both_directions: bool = True,
+    progress: bool = False,
+) -> SweepReport:
+    """Solve every point of ``grid`` into the library file ``library`` (see the module docstring)."""
+    from gaitopt.library import Library
+
+    start = time.perf_counter()
+    store = Library(library, create=True)
+    guesses = step_time_guesses or default_step_time_guesses(grid)
+    pending = [line for line in grid.lines() if not _line_done(store, line)]
+    skipped = len(grid) - len(pending) * len(grid.step_length)
+    pool = make_executor(executor, workers, scheduler)
+    bar = _progress(len(pending) * len(grid.step_length), progress)
+    try:
+        passes = _run_passes(pool, pending, guesses, both_directions)
+        candidates = _retry_failures(pool, pending, passes)
+        _verify_and_store(pool, store, pending, candidates, bar)
+    finally:
+        pool.close()
+        bar.close()
+    return _report(store, grid, skipped, time.perf_counter() - start, library)
+
+
+def _line_done(store, line: Line) -> bool:
+    return all(store.has(_spec_of(line, s)) for s in line.step_lengths)
+
+
+def _spec_of(line: Line, step_length: float) -> GaitSpec:
+    """The spec a point will have (to find it in the library when resuming)."""
+    return _solver(line).spec(step_length, **_solve_kwargs(line))
+
+
+def _run_passes(pool, lines: list[Line], guesses, both_directions) -> dict[int, list[list[Gait]]]:
+    directions = (False, True) if both_directions else (False,)
+    futures = {}
+    for i, line in enumerate(lines):
+        for guess, descending in itertools.product(guesses, directions):
+            futures[pool.submit(run_pass, line, guess, descending)] = i
+    out: dict[int, list[list[Gait]]] = defaultdict(list)
+    for future in pool.as_completed(futures):
+        out[futures[future]].append(future.result())
+    return out
+
+
+def _distinct(gaits: list[Gait]) -> list[Gait]:
+    """Distinct local optima of one point, lowest cost first (same T and cost = same optimum)."""
+    solved = sorted((g for g in gaits if g.success), key=lambda g: g.cost)
+    kept: list[Gait] = []
+    for g in solved:
+        if not any(
+            abs(g.step_time - k.step_time) < 1e-3
+            and abs(g.cost - k.cost) <= 1e-4 * (1 + abs(k.cost))
+            for k in kept
+        ):
+            kept.append(g)
+    return kept
+
+
+def _by_point(runs: list[list[Gait]]) -> dict[float, list[Gait]]:
+    points: dict[float, list[Gait]] = defaultdict(list)
+    for run in runs:
+        for gait in run:
+            points[gait.step_length].append(gait)
+    return points
+
+
+def _retry_failures(pool, lines: list[Line], passes) -> dict[int, dict[float, list[Gait]]]:
+    """Per line and point, the distinct solutions; unsolved points retried from neighbours."""
+    candidates: dict[int, dict[float, list[Gait]]] = {}
+    futures = {}
+    for i, line in enumerate(lines):
+        points = _by_point(passes.get(i, []))
+        candidates[i] = {s: _distinct(g) or [g[0]] for s, g in points.items()}
+        solved = [s for s, g in candidates[i].items() if g[0].success]
+        for s, kept in candidates[i].items():
+            if kept[0].success or not solved:
+                continue
+            nearest = sorted(solved, key=lambda t: abs(t - s))[:3]
+            neighbours = [candidates[i][t][0] for t in nearest]
+            futures[pool.submit(retry_point, line, kept[0].spec, neighbours)] = (i, s)
+    for future in pool.as_completed(futures):
+        i, s = futures[future]
+        gait = future.result()
+        if gait is not None and gait.success:
+            candidates[i][s] = [gait]
+    return candidates
+
+
+def _verify_and_store(pool, store, lines, candidates, bar) -> None:
+    futures = {}
+    for i, line in enumerate(lines):
+        for s, gaits in candidates[i].items():
+            if not store.has(gaits[0].spec):
+                futures[pool.submit(verify_many, line, gaits)] = s
+            else:
+                bar.update(1)
+    for future in pool.as_completed(futures):
+        for branch, gait in enumerate(future.result()):
+            store.add(gait, branch=branch)
+        bar.update(1)
+
+
+def _report(store, grid: Grid, skipped: int, seconds: float, path) -> SweepReport:
+    from gaitopt.library import point_key
+
+    by_cost: dict[str, int] = {}
+    n_success = 0
+    n_gaits = 0
+    for line in grid.lines():
+        name = line.solve["cost"]
+        for s in line.step_lengths:
+            entries = store.query(point=point_key(_spec_of(line, s)))
+            n_gaits += len(entries)
+            ok = any(e.summary.get("success") for e in entries)
+            n_success += ok
+            by_cost[name] = by_cost.get(name, 0) + ok
+    return SweepReport(
+        n_total=len(grid),
+        n_success=n_success,
+        n_success_by_cost=by_cost,
+        n_gaits=n_gaits,
+        n_skipped=skipped,
+        wall_seconds=seconds,
+        library=str(Path(path)),
+    )
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="gait", desc="sweep", smoothing=0.1)
+
+
+# --- command line ------------------------------------------------------------------------------
+def _floats(text: str) -> tuple[float, ...]:
+    """``"0.1:0.9:0.01"`` (start:stop:step, inclusive) or ``"0.3,0.5"``."""
+    if ":" in text:
+        start, stop, step = (float(x) for x in text.split(":"))
+        if step <= 0 or stop < start:
+            raise ValueError(f"range {text!r} must be START:STOP:STEP with STEP > 0, STOP >= START")
+        n = int(round((stop - start) / step)) + 1
+        return tuple(np.round(start + step * np.arange(n), 10))
+    return tuple(float(x) for x in text.split(","))
+
+
+def grid_from_args(args) -> Grid:
+    robot_parameters = {}
+    for item in args.param:
+        name, _, values = item.partition("=")
+        robot_parameters[name.strip()] = _floats(values)
+    return Grid(
+        robot=args.robot,
+        step_length=_floats(args.step_length),
+        cost=tuple(args.cost.split(",")),
+        friction=_floats(args.friction) if args.friction else (None,),
+        torque_limit=_floats(args.torque_limit) if args.torque_limit else (None,),
+        robot_parameters=robot_parameters,
+        scheme=args.scheme,
+        intervals=args.intervals,
+        degree=args.degree,
+        impact_validity=args.impact_validity,
+    )
+
+
+def summary_table(library: str | os.PathLike) -> str:
+    """Per cost: points, solved points, gaits, and the range of step times, as text."""
+    from gaitopt.library import Library
+
+    rows: dict[str, dict[str, Any]] = {}
+    for e in Library(library, create=False).query():
+        r = rows.setdefault(e.spec.cost_name, {"points": set(), "solved": set(), "T": []})
+        r["points"].add(e.point)
+        if e.summary.get("success"):
+            r["solved"].add(e.point)
+            r["T"].append(e.summary["step_time"])
+    lines = [f"{'cost':<16}{'points':>8}{'solved':>8}{'gaits':>8}   step time (s)"]
+    for name, r in sorted(rows.items()):
+        span = f"{min(r['T']):.2f} .. {max(r['T']):.2f}" if r["T"] else "-"
+        lines.append(
+            f"{name:<16}{len(r['points']):>8}{len(r['solved']):>8}{len(r['T']):>8}   {span}"
+        )
+    return "\n".join(lines)
+
+
+def heat_map(library: str | os.PathLike, path: str | os.PathLike, metric: str = "step_time"):
+    """A step length × cost map of the lowest-cost branch's ``metric`` (blank: infeasible)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from gaitopt.library import Library
+
+    best: dict[tuple[str, float], tuple[float, float]] = {}
+    for e in Library(library, create=False).query(success=True):
+        key = (e.spec.cost_name, round(e.spec.step_length, 6))
+        value = e.summary.get(metric, e.metrics.get(metric))
+        if key not in best or e.summary["cost"] < best[key][0]:
+            best[key] = (e.summary["cost"], value)
+    costs = sorted({k[0] for k in best})
+    steps = sorted({k[1] for k in best})
+    grid = np.full((len(costs), len(steps)), np.nan)
+    for (c, s), (_, value) in best.items():
+        grid[costs.index(c), steps.index(s)] = value
+    fig, ax = plt.subplots(figsize=(10, 1.2 + 0.5 * len(costs)))
+    mesh = ax.pcolormesh(steps, range(len(costs)), grid, shading="nearest", cmap="viridis")
+    ax.set_yticks(range(len(costs)), costs)
+    ax.set_xlabel("step length TL (m)")
+    fig.colorbar(mesh, ax=ax, label=metric)
+    ax.set_title(f"{metric} of the lowest-cost gait per point")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def cmd_sweep(args) -> int:
+    import json
+
+    grid = grid_from_args(args)
+    report = sweep(
+        grid,
+        args.library,
+        executor=args.executor,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=not args.json,
+    )
+    if args.heat_map:
+        heat_map(args.library, args.heat_map)
+    if args.json:
+        print(json.dumps(report.to_dict()))
+    else:
+        print(summary_table(args.library))
+        print(
+            f"{report.n_success}/{report.n_total} points solved, {report.n_gaits} gaits, "
+            f"{report.wall_seconds:.1f} s -> {report.library}"
+        )
+    return 0
+
+
+def register_cli(sub) -> None:
+    p = sub.add_parser("sweep", help="solve a grid of gaits into a library (resumable)")
+    p.add_argument("--robot", default="compass")
+    p.add_argument("--step-length", default="0.1:0.9:0.01", help="START:STOP:STEP or a,b,c")
+    p.add_argument("--cost", default=",".join(STUDY_COSTS), help="comma-separated cost names")
+    p.add_argument("--friction", default=None, help="values to sweep (range or list)")
+    p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")
+    p.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUES", help="robot parameter"
+    )
+    p.add_argument("--scheme", default="lgr")
+    p.add_argument("--intervals", type=int, default=None)
+    p.add_argument("--degree", type=int, default=4)
+    p.add_argument("--impact-validity", action="store_true")
+    p.add_argument("--library", default="gaits.sqlite", help="library file (created or resumed)")
+    p.add_argument("--executor", default="local", choices=["local", "serial", "dask"])
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
+    )
+    p.add_argument("--heat-map", default=None, help="write a TL x cost map (PNG)")
+    p.add_argument("--json", action="store_true", help="end with one JSON object")
+    p.set_defaults(func=cmd_sweep)

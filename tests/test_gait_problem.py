@@ -1,0 +1,240 @@
+"""The gait problem end to end, checked against facts that do not come from the transcription:
+numeric Pinocchio kinematics and dynamics, forward simulation, the impact map, and the figures of
+an independent implementation of the study's problem."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import gaitopt
+from gaitopt.problem import GaitProblem
+from gaitopt.solver import GaitError, GaitSolver, refine
+from gaitopt.verify import ContactModel
+
+
+@pytest.fixture(scope="module")
+def compass():
+    return gaitopt.load_robot("compass")
+
+
+@pytest.fixture(scope="module")
+def solver(compass):
+    return GaitSolver(GaitProblem(compass))
+
+
+@pytest.fixture(scope="module")
+def effort_gait(solver):
+    return solver.solve(0.5, "effort")
+
+
+def _frame(robot, q, name):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.model.getFrameId(name)].translation
+
+
+def test_benchmark_gait_matches_the_independent_implementation(effort_gait):
+    """An independent implementation found the fast effort-optimal step at TL = 0.5:
+    t_f ≈ 0.6 s and ∫u² ≈ 10.2."""
+    g = effort_gait
+    assert g.success, g.status
+    assert g.step_time == pytest.approx(0.6, abs=0.05)
+    assert g.cost == pytest.approx(10.2, rel=0.03)
+    assert g.speed == pytest.approx(0.5 / g.step_time)
+
+
+def test_gait_is_verified_by_forward_simulation(effort_gait):
+    ver = effort_gait.verification
+    assert ver["max_state_error"] < 1e-4
+    assert ver["periodicity_error"] < 1e-4
+    assert ver["max_violation"] < 1e-6
+    assert ver["impact_valid"] is True
+    assert ver["impact_model_error"] < 1e-8
+
+
+def test_landing_stance_and_periodicity_from_numeric_kinematics(effort_gait, compass):
+    g = effort_gait
+    np.testing.assert_allclose(_frame(compass, g.q[0], "foot_a")[[0, 2]], 0.0, atol=1e-9)
+    np.testing.assert_allclose(_frame(compass, g.q[-1], "foot_b")[[0, 2]], [0.5, 0.0], atol=1e-9)
+    # where the stance foot was at impact (it drifts only by the discretization error)
+    np.testing.assert_allclose(_frame(compass, g.q[0], "foot_b")[[0, 2]], [-0.5, 0.0], atol=1e-5)
+    # relabelling: the legs swap their absolute angles at impact (the study's q_st+ = q_sw-)
+    assert g.coordinate("hip_a")[0] == pytest.approx(g.coordinate("hip_b")[-1], abs=1e-9)
+    assert g.coordinate("hip_b")[0] == pytest.approx(g.coordinate("hip_a")[-1], abs=1e-9)
+
+
+def test_nodes_satisfy_numeric_contact_dynamics(effort_gait, compass):
+    g, model = effort_gait, ContactModel(compass)
+    for j in range(0, len(g.times), 5):
+        a, lam = model.forward(g.q[j], g.v[j], g.u[j], "foot_a")
+        np.testing.assert_allclose(a, g.a[j], atol=1e-7)
+        np.testing.assert_allclose(lam, g.lam[j], atol=1e-6)
+    normal, tangential = g.lam[:, 1], g.lam[:, 0]
+    assert np.all(normal > 0)
+    assert np.all(np.abs(tangential) <= 0.7 * normal + 1e-8)
+    assert np.max(np.abs(g.u)) <= 50 + 1e-8
+
+
+def test_impact_conserves_momentum_about_the_landing_foot(effort_gait, compass):
+    """A plastic impulse at the landing foot leaves angular momentum about that foot unchanged."""
+    g = effort_gait
+    model, data = compass.model, compass.model.createData()
+    foot = _frame(compass, g.q[-1], "foot_b")
+
+    def momentum(v):
+        pin.computeCentroidalMomentum(model, data, g.q[-1], v)
+        com = pin.centerOfMass(model, data, g.q[-1])
+        h = data.hg
+        return h.angular + np.cross(com - foot, h.linear)
+
+    np.testing.assert_allclose(momentum(g.v_plus), momentum(g.v[-1]), atol=1e-9)
+    # ... and energy is lost, never gained
+    M = pin.crba(model, data, g.q[-1])
+    M = np.triu(M) + np.triu(M, 1).T
+    assert g.v_plus @ M @ g.v_plus < g.v[-1] @ M @ g.v[-1]
+
+
+@pytest.mark.parametrize("scheme", ["trapezoidal", "hermite-simpson"])
+def test_every_transcription_finds_the_same_gait(scheme, effort_gait):
+    g = GaitSolver(GaitProblem("compass", scheme)).solve(0.5, "effort", guess=effort_gait)
+    assert g.success
+    assert g.cost == pytest.approx(effort_gait.cost, rel=1e-2)
+    assert g.step_time == pytest.approx(effort_gait.step_time, rel=1e-2)
+    assert g.verification["max_state_error"] < 1e-3
+
+
+def test_warm_start_from_a_neighbour_takes_fewer_iterations(solver, effort_gait):
+    cold = solver.solve(0.51, "effort", verify=False)
+    warm = solver.solve(0.51, "effort", guess=effort_gait, verify=False)
+    assert warm.success and cold.success
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
+    assert warm.iterations < cold.iterations
+
+
+@pytest.mark.parametrize("cost", ["swing-angle", "swing-velocity", "constant"])
+def test_the_studys_other_costs_solve_and_report_their_error(solver, cost, effort_gait):
+    g = solver.solve(0.5, cost)
+    assert g.success, g.status
+    ver = g.verification
+    assert np.isfinite(ver["max_state_error"]) and np.isfinite(ver["periodicity_error"])
+    if g.step_time > 2.0:
+        # slow steps need far finer meshes: the default resolution says so instead of hiding it
+        assert ver["max_state_error"] > effort_gait.verification["max_state_error"]
+
+
+def test_constant_cost_is_one_hundred_times_the_step_time(solver):
+    g = solver.solve(0.5, "constant", verify=False)
+    assert g.cost == pytest.approx(100 * g.step_time, rel=1e-9)
+
+
+def test_user_cost_and_constraint(compass):
+    problem = GaitProblem(compass)
+    problem.add_cost("hip-height", lambda t, x, u, lam: -x[1])  # prefer a high hip
+    problem.add_constraint("gentle", lambda t, x, u, lam: u, -5.0, 5.0)
+    g = GaitSolver(problem).solve(0.4, {"effort": 1.0, "hip-height": 0.1})
+    assert g.success
+    assert np.max(np.abs(g.u)) <= 5.0 + 1e-7
+
+
+def test_impact_validity_can_be_imposed(compass):
+    g = GaitSolver(GaitProblem(compass, impact_validity=True)).solve(0.5, "swing-angle")
+    assert g.success
+    assert g.verification["impact_valid"] is True
+    assert g.verification["trailing_foot_liftoff_velocity"] >= -1e-7
+
+
+def test_an_infeasible_problem_is_a_result(solver):
+    g = solver.solve(0.9, "effort", step_time=(0.2, 0.25), verify=False)
+    assert g.success is False
+    assert "Infeasible" in g.status or "Restoration" in g.status
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"step_length": 2.5}, "reach"),
+        ({"step_length": -0.1}, "reach"),
+        ({"cost": "fast"}, "swing-angle"),
+        ({"step_time": (1.0, 0.5)}, "step_time"),
+    ],
+)
+def test_bad_requests_fail_before_solving(solver, kwargs, match):
+    args = {"step_length": 0.5, "cost": "effort", **kwargs}
+    with pytest.raises(GaitError, match=match):
+        solver.spec(args.pop("step_length"), args.pop("cost"), **args)
+
+
+def test_unknown_robot_names_the_choices():
+    with pytest.raises(gaitopt.RobotError, match="compass"):
+        gaitopt.load_robot("cassie")
+
+
+def test_save_and_load_round_trip(effort_gait, tmp_path):
+    path = effort_gait.save(tmp_path / "g.gait")
+    back = gaitopt.Gait.load(path)
+    for name in ("times", "q", "v", "a", "u", "lam", "v_plus", "impulse"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(effort_gait, name))
+    assert back.spec == effort_gait.spec
+    assert back.summary() == effort_gait.summary()
+    (tmp_path / "bad.npz").write_bytes(b"not a gait")
+    with pytest.raises(ValueError, match="not a gaitopt gait"):
+        gaitopt.Gait.load(tmp_path / "bad.npz")
+
+
+def test_mesh_refinement_reaches_its_tolerance(compass, solver):
+    coarse = GaitSolver(GaitProblem(compass, intervals=5)).solve(0.5, "effort")
+    assert coarse.verification["max_state_error"] > 1e-5
+    fine = refine(coarse, compass, tolerance=1e-5)
+    assert fine.spec.intervals > coarse.spec.intervals
+    assert fine.verification["max_state_error"] <= 1e-5
+
+
+def test_five_link_walker_from_the_same_code():
+    walker = gaitopt.load_robot("five_link")
+    g = GaitSolver(GaitProblem(walker)).solve(0.4, "effort")
+    assert g.success, g.status
+    assert walker.nu == 4
+    ver = g.verification
+    assert ver["max_state_error"] < 1e-3 and ver["periodicity_error"] < 1e-3
+    # the swing foot clears the ground, lifted mid-step, at every point
+    heights = np.array([_frame(walker, q, "foot_b")[2] for q in g.q])
+    tau = g.times / g.step_time
+    assert np.all(heights[1:-1] >= 0.03 * 4 * tau[1:-1] * (1 - tau[1:-1]) - 1e-7)
+    assert heights.max() > 0.02
+
+
+def test_cli_solve_json():
+    out = subprocess.run(
+        [sys.executable, "-m", "gaitopt.cli", "solve", "--step-length", "0.45", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    result = json.loads(out.stdout)
+    for key in (
+        "success",
+        "cost",
+        "step_time",
+        "speed",
+        "solve_seconds",
+        "iterations",
+        "max_state_error",
+        "periodicity_error",
+        "impact_valid",
+    ):
+        assert key in result
+    assert result["success"] is True
+
+
+def test_cli_bad_input_is_one_clear_line():
+    out = subprocess.run(
+        [sys.executable, "-m", "gaitopt.cli", "solve", "--step-length", "3"],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 2
+    assert "reach" in out.stderr and "Traceback" not in out.stderr
