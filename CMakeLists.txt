@@ -8,17 +8,19 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
 find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+# Under pip's build isolation the wheels live in temporary site directories on sys.path (not in
+# the interpreter's own site-packages), so ask Python where they are.
 execute_process(
-  COMMAND "${Python_EXECUTABLE}" -c
-          "import sysconfig, pybind11; print(sysconfig.get_paths()['purelib']); print(pybind11.get_cmake_dir())"
-  OUTPUT_VARIABLE _paths OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
-string(REPLACE "\n" ";" _paths "${_paths}")
-list(GET _paths 0 BUILD_SITE_PACKAGES)
-list(GET _paths 1 PYBIND11_CMAKE_DIR)
-
+  COMMAND "${Python_EXECUTABLE}" -c [=[
+import importlib.util, os, sys, pybind11
+prefixes = [os.path.join(p, "cmeel.prefix") for p in sys.path if os.path.isdir(os.path.join(p, "cmeel.prefix"))]
+casadi = importlib.util.find_spec("casadi").submodule_search_locations[0]
+print(";".join(prefixes + [os.path.join(casadi, "cmake"), pybind11.get_cmake_dir()]))
+]=]
+  OUTPUT_VARIABLE _prefixes OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
+message(STATUS "gaitopt: dependency prefixes ${_prefixes}")
 # Pinocchio's config also needs Eigen3 and urdfdom_headers, which the cmeel wheels provide.
-list(PREPEND CMAKE_PREFIX_PATH
-  "${BUILD_SITE_PACKAGES}/cmeel.prefix" "${BUILD_SITE_PACKAGES}/casadi/cmake" "${PYBIND11_CMAKE_DIR}")
+list(PREPEND CMAKE_PREFIX_PATH ${_prefixes})
 find_package(pybind11 CONFIG REQUIRED)
 find_package(casadi CONFIG REQUIRED)
 find_package(pinocchio CONFIG REQUIRED)

@@ -197,11 +197,15 @@ class _FunctionCache:
             for name, text in serialized.items():
                 # Write then rename: a reader never sees half a file, even if we are killed.
                 fd, tmp = tempfile.mkstemp(dir=self.dir, suffix=".tmp")
-                with os.fdopen(fd, "w") as fh:
-                    fh.write(text)
-                os.replace(tmp, self._path(tag, name))
+                try:
+                    with os.fdopen(fd, "w") as fh:
+                        fh.write(text)
+                    os.replace(tmp, self._path(tag, name))
+                finally:
+                    if os.path.exists(tmp):
+                        os.unlink(tmp)
         except OSError:
-            pass  # a read-only cache only costs regeneration time
+            pass  # a read-only or full cache only costs regeneration time
 
 
 class SymbolicDynamics:

@@ -92,20 +92,45 @@ def render_urdf(path: str | Path, parameters: dict[str, Any] | None = None) -> s
 
 
 def validate_urdf(xml: str, source: str = "URDF") -> None:
-    """Raise :class:`RobotError` naming the problem if ``xml`` is not a usable URDF."""
+    """Raise :class:`RobotError` naming the problem if ``xml`` is not a usable URDF.
+
+    Why three checks: the XML parser gives the line and column of a syntax error; the link names
+    catch a joint that points nowhere (Pinocchio only says "not a valid URDF model"); yourdfpy then
+    checks the URDF schema itself.
+    """
+    import xml.etree.ElementTree as ET
+
     import yourdfpy
 
+    if not xml.strip():
+        raise RobotError(f"malformed {source}: the file is empty")
     try:
-        urdf = yourdfpy.URDF.load(
-            io.StringIO(xml),
+        root = ET.fromstring(xml)
+    except ET.ParseError as exc:
+        raise RobotError(f"malformed {source}: not well-formed XML ({exc})") from exc
+    if root.tag != "robot":
+        raise RobotError(f"malformed {source}: the root element is <{root.tag}>, not <robot>")
+    links = {link.get("name") for link in root.iter("link")}
+    if not links:
+        raise RobotError(f"{source} has no links")
+    for joint in root.iter("joint"):
+        for end in ("parent", "child"):
+            element = joint.find(end)
+            name = None if element is None else element.get("link")
+            if name not in links:
+                raise RobotError(
+                    f"malformed {source}: joint {joint.get('name')!r} has {end} link {name!r}, "
+                    f"which is not among the links ({', '.join(sorted(links))})"
+                )
+    try:
+        yourdfpy.URDF.load(
+            io.BytesIO(xml.encode()),
             build_scene_graph=False,
             load_meshes=False,
             load_collision_meshes=False,
         )
     except Exception as exc:
         raise RobotError(f"malformed {source}: {exc}") from exc
-    if not urdf.robot.links:
-        raise RobotError(f"{source} has no links")
 
 
 def load_model(

@@ -1,0 +1,136 @@
+"""Sweeps into gait libraries: continuation, distinct optima, resuming after kill -9, Dask."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from gaitopt.library import Library
+from gaitopt.sweep import STUDY_COSTS, STUDY_STEP_LENGTHS, Grid, sweep
+
+SMALL = Grid(step_length=(0.3, 0.4, 0.5), cost=("effort", "constant"))
+
+
+@pytest.fixture(scope="module")
+def small_library(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sweep") / "small.sqlite"
+    report = sweep(SMALL, path, executor="serial")
+    return path, report
+
+
+def test_default_grid_is_the_studys():
+    grid = Grid()
+    assert len(STUDY_STEP_LENGTHS) == 81 and STUDY_STEP_LENGTHS[0] == 0.1
+    assert STUDY_STEP_LENGTHS[-1] == 0.9 and set(grid.cost) == set(STUDY_COSTS)
+    assert len(grid) == 324
+
+
+def test_small_sweep_solves_every_point(small_library):
+    path, report = small_library
+    assert report.n_total == 6
+    assert report.n_success == 6
+    assert report.n_success_by_cost == {"effort": 3, "constant": 3}
+    lib = Library(path)
+    assert report.n_gaits == len(lib) >= 6
+
+
+def test_distinct_optima_are_kept_lowest_first(small_library):
+    lib = Library(small_library[0])
+    for step in SMALL.step_length:
+        branches = lib.query(cost="effort", step_length=step, order_by="branch")
+        costs = [b.summary["cost"] for b in branches]
+        assert costs == sorted(costs)
+        times = [b.summary["step_time"] for b in branches]
+        for i in range(len(branches)):
+            for j in range(i):
+                assert abs(times[i] - times[j]) > 1e-3 or abs(costs[i] - costs[j]) > 1e-4
+    # the study's effort problem has a fast branch at TL = 0.5 (t_f ≈ 0.6 s, ∫u² ≈ 10.2)
+    fast = [b for b in lib.query(cost="effort", step_length=0.5) if b.summary["step_time"] < 1]
+    assert fast and fast[0].summary["cost"] == pytest.approx(10.2, rel=0.03)
+
+
+def test_every_stored_gait_is_verified(small_library):
+    for entry in Library(small_library[0]).query(success=True):
+        assert entry.summary["max_state_error"] is not None
+        assert entry.summary["periodicity_error"] is not None
+
+
+def test_a_finished_sweep_resumes_to_nothing(small_library):
+    path, _ = small_library
+    before = len(Library(path))
+    report = sweep(SMALL, path, executor="serial")
+    assert report.n_skipped == 6
+    assert len(Library(path)) == before
+
+
+def test_robot_parameters_are_a_grid_axis(tmp_path):
+    grid = Grid(step_length=(0.4,), cost=("effort",), robot_parameters={"leg_length": (1.0, 1.2)})
+    sweep(grid, tmp_path / "legs.sqlite", executor="serial", step_time_guesses=(0.64,))
+    legs = {
+        e.spec.robot_parameters["leg_length"] for e in Library(tmp_path / "legs.sqlite").query()
+    }
+    assert legs == {1.0, 1.2}
+
+
+def _count(path):
+    try:
+        with sqlite3.connect(path, timeout=30) as db:
+            return db.execute("SELECT COUNT(*) FROM gaits").fetchone()[0]
+    except sqlite3.Error:
+        return 0
+
+
+def test_kill_minus_nine_and_resume(tmp_path):
+    path = tmp_path / "killed.sqlite"
+    cmd = [
+        sys.executable,
+        "-m",
+        "gaitopt.cli",
+        "sweep",
+        "--step-length",
+        "0.2:0.6:0.05",
+        "--cost",
+        "effort,constant",
+        "--library",
+        str(path),
+        "--executor",
+        "serial",
+        "--json",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+    )
+    deadline = time.time() + 120
+    while _count(path) < 2 and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = _count(path)
+    assert kept >= 2
+    with sqlite3.connect(path) as db:
+        assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["n_total"] == 18
+    with sqlite3.connect(path) as db:
+        rows = db.execute("SELECT point, branch, COUNT(*) FROM gaits GROUP BY point, branch")
+        assert all(n == 1 for _, _, n in rows)
+        points = db.execute("SELECT COUNT(DISTINCT point) FROM gaits").fetchone()[0]
+    assert points == 18
+    assert _count(path) >= kept
+
+
+def test_dask_executor_on_a_local_cluster(tmp_path):
+    pytest.importorskip("distributed")
+    grid = Grid(step_length=(0.4, 0.5), cost=("effort",))
+    report = sweep(grid, tmp_path / "dask.sqlite", executor="dask", workers=2)
+    assert report.n_success == 2
+    serial = sweep(grid, tmp_path / "serial.sqlite", executor="serial")
+    a = {round(e.summary["cost"], 6) for e in Library(tmp_path / "dask.sqlite").query()}
+    b = {round(e.summary["cost"], 6) for e in Library(tmp_path / "serial.sqlite").query()}
+    assert a == b and serial.n_success == 2
