@@ -19,6 +19,8 @@ from gaitopt.robot import RobotError, load_robot
 from gaitopt.transcription import SCHEMES
 
 EXIT_FAILED, EXIT_USAGE = 1, 2
+#: A verified state error above this earns a hint to refine the mesh.
+COARSE = 1e-3
 
 
 def _parameters(items: list[str]) -> dict[str, float]:
@@ -65,6 +67,12 @@ def print_summary(gait: Gait) -> None:
     print("  verification")
     for key in ("max_state_error", "periodicity_error", "max_violation", "impact_valid"):
         print(f"    {key:<17} {_fmt(s[key])}")
+    error = s["max_state_error"]
+    if error is not None and error > COARSE:
+        print(
+            f"  note: the mesh is coarse for this gait (state error {error:.1e}); "
+            "re-solve with --refine 1e-4 (slow steps need far finer meshes than fast ones)"
+        )
 
 
 def cmd_solve(args: argparse.Namespace) -> int:

@@ -51,7 +51,15 @@ class _NativeBackend:
     name = "native"
 
     def __init__(self) -> None:
-        from gaitopt import _pinocchio_casadi as native
+        try:
+            from gaitopt import _pinocchio_casadi as native
+        except ModuleNotFoundError as exc:
+            here = Path(__file__).resolve().parent
+            raise ImportError(
+                f"gaitopt's compiled module is missing from {here}: this looks like the source tree, "
+                "not an installed gaitopt. Install it (pip install . , or pip install -e . to "
+                "develop) and run from another directory, or conda-install pinocchio with casadi."
+            ) from exc
 
         built = (native.pinocchio_version, native.casadi_version)
         running = (pin.__version__, ca.__version__)

@@ -207,12 +207,14 @@ def test_five_link_walker_from_the_same_code():
     assert heights.max() > 0.02
 
 
-def test_cli_solve_json():
+def test_cli_solve_json(tmp_path):
+    # cwd: run the installed gaitopt, not the source tree (which has no compiled module)
     out = subprocess.run(
         [sys.executable, "-m", "gaitopt.cli", "solve", "--step-length", "0.45", "--json"],
         capture_output=True,
         text=True,
         check=True,
+        cwd=tmp_path,
     )
     result = json.loads(out.stdout)
     for key in (
@@ -230,11 +232,12 @@ def test_cli_solve_json():
     assert result["success"] is True
 
 
-def test_cli_bad_input_is_one_clear_line():
+def test_cli_bad_input_is_one_clear_line(tmp_path):
     out = subprocess.run(
         [sys.executable, "-m", "gaitopt.cli", "solve", "--step-length", "3"],
         capture_output=True,
         text=True,
+        cwd=tmp_path,
     )
     assert out.returncode == 2
     assert "reach" in out.stderr and "Traceback" not in out.stderr

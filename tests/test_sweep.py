@@ -103,18 +103,19 @@ def test_kill_minus_nine_and_resume(tmp_path):
         "--json",
     ]
     proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, cwd=tmp_path
     )
     deadline = time.time() + 120
     while _count(path) < 2 and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
+    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     kept = _count(path)
     assert kept >= 2
     with sqlite3.connect(path) as db:
         assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-    done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    done = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tmp_path)
     report = json.loads(done.stdout.strip().splitlines()[-1])
     assert report["n_total"] == 18
     with sqlite3.connect(path) as db:
