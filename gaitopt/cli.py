@@ -186,17 +186,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _register_optional(sub) -> None:
-    """Sub-commands that live in their own modules (sweep, studio)."""
+    """Sub-commands that live in their own modules (each imports its heavy parts lazily)."""
     from gaitopt.sweep import register_cli as register_sweep
+    from viz.studio import register_cli as register_studio
 
     register_sweep(sub)
-    try:
-        from viz.studio import register_cli as register_studio
-    except ModuleNotFoundError as exc:  # the studio is being written; nothing else may be missing
-        if exc.name != "viz.studio":
-            raise
-    else:
-        register_studio(sub)
+    register_studio(sub)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -121,6 +121,7 @@ class GaitProblem:
         swing_clearance: bool | None = None,
         clearance_height: float | None = None,
         min_normal_force: float = 1e-3,
+        regularization: float = 0.0,
     ) -> None:
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
         if self.robot.nq != self.robot.nv:
@@ -137,6 +138,7 @@ class GaitProblem:
         self.swing_clearance = d.swing_clearance if swing_clearance is None else swing_clearance
         self.clearance_height = d.clearance_height if clearance_height is None else clearance_height
         self.min_normal_force = float(min_normal_force)
+        self.regularization = float(regularization)
         self.costs: dict[str, Callable[[Point], ca.SX]] = dict(BUILTIN_COSTS)
         self.user_constraints: list[UserConstraint] = []
         self._built = None
@@ -218,11 +220,17 @@ class BuiltProblem:
             for fn in problem.costs.values()
         ]
         self.cost_terms = ca.Function("cost_terms", [x.vector()], [ca.vertcat(*terms)])
+        self.cost = ca.Function(
+            "cost", [x.vector(), p.vector()], [ca.dot(weights, ca.vertcat(*terms))]
+        )
         self.objective = ca.dot(weights, ca.vertcat(*terms))
+        # Optional effort regularization (off by default: the study's problem); costs reported
+        # in gaits leave it out.
+        effort = T * sum(w[j] * ca.sumsqr(pt.u) for j, pt in enumerate(points) if w[j] != 0.0)
         self.nlp = {
             "x": x.vector(),
             "p": p.vector(),
-            "f": self.objective,
+            "f": self.objective + problem.regularization * effort,
             "g": ca.vertcat(*g.exprs),
         }
         self.lbg, self.ubg = np.concatenate(g.lower), np.concatenate(g.upper)

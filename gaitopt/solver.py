@@ -169,7 +169,7 @@ class GaitSolver:
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start
-        gait = self._gait(spec, sol, solver.stats(), seconds)
+        gait = self._gait(spec, sol, args["p"], solver.stats(), seconds)
         if verify:
             from gaitopt.verify import verify_gait
 
@@ -198,7 +198,7 @@ class GaitSolver:
         x.put(ubx, "u", spec.torque_limit)
         return lbx, ubx
 
-    def _gait(self, spec: GaitSpec, sol: dict, stats: dict, seconds: float) -> Gait:
+    def _gait(self, spec: GaitSpec, sol: dict, p, stats: dict, seconds: float) -> Gait:
         built = self.built
         w = np.array(sol["x"]).ravel()
         x = built.x
@@ -215,7 +215,7 @@ class GaitSolver:
             impulse=x.get(w, "impulse").copy(),
             success=bool(stats.get("success", False)),
             status=str(stats.get("return_status", "unknown")),
-            cost=float(sol["f"]),
+            cost=float(built.cost(w, p)),
             iterations=int(stats.get("iter_count", -1)),
             solve_seconds=seconds,
             coordinate_names=list(self.problem.robot.coordinate_names),

@@ -1,0 +1,107 @@
+"""``gaitopt studio``: the study's tool as a local web app — parameters, animation, results, library.
+
+Run ``gaitopt studio`` (or ``python -m viz.studio``); it prints its URL and opens the browser. The
+page has the study's three tabs (parameters: robot, step length TL, cost, scheme and a Solve
+button; animation: the gait's meshcat walk; results: torques, joint positions and velocities and
+ground reaction forces against their limits) and a library tab (open a gait library, filter by
+metric ranges, show one gait, compare two side by side).
+
+The server is the standard library's ``ThreadingHTTPServer`` (see :mod:`viz.studio.server`) on
+127.0.0.1; solves run on worker threads (see :mod:`viz.studio.app`). The page is plain HTML, JS and
+CSS under ``static/`` with no external resources, so it works offline.
+
+Importing this package is light (the CLI imports it to register the sub-command); the solver and
+server load when the studio starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+DEFAULT_PORT = 8765
+
+__all__ = ["DEFAULT_PORT", "add_arguments", "make_server", "register_cli", "run", "serve"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--host", default="127.0.0.1", help="address to listen on (127.0.0.1)")
+    parser.add_argument(
+        "--port", type=int, default=DEFAULT_PORT, help=f"port ({DEFAULT_PORT}; 0 = any free port)"
+    )
+    parser.add_argument(
+        "--library", type=Path, help="a gait library file to open in the library tab"
+    )
+    parser.add_argument("--no-browser", action="store_true", help="only print the URL")
+
+
+def register_cli(subparsers) -> argparse.ArgumentParser:
+    """Add the ``studio`` sub-command to ``gaitopt``'s sub-parsers."""
+    parser = subparsers.add_parser(
+        "studio", help="the interactive gait studio in the browser (local web app)"
+    )
+    add_arguments(parser)
+    parser.set_defaults(func=run)
+    return parser
+
+
+def make_server(host: str = "127.0.0.1", port: int = 0, library: str | Path | None = None):
+    """A bound studio server (:class:`viz.studio.server.StudioServer`); ``.start()``, ``.url``."""
+    from .server import make_server as _make
+
+    return _make(host, port, str(library) if library else None)
+
+
+def serve(
+    host: str = "127.0.0.1",
+    port: int = DEFAULT_PORT,
+    library: str | Path | None = None,
+    open_browser: bool = True,
+) -> int:
+    """Serve the studio until Ctrl-C."""
+    if library is not None:
+        _check_library(Path(library))
+    try:
+        server = make_server(host, port, library)
+    except OSError as exc:
+        raise ValueError(
+            f"cannot listen on {host}:{port} ({exc.strerror or exc}); try --port 0 for a free port"
+        ) from None
+    from .server import is_loopback
+
+    print(f"gaitopt studio: {server.url}  (Ctrl-C to stop)", flush=True)
+    if not is_loopback(host):
+        print(
+            f"warning: listening on {host}: anyone who can reach it can run solves and read "
+            "library files on this machine",
+            file=sys.stderr,
+        )
+    if open_browser:
+        import webbrowser
+
+        webbrowser.open(server.url)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+        server.studio.close()
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """The ``studio`` sub-command."""
+    return serve(args.host, args.port, args.library, open_browser=not args.no_browser)
+
+
+def _check_library(path: Path) -> None:
+    """Fail at start, with the file named, for a library that cannot be opened."""
+    if not path.is_file():
+        raise FileNotFoundError(f"no gait library file at {path}")
+    try:
+        from gaitopt.library import Library
+    except ImportError:
+        return  # the library tab says it is unavailable
+    Library(path).close()
