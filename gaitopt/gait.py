@@ -119,6 +119,7 @@ class Gait:
             "solve_seconds": float(self.solve_seconds),
             "iterations": int(self.iterations),
             "max_state_error": ver.get("max_state_error"),
+            "max_position_error": ver.get("max_position_error"),
             "periodicity_error": ver.get("periodicity_error"),
             "max_violation": ver.get("max_violation"),
             "impact_valid": ver.get("impact_valid"),

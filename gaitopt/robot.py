@@ -296,6 +296,10 @@ class Robot:
         return len(self.description.actuated)
 
     @property
+    def total_mass(self) -> float:
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    @property
     def ncontact(self) -> int:
         return len(CONTACTS[self.description.contact])
 

@@ -250,8 +250,10 @@ class SweepReport:
         return dict(self.__dict__)
 
 
-def default_step_time_guesses(grid: Grid) -> tuple[float, ...]:
-    """A fast guess (the legs' pendulum time) and a slow one near the upper step-time bound."""
+def default_starts(grid: Grid) -> list[tuple[float, bool]]:
+    """Two passes per line: a fast step-time guess (the legs' pendulum time) climbing in step
+    length, and a slow one (near the upper step-time bound) descending — both guesses, both
+    directions, at half the cost of every combination (pass ``starts`` for more)."""
     from gaitopt.robot import load_robot
     from gaitopt.solver import leg_length
 
@@ -259,7 +261,7 @@ def default_step_time_guesses(grid: Grid) -> tuple[float, ...]:
     g = float(np.linalg.norm(robot.model.gravity.linear))
     fast = 2.0 * np.sqrt(leg_length(robot) / g)
     slow = 0.9 * robot.description.bounds.step_time[1]
-    return (round(float(fast), 3), round(float(slow), 3))
+    return [(round(float(fast), 3), False), (round(float(slow), 3), True)]
 
 
 def sweep(
@@ -269,8 +271,7 @@ def sweep(
     executor: str = "local",
     workers: int | None = None,
     scheduler: str | None = None,
-    step_time_guesses: tuple[float, ...] | None = None,
-    both_directions: bool = True,
+    starts: list[tuple[float, bool]] | None = None,
     progress: bool = False,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring)."""
@@ -278,13 +279,13 @@ def sweep(
 
     start = time.perf_counter()
     store = Library(library, create=True)
-    guesses = step_time_guesses or default_step_time_guesses(grid)
+    starts = starts or default_starts(grid)
     pending = [line for line in grid.lines() if not _line_done(store, line)]
     skipped = len(grid) - len(pending) * len(grid.step_length)
     pool = make_executor(executor, workers, scheduler)
     bar = _progress(len(pending) * len(grid.step_length), progress)
     try:
-        passes = _run_passes(pool, pending, guesses, both_directions)
+        passes = _run_passes(pool, pending, starts)
         candidates = _retry_failures(pool, pending, passes)
         _verify_and_store(pool, store, pending, candidates, bar)
     finally:
@@ -302,11 +303,10 @@ def _spec_of(line: Line, step_length: float) -> GaitSpec:
     return _solver(line).spec(step_length, **_solve_kwargs(line))
 
 
-def _run_passes(pool, lines: list[Line], guesses, both_directions) -> dict[int, list[list[Gait]]]:
-    directions = (False, True) if both_directions else (False,)
+def _run_passes(pool, lines: list[Line], starts) -> dict[int, list[list[Gait]]]:
     futures = {}
     for i, line in enumerate(lines):
-        for guess, descending in itertools.product(guesses, directions):
+        for guess, descending in starts:
             futures[pool.submit(run_pass, line, guess, descending)] = i
     out: dict[int, list[list[Gait]]] = defaultdict(list)
     for future in pool.as_completed(futures):

@@ -110,20 +110,90 @@ def verify_gait(
     gait,
     robot,
     clearance_height: float | None = None,
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
+    rtol: float | None = None,
+    atol: float | None = None,
     samples: int = 8,
+    engine: str = "pinocchio",
 ) -> dict[str, Any]:
-    """A report of how well ``gait`` is a real periodic motion of ``robot`` (see module docstring)."""
+    """A report of how well ``gait`` is a real periodic motion of ``robot`` (see module docstring).
+
+    ``engine`` integrates the intervals: ``"pinocchio"`` (numeric Pinocchio in SciPy's DOP853, the
+    most independent check) or ``"casadi"`` (the symbolic Pinocchio dynamics, all intervals at
+    once in SUNDIALS' CVODES; several times faster, for sweeps). Both check constraints between
+    the points with numeric Pinocchio; the test suite holds the two engines to each other.
+    Tolerances default to 1e-10 (pinocchio) and 1e-9 (casadi: CVODES gives up at 1e-10).
+    """
     spec = gait.spec
     tr = make_transcription(spec.scheme, spec.intervals, spec.degree or 4)
     contact = ContactModel(robot)
-    stance, swing = robot.description.feet
-    nq = robot.nq
     if clearance_height is None:
         clearance_height = robot.description.clearance_height
-    state_errors, violations = [], _Violations(clearance_height if spec.swing_clearance else None)
-    x_end = None
+    simulate = {"pinocchio": _simulate_pinocchio, "casadi": _simulate_casadi}
+    if engine not in simulate:
+        raise ValueError(f"unknown verification engine {engine!r}; choose 'pinocchio' or 'casadi'")
+    default_tol = 1e-10 if engine == "pinocchio" else 1e-9
+    rtol, atol = rtol or default_tol, atol or default_tol
+    try:
+        times, states, controls = simulate[engine](gait, robot, tr, contact, rtol, atol, samples)
+    except RuntimeError as exc:
+        if engine == "pinocchio":
+            return {"max_state_error": np.inf, "failure": f"simulation failed: {exc}"}
+        # CVODES occasionally gives up where an explicit Runge-Kutta method does not.
+        return verify_gait(gait, robot, clearance_height, samples=samples, engine="pinocchio")
+    nx = 2 * robot.nq
+    # Simulated minus optimized state at every point of each interval but its first (where the
+    # simulation starts): (N, points - 1, nx). Interior points matter: LGR is far more accurate
+    # at interval ends (order 2d-1) than inside (order d+1), and the gait's data is all of them.
+    at_points = _point_samples(tr, samples)[1:]
+    optimized = np.array(
+        [
+            [_state(gait, tr.interval_slice(k).start + j + 1) for j in range(len(at_points))]
+            for k in range(tr.intervals)
+        ]
+    )
+    deviation = np.abs(states[:, at_points] - optimized)
+    errors = deviation.max(axis=(1, 2)).tolist()
+    nq = robot.nq
+    violations = _Violations(clearance_height if spec.swing_clearance else None)
+    for t, x, u in zip(
+        times.ravel(), states.reshape(-1, nx), controls.reshape(-1, robot.nu), strict=True
+    ):
+        violations.check(contact, robot, spec, gait, t, x, u)
+    report = {
+        "max_state_error": max(errors),
+        "max_position_error": float(deviation[..., :nq].max()),
+        "max_velocity_error": float(deviation[..., nq:].max()),
+        "max_end_error": float(deviation[:, -1].max()),
+        "interval_state_errors": errors,
+        "engine": engine,
+        **_periodicity(contact, robot, gait, states[-1, -1]),
+        **violations.report(),
+    }
+    report.update(_impact_validity(contact, robot, gait))
+    return report
+
+
+def local_grid(tr, samples: int) -> np.ndarray:
+    """Local times in [0, 1] where each interval's simulation is sampled: even samples for the
+    path constraints, and the interval's own points, where the optimized state is compared."""
+    return np.unique(np.concatenate([np.linspace(0.0, 1.0, samples + 1), tr.tau]).round(12))
+
+
+def _point_samples(tr, samples: int) -> list[int]:
+    grid = local_grid(tr, samples)
+    return [int(np.argmin(np.abs(grid - t))) for t in tr.tau]
+
+
+def _state(gait, j: int) -> np.ndarray:
+    return np.concatenate([gait.q[j], gait.v[j]])
+
+
+def _simulate_pinocchio(gait, robot, tr, contact, rtol, atol, samples):
+    """Each interval from its own first point, numeric Pinocchio dynamics, SciPy DOP853.
+
+    Returns times (N, G), states (N, G, nx) and controls (N, G, nu) on :func:`local_grid`."""
+    nq, stance = robot.nq, robot.description.feet[0]
+    times, states, controls = [], [], []
     for k in range(tr.intervals):
         s = tr.interval_slice(k)
         c = tr.nodes_of(k, control=True)
@@ -133,25 +203,109 @@ def verify_gait(
             a, _ = contact.forward(x[:nq], x[nq:], control(t), stance)
             return np.concatenate([x[nq:], a])
 
-        x0 = np.concatenate([gait.q[s][0], gait.v[s][0]])
         t0, t1 = gait.times[s][0], gait.times[s][-1]
-        dense = np.linspace(t0, t1, samples + 1)
-        sim = solve_ivp(rhs, (t0, t1), x0, method="DOP853", rtol=rtol, atol=atol, t_eval=dense)
+        dense = t0 + (t1 - t0) * local_grid(tr, samples)
+        sim = solve_ivp(
+            rhs,
+            (t0, t1),
+            _state(gait, s.start),
+            method="DOP853",
+            rtol=rtol,
+            atol=atol,
+            t_eval=dense,
+        )
         if not sim.success:
-            return {"max_state_error": np.inf, "failure": f"simulation failed: {sim.message}"}
-        x_end = sim.y[:, -1]
-        target = np.concatenate([gait.q[s][-1], gait.v[s][-1]])
-        state_errors.append(float(np.max(np.abs(x_end - target))))
-        for t, x in zip(sim.t, sim.y.T, strict=True):
-            violations.check(contact, robot, spec, gait, t, x, control(t))
-    report = {
-        "max_state_error": max(state_errors),
-        "interval_state_errors": state_errors,
-        **_periodicity(contact, robot, gait, x_end),
-        **violations.report(),
+            raise RuntimeError(sim.message)
+        times.append(sim.t)
+        states.append(sim.y.T)
+        controls.append([control(t) for t in sim.t])
+    return np.array(times), np.array(states), np.array(controls)
+
+
+def _simulate_casadi(gait, robot, tr, contact, rtol, atol, samples):
+    """All intervals at once: one CVODES run of the stacked interval ODEs in local time."""
+    sim = _stacked_simulator(robot, tr, samples, rtol, atol)
+    N, nx = tr.intervals, 2 * robot.nq
+    h = gait.step_time / N
+    X0 = np.stack([_state(gait, tr.interval_slice(k).start) for k in range(N)], axis=1)
+    U = np.stack([gait.u[tr.nodes_of(k, control=True)].ravel() for k in range(N)], axis=1)
+    try:
+        out = sim(x0=X0.ravel(order="F"), p=np.concatenate([U.ravel(order="F"), [h]]))
+    except RuntimeError as exc:
+        raise RuntimeError(str(exc).splitlines()[-1]) from exc
+    local = local_grid(tr, samples)
+    xf = np.array(out["xf"]).reshape(nx, N, len(local) - 1, order="F")  # (nx, N, G-1)
+    states = np.concatenate([X0.T[:, None, :], xf.transpose(1, 2, 0)], axis=1)
+    times = gait.times[[tr.interval_slice(k).start for k in range(N)]][:, None] + h * local
+    controls = np.array(
+        [
+            [
+                _Polynomial(gait.times[tr.nodes_of(k, True)], gait.u[tr.nodes_of(k, True)])(t)
+                for t in times[k]
+            ]
+            for k in range(N)
+        ]
+    )
+    return times, states, controls
+
+
+_SIMULATORS: dict[tuple, Any] = {}
+
+
+def _stacked_simulator(robot, tr, samples: int, rtol: float, atol: float):
+    """A CVODES integrator of every interval's constrained dynamics, built once per resolution."""
+    key = (robot.name, tuple(sorted(robot.parameters.items())), repr(tr), samples, rtol, atol)
+    if key in _SIMULATORS:
+        return _SIMULATORS[key]
+    import casadi as ca
+
+    from gaitopt.costs import Kinematics
+
+    nq, nv, nu, N = robot.nq, robot.nv, robot.nu, tr.intervals
+    kin, dyn, B = Kinematics(robot), robot.dynamics, ca.DM(robot.actuation)
+    q, v, u = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("u", nu)
+    # a = M⁻¹(Bu + Jᵀλ − b) with λ from J a + J̇v = 0; M⁻¹ applied through ABA (affine in τ).
+    J = kin.contact_jacobian(kin.stance, q)
+    free = dyn.aba(q, v, B @ u)
+    zero = dyn.aba(q, ca.SX.zeros(nv), ca.SX.zeros(nv))
+    MinvJT = ca.horzcat(*[dyn.aba(q, ca.SX.zeros(nv), J[i, :].T) - zero for i in range(J.shape[0])])
+    lam = ca.solve(J @ MinvJT, -(kin.contact_drift(kin.stance, q, v) + J @ free))
+    accel = ca.Function("accel", [q, v, u], [free + MinvJT @ lam])
+    nodes = tr.tau[tr.local_control_nodes()]
+    s = ca.SX.sym("s")
+    basis = [
+        np.prod([(s - nodes[m]) / (nodes[r] - nodes[m]) for m in range(len(nodes)) if m != r])
+        for r in range(len(nodes))
+    ]
+    X = ca.SX.sym("X", 2 * nv, N)
+    Uc = ca.SX.sym("U", nu * len(nodes), N)
+    h = ca.SX.sym("h")
+    U_s = sum(basis[r] * Uc[r * nu : (r + 1) * nu, :] for r in range(len(nodes)))
+    A = accel.map(N)(X[:nq, :], X[nq:, :], U_s)
+    dae = {
+        "x": ca.vec(X),
+        "p": ca.vertcat(ca.vec(Uc), h),
+        "t": s,
+        "ode": h * ca.vec(ca.vertcat(X[nq:, :], A)),
     }
-    report.update(_impact_validity(contact, robot, gait))
-    return report
+    grid = local_grid(tr, samples)[1:]
+    sim = ca.integrator(
+        "verify",
+        "cvodes",
+        dae,
+        0.0,
+        grid,
+        {
+            "abstol": atol,
+            "reltol": rtol,
+            "max_num_steps": 5000,  # fail fast: the pinocchio engine takes over
+            # the swing phase is not stiff: Adams with fixed-point iterations needs no Jacobian
+            "linear_multistep_method": "adams",
+            "nonlinear_solver_iteration": "functional",
+        },
+    )
+    _SIMULATORS[key] = sim
+    return sim
 
 
 class _Violations:

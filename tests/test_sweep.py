@@ -70,7 +70,7 @@ def test_a_finished_sweep_resumes_to_nothing(small_library):
 
 def test_robot_parameters_are_a_grid_axis(tmp_path):
     grid = Grid(step_length=(0.4,), cost=("effort",), robot_parameters={"leg_length": (1.0, 1.2)})
-    sweep(grid, tmp_path / "legs.sqlite", executor="serial", step_time_guesses=(0.64,))
+    sweep(grid, tmp_path / "legs.sqlite", executor="serial", starts=[(0.64, False)])
     legs = {
         e.spec.robot_parameters["leg_length"] for e in Library(tmp_path / "legs.sqlite").query()
     }
