@@ -1,7 +1,8 @@
 """Sweep benchmark (prints its figures; not a test).
 
 - one continuation pass over the study's 324-point grid (81 step lengths x 4 costs), one
-  step-time guess, ascending, no verification (issue 4 target: <= 5 s wall);
+  step-time guess, ascending, in the sweep's segments of ~20 step lengths, no verification
+  (issue 4 target: <= 5 s wall);
 - the whole sweep: multi-start (2 step-time guesses x both directions), retries, every kept gait
   verified, written to a library (target: <= 20 s wall), with success counts per cost;
 - with --scaling: wall time against grid size (81, 324, 1296 points) and number of workers.
@@ -16,13 +17,14 @@ import time
 
 import numpy as np
 
-from gaitopt.sweep import Grid, make_executor, run_pass, sweep
+from gaitopt.sweep import Grid, _segments, make_executor, run_pass, sweep
 
 
 def one_pass(grid: Grid, workers: int) -> float:
     pool = make_executor("local", workers)
     try:
-        lines = list(grid.lines())
+        # the sweep's own unit of work: segments of ~20 step lengths, each a continuation path
+        lines = [part for line in grid.lines() for part in _segments(line, 20)]
         # warm the workers' problem caches so the figure is the pass, not the build
         list(pool.as_completed([pool.submit(run_pass, lines[0], 0.64, False)]))
         start = time.perf_counter()

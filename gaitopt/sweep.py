@@ -159,7 +159,9 @@ def verify_many(line: Line, gaits: list[Gait]) -> list[Gait]:
 
     solver = _solver(line)
     for gait in gaits:
-        gait.verification = verify_gait(gait, solver.problem.robot, solver.problem.clearance_height)
+        gait.verification = verify_gait(
+            gait, solver.problem.robot, solver.problem.clearance_height, engine="casadi"
+        )
     return gaits
 
 
@@ -272,6 +274,7 @@ def sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     starts: list[tuple[float, bool]] | None = None,
+    segment: int = 20,
     progress: bool = False,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring)."""
@@ -285,7 +288,7 @@ def sweep(
     pool = make_executor(executor, workers, scheduler)
     bar = _progress(len(pending) * len(grid.step_length), progress)
     try:
-        passes = _run_passes(pool, pending, starts)
+        passes = _run_passes(pool, pending, starts, segment)
         candidates = _retry_failures(pool, pending, passes)
         _verify_and_store(pool, store, pending, candidates, bar)
     finally:
@@ -303,15 +306,27 @@ def _spec_of(line: Line, step_length: float) -> GaitSpec:
     return _solver(line).spec(step_length, **_solve_kwargs(line))
 
 
-def _run_passes(pool, lines: list[Line], starts) -> dict[int, list[list[Gait]]]:
+def _run_passes(pool, lines: list[Line], starts, segment: int) -> dict[int, list[list[Gait]]]:
+    """Every start on every segment of every line; results grouped by line."""
     futures = {}
     for i, line in enumerate(lines):
-        for guess, descending in starts:
-            futures[pool.submit(run_pass, line, guess, descending)] = i
+        for part in _segments(line, segment):
+            for guess, descending in starts:
+                futures[pool.submit(run_pass, part, guess, descending)] = i
     out: dict[int, list[list[Gait]]] = defaultdict(list)
     for future in pool.as_completed(futures):
         out[futures[future]].append(future.result())
     return out
+
+
+def _segments(line: Line, size: int) -> list[Line]:
+    """A line cut into runs of about ``size`` step lengths, each a continuation path of its own.
+
+    Why: one long line is one long job; segments keep every worker busy to the end, for the
+    price of one cold start per segment."""
+    steps = line.step_lengths
+    n = max(1, round(len(steps) / max(1, size)))
+    return [replace(line, step_lengths=tuple(chunk)) for chunk in np.array_split(steps, n)]
 
 
 def _distinct(gaits: list[Gait]) -> list[Gait]:

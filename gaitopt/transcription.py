@@ -15,6 +15,7 @@ used (GPOPS-II).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import casadi as ca
@@ -203,8 +204,12 @@ def _integrals(nodes: np.ndarray) -> np.ndarray:
 SCHEMES = {"trapezoidal": Trapezoidal, "hermite-simpson": HermiteSimpson, "lgr": Radau}
 
 
+@functools.lru_cache(maxsize=64)
 def make_transcription(scheme: str, intervals: int, degree: int = 4) -> Transcription:
-    """A scheme by name: ``"lgr"`` (with ``degree``), ``"hermite-simpson"`` or ``"trapezoidal"``."""
+    """A scheme by name: ``"lgr"`` (with ``degree``), ``"hermite-simpson"`` or ``"trapezoidal"``.
+
+    Cached: a transcription is immutable once made, and verifying or resampling a library's
+    gaits asks for the same few again and again."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r}; choose one of {', '.join(SCHEMES)}")
     if scheme == "lgr":

@@ -121,7 +121,8 @@ def verify_gait(
     most independent check) or ``"casadi"`` (the symbolic Pinocchio dynamics, all intervals at
     once in SUNDIALS' CVODES; several times faster, for sweeps). Both check constraints between
     the points with numeric Pinocchio; the test suite holds the two engines to each other.
-    Tolerances default to 1e-10 (pinocchio) and 1e-9 (casadi: CVODES gives up at 1e-10).
+    Tolerances default to 1e-10 (pinocchio) and 1e-9 (casadi: CVODES gives up at 1e-10, and
+    on some long coarse intervals at 1e-9, where it retries at 1e-8, then hands over to pinocchio).
     """
     spec = gait.spec
     tr = make_transcription(spec.scheme, spec.intervals, spec.degree or 4)
@@ -138,7 +139,8 @@ def verify_gait(
     except RuntimeError as exc:
         if engine == "pinocchio":
             return {"max_state_error": np.inf, "failure": f"simulation failed: {exc}"}
-        # CVODES occasionally gives up where an explicit Runge-Kutta method does not.
+        if rtol < 1e-8:  # CVODES sometimes gives up at 1e-9 on long, coarse intervals
+            return verify_gait(gait, robot, clearance_height, 1e-8, 1e-8, samples, engine)
         return verify_gait(gait, robot, clearance_height, samples=samples, engine="pinocchio")
     nx = 2 * robot.nq
     # Simulated minus optimized state at every point of each interval but its first (where the
@@ -298,7 +300,8 @@ def _stacked_simulator(robot, tr, samples: int, rtol: float, atol: float):
         {
             "abstol": atol,
             "reltol": rtol,
-            "max_num_steps": 5000,  # fail fast: the pinocchio engine takes over
+            "max_num_steps": 2000,  # fail fast: a looser tolerance or the other engine takes over
+            "disable_internal_warnings": True,
             # the swing phase is not stiff: Adams with fixed-point iterations needs no Jacobian
             "linear_multistep_method": "adams",
             "nonlinear_solver_iteration": "functional",
