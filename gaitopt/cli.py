@@ -20,7 +20,7 @@ from gaitopt.transcription import SCHEMES
 
 EXIT_FAILED, EXIT_USAGE = 1, 2
 #: A verified state error above this earns a hint to refine the mesh.
-COARSE = 1e-3
+COARSE = 1e-2
 
 
 def _parameters(items: list[str]) -> dict[str, float]:
@@ -65,8 +65,14 @@ def print_summary(gait: Gait) -> None:
     for key in ("cost", "step_time", "speed", "solve_seconds"):
         print(f"  {key:<17} {_fmt(s[key])}")
     print("  verification")
-    for key in ("max_state_error", "periodicity_error", "max_violation", "impact_valid"):
-        print(f"    {key:<17} {_fmt(s[key])}")
+    for key in (
+        "max_state_error",
+        "max_position_error",
+        "periodicity_error",
+        "max_violation",
+        "impact_valid",
+    ):
+        print(f"    {key:<18} {_fmt(s[key])}")
     error = s["max_state_error"]
     if error is not None and error > COARSE:
         print(
@@ -132,9 +138,8 @@ def cmd_show(args: argparse.Namespace) -> int:
     import viz
 
     gait = Gait.load(args.file)
-    out = viz.show(gait, html=args.html, open_browser=not args.no_browser)
-    if args.html:
-        print(f"wrote {out}")
+    # Serving blocks until Ctrl-C: the meshcat server ends with this process.
+    viz.show(gait, html=args.html, open_browser=not args.no_browser, block=not args.html)
     return 0
 
 

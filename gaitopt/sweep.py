@@ -2,18 +2,20 @@
 
 How a sweep runs, and why:
 
-1. The grid is cut into *lines*: all points that differ only in step length. Along a line each
-   solution warm-starts the next (continuation), so most solves take a few iterations. One problem is
-   built per robot variant and resolution and re-solved with new parameters (the pattern behind
-   C-FROST's Cassie library), never rebuilt per gait.
+1. The grid is cut into *lines*: all points that differ only in step length, and lines into
+   segments of ~20 step lengths. Along a segment each solution warm-starts the next
+   (continuation), so most solves take a few iterations. One problem is built per robot variant
+   and resolution (per worker) and re-solved with new parameters (the pattern behind C-FROST's
+   Cassie library), never rebuilt per gait.
 2. A grid point can have several local optima that look different (e.g. a fast single-swing step and
-   a slow one near the step-time bound). Each line is run from several step-time guesses, in both
-   directions; the distinct optima of a point are kept as distinct gaits (branches), lowest cost
-   first.
-3. A point no pass solved is retried from its nearest solved neighbours before it is called
+   a slow one near the step-time bound). Each segment is run from several starts — a step-time
+   guess and a direction — and the distinct optima of a point are kept as distinct gaits
+   (branches), lowest cost first.
+3. A point no start solved is retried from its nearest solved neighbours before it is called
    infeasible (and then stored as such).
 4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.verify`) and written to the
-   library the moment it is ready. A restarted sweep skips the points its library already holds.
+   library as soon as its segment is finished. A restarted sweep skips the lines its library
+   already holds whole, and never stores a point twice.
 
 Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process
 with ``executor="serial"``. Only the main process writes the library.
@@ -26,8 +28,9 @@ import os
 import time
 from collections import defaultdict
 from collections.abc import Iterable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor
 from concurrent.futures import as_completed as futures_as_completed
+from concurrent.futures import wait as futures_wait
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -181,6 +184,9 @@ class _Serial:
     def as_completed(self, futures: Iterable) -> Iterator:
         return iter(list(futures))
 
+    def wait_any(self, futures: list) -> list:
+        return futures
+
     def close(self) -> None:
         pass
 
@@ -194,6 +200,9 @@ class _Local:
 
     def as_completed(self, futures: Iterable) -> Iterator:
         return futures_as_completed(list(futures))
+
+    def wait_any(self, futures: list) -> list:
+        return list(futures_wait(futures, return_when=FIRST_COMPLETED).done)
 
     def close(self) -> None:
         self.pool.shutdown()
@@ -220,6 +229,11 @@ class _Dask:
         from distributed import as_completed
 
         return as_completed(list(futures))
+
+    def wait_any(self, futures: list) -> list:
+        from distributed import wait
+
+        return list(wait(futures, return_when="FIRST_COMPLETED").done)
 
     def close(self) -> None:
         self.client.close()
@@ -277,20 +291,23 @@ def sweep(
     segment: int = 20,
     progress: bool = False,
 ) -> SweepReport:
-    """Solve every point of ``grid`` into the library file ``library`` (see the module docstring)."""
+    """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
+
+    Work is pipelined per segment of a line: as soon as every start of a segment is back, its
+    points are deduplicated, retried if unsolved, verified and written, while other segments are
+    still being solved. A kill loses only the segments in flight."""
     from gaitopt.library import Library
 
     start = time.perf_counter()
     store = Library(library, create=True)
     starts = starts or default_starts(grid)
-    pending = [line for line in grid.lines() if not _line_done(store, line)]
-    skipped = len(grid) - len(pending) * len(grid.step_length)
+    todo = [line for line in grid.lines() if not _line_done(store, line)]
+    skipped = len(grid) - len(todo) * len(grid.step_length)
+    parts = [part for line in todo for part in _segments(line, segment)]
     pool = make_executor(executor, workers, scheduler)
-    bar = _progress(len(pending) * len(grid.step_length), progress)
+    bar = _progress(sum(len(p.step_lengths) for p in parts), progress)
     try:
-        passes = _run_passes(pool, pending, starts, segment)
-        candidates = _retry_failures(pool, pending, passes)
-        _verify_and_store(pool, store, pending, candidates, bar)
+        _pipeline(pool, store, parts, starts, bar)
     finally:
         pool.close()
         bar.close()
@@ -306,17 +323,39 @@ def _spec_of(line: Line, step_length: float) -> GaitSpec:
     return _solver(line).spec(step_length, **_solve_kwargs(line))
 
 
-def _run_passes(pool, lines: list[Line], starts, segment: int) -> dict[int, list[list[Gait]]]:
-    """Every start on every segment of every line; results grouped by line."""
-    futures = {}
-    for i, line in enumerate(lines):
-        for part in _segments(line, segment):
-            for guess, descending in starts:
-                futures[pool.submit(run_pass, part, guess, descending)] = i
-    out: dict[int, list[list[Gait]]] = defaultdict(list)
-    for future in pool.as_completed(futures):
-        out[futures[future]].append(future.result())
-    return out
+def _pipeline(pool, store, parts: list[Line], starts, bar) -> None:
+    """Passes → (per segment, when all its passes are back) finish → store."""
+    runs: dict[int, list[list[Gait]]] = defaultdict(list)
+    jobs = {}
+    for i, part in enumerate(parts):
+        for guess, descending in starts:
+            jobs[pool.submit(run_pass, part, guess, descending)] = ("pass", i)
+    while jobs:
+        for future in pool.wait_any(list(jobs)):
+            kind, i = jobs.pop(future)
+            if kind == "pass":
+                runs[i].append(future.result())
+                if len(runs[i]) == len(starts):
+                    candidates = {s: _distinct(g) or [g[0]] for s, g in _by_point(runs[i]).items()}
+                    jobs[pool.submit(finish_segment, parts[i], candidates)] = ("finish", i)
+            else:
+                for gaits in future.result().values():
+                    for branch, gait in enumerate(gaits):
+                        store.add(gait, branch=branch)
+                    bar.update(1)
+
+
+def finish_segment(line: Line, candidates: dict[float, list[Gait]]) -> dict[float, list[Gait]]:
+    """Retry the segment's unsolved points from their nearest solved neighbours, then verify all."""
+    solved = [s for s, g in candidates.items() if g[0].success]
+    for s, kept in candidates.items():
+        if kept[0].success or not solved:
+            continue
+        nearest = sorted(solved, key=lambda t: abs(t - s))[:3]
+        candidates[s] = [retry_point(line, kept[0].spec, [candidates[t][0] for t in nearest])]
+    for gaits in candidates.values():
+        verify_many(line, gaits)
+    return candidates
 
 
 def _segments(line: Line, size: int) -> list[Line]:
@@ -326,7 +365,10 @@ def _segments(line: Line, size: int) -> list[Line]:
     price of one cold start per segment."""
     steps = line.step_lengths
     n = max(1, round(len(steps) / max(1, size)))
-    return [replace(line, step_lengths=tuple(chunk)) for chunk in np.array_split(steps, n)]
+    return [
+        replace(line, step_lengths=tuple(float(x) for x in chunk))
+        for chunk in np.array_split(steps, n)
+    ]
 
 
 def _distinct(gaits: list[Gait]) -> list[Gait]:
@@ -349,42 +391,6 @@ def _by_point(runs: list[list[Gait]]) -> dict[float, list[Gait]]:
         for gait in run:
             points[gait.step_length].append(gait)
     return points
-
-
-def _retry_failures(pool, lines: list[Line], passes) -> dict[int, dict[float, list[Gait]]]:
-    """Per line and point, the distinct solutions; unsolved points retried from neighbours."""
-    candidates: dict[int, dict[float, list[Gait]]] = {}
-    futures = {}
-    for i, line in enumerate(lines):
-        points = _by_point(passes.get(i, []))
-        candidates[i] = {s: _distinct(g) or [g[0]] for s, g in points.items()}
-        solved = [s for s, g in candidates[i].items() if g[0].success]
-        for s, kept in candidates[i].items():
-            if kept[0].success or not solved:
-                continue
-            nearest = sorted(solved, key=lambda t: abs(t - s))[:3]
-            neighbours = [candidates[i][t][0] for t in nearest]
-            futures[pool.submit(retry_point, line, kept[0].spec, neighbours)] = (i, s)
-    for future in pool.as_completed(futures):
-        i, s = futures[future]
-        gait = future.result()
-        if gait is not None and gait.success:
-            candidates[i][s] = [gait]
-    return candidates
-
-
-def _verify_and_store(pool, store, lines, candidates, bar) -> None:
-    futures = {}
-    for i, line in enumerate(lines):
-        for s, gaits in candidates[i].items():
-            if not store.has(gaits[0].spec):
-                futures[pool.submit(verify_many, line, gaits)] = s
-            else:
-                bar.update(1)
-    for future in pool.as_completed(futures):
-        for branch, gait in enumerate(future.result()):
-            store.add(gait, branch=branch)
-        bar.update(1)
 
 
 def _report(store, grid: Grid, skipped: int, seconds: float, path) -> SweepReport:

@@ -21,6 +21,8 @@ group node, which it creates on demand before the geometry arrives.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 from pathlib import Path
 from typing import Any
@@ -275,7 +277,8 @@ def export_html(gait: Gait, robot: Robot, path: str | Path, **kw: Any) -> Path:
     temporary meshcat server on 127.0.0.1 holds the scene while the file is made.
     """
     path = Path(path)
-    vis = meshcat.Visualizer()
+    with contextlib.redirect_stdout(io.StringIO()):  # the temporary server's URL is of no use
+        vis = meshcat.Visualizer()
     try:
         animate(gait, robot, vis, **kw)
         html = vis.static_html()
