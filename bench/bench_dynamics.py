@@ -15,7 +15,7 @@ Figures:
   the same cache directory). Target: cached ≤ 50 ms.
 - evaluation time per call of M(q) and aba(q, v, tau): numeric Pinocchio (pin.crba / pin.aba on a
   reused Data), the casadi SX Function called from Python, and the same Function compiled to C
-  (``Function.generate`` + ``gcc -O2 -shared`` + ``casadi.external``), with the compile time.
+  (``gaitopt.codegen.compiled``: generated C, ``-O2``, ``casadi.external``), with the compile time.
 """
 
 from __future__ import annotations
@@ -184,18 +184,12 @@ def bench_generation(models: dict[str, pin.Model]) -> list[list[str]]:
 
 
 def compile_external(functions: list[ca.Function], workdir: Path) -> tuple[dict, float]:
-    """``functions`` as C, compiled with gcc -O2 into one shared library; (externals, compile s)."""
-    gen = ca.CodeGenerator("dynamics_bench.c")
-    for f in functions:
-        gen.add(f)
-    source = Path(gen.generate(str(workdir) + os.sep))
-    library = workdir / "dynamics_bench.so"
+    """``functions`` through :func:`gaitopt.codegen.compiled` (C, -O2); (externals, compile s)."""
+    from gaitopt.codegen import compiled
+
     t0 = time.perf_counter()
-    subprocess.run(
-        ["gcc", "-O2", "-fPIC", "-shared", str(source), "-o", str(library), "-lm"], check=True
-    )
-    seconds = time.perf_counter() - t0
-    return {f.name(): ca.external(f.name(), str(library)) for f in functions}, seconds
+    out = {f.name(): compiled(f, workdir) for f in functions}
+    return out, time.perf_counter() - t0
 
 
 BATCH = 1000

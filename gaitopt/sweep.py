@@ -446,6 +446,13 @@ def _floats(text: str) -> tuple[float, ...]:
     return tuple(float(x) for x in text.split(","))
 
 
+def _pair(text: str) -> tuple[float, float]:
+    lo, sep, hi = text.partition(",")
+    if not sep:
+        raise ValueError(f"--step-time expects MIN,MAX, got {text!r}")
+    return (float(lo), float(hi))
+
+
 def grid_from_args(args) -> Grid:
     robot_parameters = {}
     for item in args.param:
@@ -457,6 +464,7 @@ def grid_from_args(args) -> Grid:
         cost=tuple(args.cost.split(",")),
         friction=_floats(args.friction) if args.friction else (None,),
         torque_limit=_floats(args.torque_limit) if args.torque_limit else (None,),
+        step_time=tuple(_pair(t) for t in args.step_time) if args.step_time else (None,),
         robot_parameters=robot_parameters,
         scheme=args.scheme,
         intervals=args.intervals,
@@ -549,6 +557,13 @@ def register_cli(sub) -> None:
     p.add_argument("--cost", default=",".join(STUDY_COSTS), help="comma-separated cost names")
     p.add_argument("--friction", default=None, help="values to sweep (range or list)")
     p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")
+    p.add_argument(
+        "--step-time",
+        action="append",
+        default=[],
+        metavar="MIN,MAX",
+        help="step-time bounds to sweep (repeat for several)",
+    )
     p.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUES", help="robot parameter"
     )

@@ -515,3 +515,21 @@ def test_explicit_native_backend(compass_model, tmp_path):
 def test_no_cache_written_outside_tmp(tmp_path):
     """Sanity of this file's isolation: the autouse fixture points the default cache at tmp."""
     assert os.environ["GAITOPT_CACHE_DIR"].startswith(str(tmp_path))
+
+
+def test_compiled_functions_equal_the_symbolic_ones(compass_model, tmp_path):
+    """Generated C, compiled by the system compiler, computes what the SX function computes."""
+    from gaitopt.codegen import compiled
+
+    dyn = symbolic_dynamics(compass_model, tmp_path)
+    fast_aba = compiled(dyn.aba, tmp_path)
+    fast_jac = compiled(dyn.frame_jacobian("foot_a"), tmp_path)
+    for q, v, _, tau in random_states(compass_model, seed=3, n=3):
+        close(
+            vec(fast_aba(q, v, tau)), pin.aba(compass_model, compass_model.createData(), q, v, tau)
+        )
+        close(dm(fast_jac(q)), dm(dyn.frame_jacobian("foot_a")(q)))
+    # built once: a second call loads the same library
+    libraries = sorted(p.name for p in tmp_path.rglob("*.so"))
+    compiled(dyn.aba, tmp_path)
+    assert sorted(p.name for p in tmp_path.rglob("*.so")) == libraries

@@ -273,3 +273,11 @@ def test_verification_catches_a_wrong_trajectory(effort_gait, compass):
     v[7, 2] += 0.05
     report = verify_gait(replace(effort_gait, v=v), compass, engine="casadi")
     assert report["max_state_error"] > 1e-2
+
+
+@pytest.mark.parametrize("step_length", [0.1, 0.3, 0.7, 0.9])
+@pytest.mark.parametrize("cost", ["swing-angle", "swing-velocity", "constant", "effort"])
+def test_default_guess_works_across_the_studys_range(solver, step_length, cost):
+    """No warm start, no hand-tuned guess: the robot-agnostic default reaches a solution."""
+    g = solver.solve(step_length, cost, verify=False)
+    assert g.success, (step_length, cost, g.status)
