@@ -18,22 +18,50 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Gait",
+    "GaitError",
+    "GaitProblem",
+    "GaitSolver",
     "GaitSpec",
+    "Grid",
+    "Library",
     "Robot",
     "RobotError",
     "SymbolicDynamics",
     "load_model",
     "load_robot",
+    "refine",
     "shipped_robots",
+    "solve",
+    "sweep",
     "symbolic_dynamics",
+    "verify_gait",
 ]
 
 
-def __getattr__(name: str):
-    """Load the symbolic dynamics (CasADi, the compiled module) only when asked for: reading gait
-    files and libraries must work without them."""
-    if name in ("SymbolicDynamics", "symbolic_dynamics"):
-        from gaitopt import dynamics
+#: Public names that live in heavier modules, loaded on first use: reading gait files and
+#: libraries must work without CasADi or the compiled module.
+_LAZY = {
+    "SymbolicDynamics": "gaitopt.dynamics",
+    "symbolic_dynamics": "gaitopt.dynamics",
+    "GaitProblem": "gaitopt.problem",
+    "GaitSolver": "gaitopt.solver",
+    "GaitError": "gaitopt.solver",
+    "solve": "gaitopt.solver",
+    "refine": "gaitopt.solver",
+    "verify_gait": "gaitopt.verify",
+    "Library": "gaitopt.library",
+    "Grid": "gaitopt.sweep",
+    "sweep": "gaitopt.sweep",
+}
 
-        return getattr(dynamics, name)
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'gaitopt' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])

@@ -343,8 +343,7 @@ def test_reading_a_library_needs_no_casadi(tmp_path):
 def test_reading_a_library_through_the_package_needs_no_casadi(tmp_path):
     probe = "import sys, gaitopt; print('casadi' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=ENV)
-    if out.stdout.strip() == "True":
-        pytest.xfail("gaitopt/__init__.py imports gaitopt.dynamics (CasADi) eagerly")
+    assert out.stdout.strip() == "False", out.stderr
     assert _imports_when_reading(tmp_path, "package") == []
 
 
