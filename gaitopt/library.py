@@ -317,15 +317,23 @@ class Library:
 
     # --- writing -----------------------------------------------------------------------------
     def add(
-        self, gait: Gait, robot: Robot | None = None, branch: int = 0, *, replace: bool = False
+        self,
+        gait: Gait,
+        robot: Robot | None = None,
+        branch: int = 0,
+        *,
+        replace: bool = False,
+        point: GaitSpec | str | None = None,
     ) -> int:
         """Store ``gait`` as branch ``branch`` of its point, in its own transaction; its id.
 
         Re-adding a (point, branch) already stored changes nothing and returns the stored id, unless
         ``replace`` (then the old row is deleted and the new one gets a new id). ``robot`` is only
-        needed for the metrics; by default it is loaded from the spec (and cached).
+        needed for the metrics; by default it is loaded from the spec (and cached). ``point`` files
+        the gait under another grid point than its own spec's, e.g. a gait whose mesh a sweep
+        refined stays at the point it was asked for.
         """
-        key = point_key(gait.spec)
+        key = point_key(gait.spec if point is None else point)
         if not replace and (existing := self._id_of(key, branch)) is not None:
             return existing
         row = self._row(gait, robot, key, int(branch))

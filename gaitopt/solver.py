@@ -148,6 +148,7 @@ class GaitSolver:
         guess: Gait | None = None,
         step_time_guess: float | None = None,
         verify: bool = True,
+        engine: str = "pinocchio",
     ) -> Gait:
         built = self.built
         lbx, ubx = self._bounds(spec)
@@ -173,7 +174,9 @@ class GaitSolver:
         if verify:
             from gaitopt.verify import verify_gait
 
-            gait.verification = verify_gait(gait, self.problem.robot, self.problem.clearance_height)
+            gait.verification = verify_gait(
+                gait, self.problem.robot, self.problem.clearance_height, engine=engine
+            )
         return gait
 
     def default_step_time(self) -> float:
@@ -251,27 +254,39 @@ def refine(
     robot,
     tolerance: float = 1e-4,
     max_intervals: int = 400,
+    solver_for=None,
     **problem_options,
 ) -> Gait:
     """Re-solve on finer meshes (intervals doubled) until the verified state error is ≤ tolerance.
 
     Why: slow steps (T near its bound) need far finer meshes than fast ones for the same accuracy,
-    and only an independent forward simulation can tell how fine is fine enough.
+    and only an independent forward simulation can tell how fine is fine enough. ``solver_for``
+    (intervals → GaitSolver) lets a caller that refines many gaits re-use built problems.
     """
     spec = gait.spec
+    verify = {k: v for k, v in problem_options.items() if k == "engine"}
+    options = {k: v for k, v in problem_options.items() if k != "engine"}
+    if solver_for is None:
+
+        def solver_for(intervals: int) -> GaitSolver:
+            problem = GaitProblem(
+                robot,
+                spec.scheme,
+                intervals,
+                spec.degree or 4,
+                impact_validity=spec.impact_validity,
+                swing_clearance=spec.swing_clearance,
+                **options,
+            )
+            return GaitSolver(problem)
+
     while gait.verification.get("max_state_error", np.inf) > tolerance:
         intervals = spec.intervals * 2
         if intervals > max_intervals:
             break
-        problem = GaitProblem(
-            robot,
-            spec.scheme,
-            intervals,
-            spec.degree or 4,
-            impact_validity=spec.impact_validity,
-            swing_clearance=spec.swing_clearance,
-            **problem_options,
-        )
         spec = replace(spec, intervals=intervals)
-        gait = GaitSolver(problem).solve_spec(spec, guess=gait)
+        finer = solver_for(intervals).solve_spec(spec, guess=gait, **verify)
+        if not finer.success:
+            break  # keep the last gait that solved; its report says how good it is
+        gait = finer
     return gait

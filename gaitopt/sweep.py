@@ -111,17 +111,24 @@ class Line:
 _SOLVERS: dict[tuple, Any] = {}
 
 
-def _solver(line: Line):
+def _solver(line: Line, intervals: int | None = None):
+    """This process's solver for the line's group (and resolution, when refining)."""
     from gaitopt.problem import GaitProblem
     from gaitopt.robot import load_robot
     from gaitopt.solver import GaitSolver
 
-    if line.group not in _SOLVERS:
-        robot = load_robot(line.robot, **line.robot_parameters)
-        scheme, intervals, degree, impact_validity = line.structure
-        problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
-        _SOLVERS[line.group] = GaitSolver(problem)
-    return _SOLVERS[line.group]
+    key = (line.group, intervals)
+    if key not in _SOLVERS:
+        scheme, default_intervals, degree, impact_validity = line.structure
+        if intervals is None:
+            robot = load_robot(line.robot, **line.robot_parameters)
+        else:
+            robot = _solver(line).problem.robot
+        problem = GaitProblem(
+            robot, scheme, intervals or default_intervals, degree, impact_validity=impact_validity
+        )
+        _SOLVERS[key] = GaitSolver(problem)
+    return _SOLVERS[key]
 
 
 def _strip(gait: Gait) -> Gait:
@@ -157,15 +164,29 @@ def retry_point(line: Line, spec: GaitSpec, neighbours: list[Gait]) -> Gait:
     return _strip(gait)
 
 
-def verify_many(line: Line, gaits: list[Gait]) -> list[Gait]:
+def verify_many(line: Line, gaits: list[Gait], refine_to: float | None = None) -> list[Gait]:
+    """Verify each gait; with ``refine_to``, refine the mesh of those whose error is larger."""
+    from gaitopt.solver import refine
     from gaitopt.verify import verify_gait
 
     solver = _solver(line)
+    out = []
     for gait in gaits:
         gait.verification = verify_gait(
             gait, solver.problem.robot, solver.problem.clearance_height, engine="casadi"
         )
-    return gaits
+        if refine_to is not None:
+            gait = _strip(
+                refine(
+                    gait,
+                    solver.problem.robot,
+                    refine_to,
+                    solver_for=lambda n, line=line: _solver(line, n),
+                    engine="casadi",
+                )
+            )
+        out.append(gait)
+    return out
 
 
 def _solve_kwargs(line: Line) -> dict[str, Any]:
@@ -276,7 +297,7 @@ def default_starts(grid: Grid) -> list[tuple[float, bool]]:
     robot = load_robot(grid.robot)
     g = float(np.linalg.norm(robot.model.gravity.linear))
     fast = 2.0 * np.sqrt(leg_length(robot) / g)
-    slow = 0.9 * robot.description.bounds.step_time[1]
+    slow = 0.97 * robot.description.bounds.step_time[1]
     return [(round(float(fast), 3), False), (round(float(slow), 3), True)]
 
 
@@ -289,13 +310,15 @@ def sweep(
     scheduler: str | None = None,
     starts: list[tuple[float, bool]] | None = None,
     segment: int = 20,
+    refine_to: float | None = None,
     progress: bool = False,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
 
     Work is pipelined per segment of a line: as soon as every start of a segment is back, its
     points are deduplicated, retried if unsolved, verified and written, while other segments are
-    still being solved. A kill loses only the segments in flight."""
+    still being solved. A kill loses only the segments in flight. ``refine_to`` refines the mesh
+    of every kept gait whose verified state error is larger (slow steps need it; it costs)."""
     from gaitopt.library import Library
 
     start = time.perf_counter()
@@ -307,7 +330,7 @@ def sweep(
     pool = make_executor(executor, workers, scheduler)
     bar = _progress(sum(len(p.step_lengths) for p in parts), progress)
     try:
-        _pipeline(pool, store, parts, starts, bar)
+        _pipeline(pool, store, parts, starts, bar, refine_to)
     finally:
         pool.close()
         bar.close()
@@ -323,7 +346,7 @@ def _spec_of(line: Line, step_length: float) -> GaitSpec:
     return _solver(line).spec(step_length, **_solve_kwargs(line))
 
 
-def _pipeline(pool, store, parts: list[Line], starts, bar) -> None:
+def _pipeline(pool, store, parts: list[Line], starts, bar, refine_to: float | None) -> None:
     """Passes → (per segment, when all its passes are back) finish → store."""
     runs: dict[int, list[list[Gait]]] = defaultdict(list)
     jobs = {}
@@ -337,25 +360,28 @@ def _pipeline(pool, store, parts: list[Line], starts, bar) -> None:
                 runs[i].append(future.result())
                 if len(runs[i]) == len(starts):
                     candidates = {s: _distinct(g) or [g[0]] for s, g in _by_point(runs[i]).items()}
-                    jobs[pool.submit(finish_segment, parts[i], candidates)] = ("finish", i)
+                    job = pool.submit(finish_segment, parts[i], candidates, refine_to)
+                    jobs[job] = ("finish", i)
             else:
-                for gaits in future.result().values():
+                for step_length, gaits in future.result().items():
+                    point = _spec_of(parts[i], step_length)
                     for branch, gait in enumerate(gaits):
-                        store.add(gait, branch=branch)
+                        store.add(gait, branch=branch, point=point)
                     bar.update(1)
 
 
-def finish_segment(line: Line, candidates: dict[float, list[Gait]]) -> dict[float, list[Gait]]:
-    """Retry the segment's unsolved points from their nearest solved neighbours, then verify all."""
+def finish_segment(
+    line: Line, candidates: dict[float, list[Gait]], refine_to: float | None = None
+) -> dict[float, list[Gait]]:
+    """Retry the segment's unsolved points from their nearest solved neighbours, then verify all
+    (refining meshes to ``refine_to`` if given)."""
     solved = [s for s, g in candidates.items() if g[0].success]
     for s, kept in candidates.items():
         if kept[0].success or not solved:
             continue
         nearest = sorted(solved, key=lambda t: abs(t - s))[:3]
         candidates[s] = [retry_point(line, kept[0].spec, [candidates[t][0] for t in nearest])]
-    for gaits in candidates.values():
-        verify_many(line, gaits)
-    return candidates
+    return {s: verify_many(line, gaits, refine_to) for s, gaits in candidates.items()}
 
 
 def _segments(line: Line, size: int) -> list[Line]:
@@ -535,6 +561,7 @@ def cmd_sweep(args) -> int:
         executor=args.executor,
         workers=args.workers,
         scheduler=args.scheduler,
+        refine_to=args.refine,
         progress=not args.json,
     )
     if args.heat_map:
@@ -577,6 +604,7 @@ def register_cli(sub) -> None:
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
     )
+    p.add_argument("--refine", type=float, default=None, metavar="TOL", help="refine meshes to TOL")
     p.add_argument("--heat-map", default=None, help="write a TL x cost map (PNG)")
     p.add_argument("--json", action="store_true", help="end with one JSON object")
     p.set_defaults(func=cmd_sweep)

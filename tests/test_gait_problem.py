@@ -281,3 +281,17 @@ def test_default_guess_works_across_the_studys_range(solver, step_length, cost):
     """No warm start, no hand-tuned guess: the robot-agnostic default reaches a solution."""
     g = solver.solve(step_length, cost, verify=False)
     assert g.success, (step_length, cost, g.status)
+
+
+def test_slow_effort_branch_matches_the_independent_implementation(compass):
+    """The independent implementation's second effort optimum at TL = 0.5: a slow step near the
+    step-time bound with an order of magnitude less effort (∫u² ≈ 0.87). Found from a slow
+    step-time guess, then refined: the coarse default mesh misjudges slow steps, which is why
+    refinement exists."""
+    coarse = GaitSolver(GaitProblem(compass)).solve(0.5, "effort", step_time_guess=2.9)
+    assert coarse.step_time > 2.0
+    fine = refine(coarse, compass, tolerance=1e-3)
+    assert fine.success
+    assert fine.verification["max_state_error"] <= 1e-3
+    assert fine.cost == pytest.approx(0.87, abs=0.03)
+    assert fine.step_time == pytest.approx(2.64, abs=0.1)

@@ -135,3 +135,17 @@ def test_dask_executor_on_a_local_cluster(tmp_path):
     a = {round(e.summary["cost"], 6) for e in Library(tmp_path / "dask.sqlite").query()}
     b = {round(e.summary["cost"], 6) for e in Library(tmp_path / "serial.sqlite").query()}
     assert a == b and serial.n_success == 2
+
+
+def test_refined_sweep_keeps_its_points_and_meets_the_tolerance(tmp_path):
+    path = tmp_path / "refined.sqlite"
+    grid = Grid(step_length=(0.5,), cost=("effort",))
+    report = sweep(grid, path, executor="serial", starts=[(0.64, False)], refine_to=1e-3)
+    assert report.n_success == 1
+    (entry,) = Library(path).query()
+    assert entry.summary["max_state_error"] <= 1e-3
+    assert (
+        entry.spec.intervals > Grid().intervals if Grid().intervals else entry.spec.intervals > 10
+    )
+    again = sweep(grid, path, executor="serial", starts=[(0.64, False)], refine_to=1e-3)
+    assert again.n_skipped == 1 and len(Library(path)) == 1
