@@ -2,9 +2,9 @@
 
 For the compass at TL = 0.5 with the effort cost, per transcription at its default resolution:
 median solve time from the default guess (IPOPT only, and end to end with the guess), median
-warm-started solve from the neighbouring gait TL = 0.49, iterations, the verified state error, and
-the same for the five-link walker. Targets (issue 3): cold <= 0.2 s, warm <= 0.01 s, state error
-<= 1e-4 on this 2-core machine.
+warm-started solve from the neighbouring gait TL = 0.49, iterations, the verified state error
+(q and v) and position error (q, rad), and the same for the five-link walker. Targets (issue 3):
+cold <= 0.2 s, warm <= 0.01 s, state error <= 1e-4 rad, on this 2-core machine.
 
 Run: python bench/bench_solve.py [--repeats N]
 """
@@ -44,6 +44,7 @@ def measure(robot: str, scheme: str, step: float, repeats: int) -> dict:
         "warm_s": statistics.median(warm),
         "warm_iter": w.iterations,
         "state_error": first.verification["max_state_error"],
+        "position_error": first.verification["max_position_error"],
         "cost": first.cost,
         "T": first.step_time,
     }
@@ -57,7 +58,8 @@ def main() -> None:
     rows.append(measure("five_link", "lgr", 0.4, max(3, args.repeats // 2)))
     head = (
         f"{'robot':<10}{'scheme':<17}{'N':>4}{'vars':>6}{'build s':>9}{'cold s':>9}"
-        f"{'+guess s':>9}{'it':>4}{'warm s':>9}{'it':>4}{'state err':>11}{'cost':>9}{'T s':>7}"
+        f"{'+guess s':>9}{'it':>4}{'warm s':>9}{'it':>4}{'state err':>11}{'q err':>10}"
+        f"{'cost':>9}{'T s':>7}"
     )
     print(head)
     for r in rows:
@@ -65,6 +67,7 @@ def main() -> None:
             f"{r['robot']:<10}{r['scheme']:<17}{r['intervals']:>4}{r['variables']:>6}"
             f"{r['build_s']:>9.3f}{r['cold_s']:>9.4f}{r['cold_with_guess_s']:>9.4f}"
             f"{r['cold_iter']:>4}{r['warm_s']:>9.4f}{r['warm_iter']:>4}{r['state_error']:>11.2e}"
+            f"{r['position_error']:>10.2e}"
             f"{r['cost']:>9.3f}{r['T']:>7.3f}"
         )
 

@@ -3,12 +3,15 @@
 The pieces, in the order data flows through them:
 
 - :mod:`gaitopt.robot` — a URDF plus its walking description (feet, symmetry, actuation, bounds);
-- :mod:`gaitopt.dynamics` — Pinocchio's rigid-body algorithms as CasADi functions;
+- :mod:`gaitopt.dynamics` — Pinocchio's rigid-body algorithms as CasADi functions
+  (:mod:`gaitopt.codegen` compiles them to C on demand);
 - :mod:`gaitopt.transcription` — collocation schemes (trapezoidal, Hermite–Simpson, LGR);
-- :mod:`gaitopt.problem` — the periodic hybrid gait problem (phase, impact, periodicity, costs);
+- :mod:`gaitopt.problem` — the periodic hybrid gait problem (phase, impact, periodicity), with
+  :mod:`gaitopt.kinematics` (feet and hip), :mod:`gaitopt.costs` and :mod:`gaitopt.guess`;
 - :mod:`gaitopt.solver` — IPOPT on that problem, warm starts;
 - :mod:`gaitopt.gait` — the result and its file format; :mod:`gaitopt.verify` checks it;
-- :mod:`gaitopt.library` — stores of many gaits; ``viz`` (a sibling package) shows them.
+- :mod:`gaitopt.library` and :mod:`gaitopt.sweep` — many gaits, stored; :mod:`gaitopt.metrics`
+  describes them; ``viz`` (a sibling package) shows them.
 """
 
 from gaitopt.gait import Gait, GaitSpec

@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from gaitopt.costs import BUILTIN_COSTS, Kinematics, Point, as_point_function
+from gaitopt.costs import BUILTIN_COSTS, Point, as_point_function
+from gaitopt.kinematics import Kinematics
 from gaitopt.robot import Robot, load_robot
 from gaitopt.transcription import Transcription, make_transcription
 

@@ -261,7 +261,7 @@ def _stacked_simulator(robot, tr, samples: int, rtol: float, atol: float):
         return _SIMULATORS[key]
     import casadi as ca
 
-    from gaitopt.costs import Kinematics
+    from gaitopt.kinematics import Kinematics
 
     nq, nv, nu, N = robot.nq, robot.nv, robot.nu, tr.intervals
     kin, dyn, B = Kinematics(robot), robot.dynamics, ca.DM(robot.actuation)
