@@ -94,11 +94,15 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.step_time:
         bounds["step_time"] = tuple(args.step_time)
     # Validate the whole request before any work is done.
+    from gaitopt.sweep import position_overrides
+
     spec = solver.spec(
         args.step_length,
         args.cost,
         friction=args.friction,
         torque_limit=args.torque_limit,
+        velocity_limit=args.velocity_limit,
+        position_bounds=position_overrides(args.position_bound),
         **bounds,
     )
     gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess)
@@ -167,6 +171,14 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--friction", type=float, default=None)
     solve.add_argument("--torque-limit", type=float, default=None)
     solve.add_argument("--step-time", type=float, nargs=2, metavar=("MIN", "MAX"))
+    solve.add_argument("--velocity-limit", type=float, default=None, help="joint velocity limit")
+    solve.add_argument(
+        "--position-bound",
+        action="append",
+        default=[],
+        metavar="NAME=MIN,MAX",
+        help="override a coordinate's position bounds (repeat for several)",
+    )
     solve.add_argument("--step-time-guess", type=float, default=None)
     solve.add_argument(
         "--refine", type=float, default=None, metavar="TOL", help="refine the mesh to TOL"

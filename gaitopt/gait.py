@@ -40,6 +40,10 @@ class GaitSpec:
     step_time: tuple[float, float] = (0.2, 3.0)
     impact_validity: bool = False
     swing_clearance: bool = False
+    #: Joint velocity limit (rad/s or m/s) replacing the robot's default; None keeps it.
+    velocity_limit: float | None = None
+    #: Position bounds by coordinate name, replacing the robot's defaults for those coordinates.
+    position_bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def cost_name(self) -> str:
@@ -52,12 +56,14 @@ class GaitSpec:
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["step_time"] = list(self.step_time)
+        d["position_bounds"] = {k: list(v) for k, v in sorted(self.position_bounds.items())}
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> GaitSpec:
         d = dict(d)
         d["step_time"] = tuple(d["step_time"])
+        d["position_bounds"] = {k: tuple(v) for k, v in d.get("position_bounds", {}).items()}
         return cls(**d)
 
 

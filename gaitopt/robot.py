@@ -333,19 +333,22 @@ class Robot:
         return np.diag(sign)[perm]
 
     # --- bounds ------------------------------------------------------------------------------
-    def position_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+    def position_bounds(
+        self, overrides: dict[str, tuple[float, float]] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper position bounds: the description's, with ``overrides`` by name."""
         lo, hi = np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
-        for name, (a, b) in self.description.bounds.position.items():
+        for name, (a, b) in {**self.description.bounds.position, **(overrides or {})}.items():
             i = self.index(name)
             lo[i], hi[i] = a, b
         return lo, hi
 
-    def velocity_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+    def velocity_bounds(self, joint_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Symmetric velocity bounds; ``joint_limit`` replaces the joints' default limit."""
         b = self.description.bounds
+        joint = b.joint_velocity if joint_limit is None else joint_limit
         base = set(ROOT_JOINTS[self.description.root_joint])
-        limit = np.array(
-            [b.base_velocity if n in base else b.joint_velocity for n in self.coordinate_names]
-        )
+        limit = np.array([b.base_velocity if n in base else joint for n in self.coordinate_names])
         return -limit, limit
 
     # --- checks ------------------------------------------------------------------------------

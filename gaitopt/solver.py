@@ -23,6 +23,7 @@ from gaitopt.costs import cost_weights
 from gaitopt.gait import Gait, GaitSpec
 from gaitopt.guess import default_guess, resample_gait
 from gaitopt.problem import GaitProblem
+from gaitopt.robot import RobotError
 
 IPOPT_DEFAULTS: dict[str, Any] = {
     "ipopt.print_level": 0,
@@ -91,6 +92,8 @@ class GaitSolver:
         friction: float | None = None,
         torque_limit: float | None = None,
         step_time: tuple[float, float] | None = None,
+        velocity_limit: float | None = None,
+        position_bounds: dict[str, tuple[float, float]] | None = None,
     ) -> GaitSpec:
         """The full, validated description of one gait request (raises :class:`GaitError`)."""
         prob, robot = self.problem, self.problem.robot
@@ -107,6 +110,16 @@ class GaitSolver:
         step_time = tuple(float(t) for t in (step_time or bounds.step_time))
         if not 0.0 < step_time[0] <= step_time[1]:
             raise GaitError(f"step_time bounds must satisfy 0 < lower <= upper, got {step_time}")
+        position_bounds = {k: (float(a), float(b)) for k, (a, b) in (position_bounds or {}).items()}
+        for name, (a, b) in position_bounds.items():
+            try:
+                robot.index(name)
+            except RobotError as exc:
+                raise GaitError(str(exc)) from None
+            if not a <= b:
+                raise GaitError(f"position bounds of {name!r} must satisfy lower <= upper")
+        if velocity_limit is not None and not velocity_limit > 0:
+            raise GaitError(f"velocity_limit must be positive, got {velocity_limit}")
         tr = prob.transcription
         return GaitSpec(
             robot=robot.name,
@@ -121,6 +134,8 @@ class GaitSolver:
             step_time=step_time,
             impact_validity=prob.impact_validity,
             swing_clearance=prob.swing_clearance,
+            velocity_limit=None if velocity_limit is None else float(velocity_limit),
+            position_bounds=position_bounds,
         )
 
     def solve(
@@ -133,11 +148,19 @@ class GaitSolver:
         friction: float | None = None,
         torque_limit: float | None = None,
         step_time: tuple[float, float] | None = None,
+        velocity_limit: float | None = None,
+        position_bounds: dict[str, tuple[float, float]] | None = None,
         verify: bool = True,
     ) -> Gait:
         """One gait. An infeasible problem is a Gait with ``success = False``, not an exception."""
         spec = self.spec(
-            step_length, cost, friction=friction, torque_limit=torque_limit, step_time=step_time
+            step_length,
+            cost,
+            friction=friction,
+            torque_limit=torque_limit,
+            step_time=step_time,
+            velocity_limit=velocity_limit,
+            position_bounds=position_bounds,
         )
         return self.solve_spec(spec, guess=guess, step_time_guess=step_time_guess, verify=verify)
 
@@ -188,8 +211,8 @@ class GaitSolver:
         built, robot = self.built, self.problem.robot
         x = built.x
         lbx, ubx = np.full(x.size, -np.inf), np.full(x.size, np.inf)
-        q_lo, q_hi = robot.position_bounds()
-        v_lo, v_hi = robot.velocity_bounds()
+        q_lo, q_hi = robot.position_bounds(spec.position_bounds)
+        v_lo, v_hi = robot.velocity_bounds(spec.velocity_limit)
         P = built.n_points
         x.put(lbx, "T", spec.step_time[0])
         x.put(ubx, "T", spec.step_time[1])

@@ -42,7 +42,7 @@ from gaitopt.gait import Gait, GaitSpec
 STUDY_STEP_LENGTHS = tuple(np.round(np.arange(0.10, 0.9001, 0.01), 2))
 STUDY_COSTS = ("swing-angle", "swing-velocity", "constant", "effort")
 #: Solve-level parameters a grid may vary (besides robot parameters and the structural options).
-SOLVE_AXES = ("cost", "friction", "torque_limit", "step_time")
+SOLVE_AXES = ("cost", "friction", "torque_limit", "step_time", "velocity_limit", "position_bounds")
 STRUCTURE_AXES = ("scheme", "intervals", "degree", "impact_validity")
 
 
@@ -59,6 +59,9 @@ class Grid:
     friction: tuple[float | None, ...] = (None,)
     torque_limit: tuple[float | None, ...] = (None,)
     step_time: tuple[tuple[float, float] | None, ...] = (None,)
+    velocity_limit: tuple[float | None, ...] = (None,)
+    #: Position-bound overrides by coordinate name, e.g. ({"hip_b": (-1.0, 1.0)}, None).
+    position_bounds: tuple[dict[str, tuple[float, float]] | None, ...] = (None,)
     robot_parameters: dict[str, tuple[float, ...]] = field(default_factory=dict)
     scheme: str = "lgr"
     intervals: int | None = None
@@ -74,8 +77,13 @@ class Grid:
         variants = itertools.product(*(self.robot_parameters[n] for n in names))
         for values in variants:
             params = dict(zip(names, (float(v) for v in values), strict=True))
-            for cost, mu, torque, step_time in itertools.product(
-                self.cost, self.friction, self.torque_limit, self.step_time
+            for cost, mu, torque, step_time, velocity, positions in itertools.product(
+                self.cost,
+                self.friction,
+                self.torque_limit,
+                self.step_time,
+                self.velocity_limit,
+                self.position_bounds,
             ):
                 yield Line(
                     robot=self.robot,
@@ -86,6 +94,8 @@ class Grid:
                         "friction": mu,
                         "torque_limit": torque,
                         "step_time": step_time,
+                        "velocity_limit": velocity,
+                        "position_bounds": positions,
                     },
                     step_lengths=tuple(sorted(float(s) for s in self.step_length)),
                 )
@@ -475,8 +485,19 @@ def _floats(text: str) -> tuple[float, ...]:
 def _pair(text: str) -> tuple[float, float]:
     lo, sep, hi = text.partition(",")
     if not sep:
-        raise ValueError(f"--step-time expects MIN,MAX, got {text!r}")
+        raise ValueError(f"expected MIN,MAX, got {text!r}")
     return (float(lo), float(hi))
+
+
+def position_overrides(items: list[str]) -> dict[str, tuple[float, float]]:
+    """``["hip_b=-1,1", ...]`` as {name: (lo, hi)}."""
+    out = {}
+    for item in items:
+        name, sep, pair = item.partition("=")
+        if not sep:
+            raise ValueError(f"--position-bound expects NAME=MIN,MAX, got {item!r}")
+        out[name.strip()] = _pair(pair)
+    return out
 
 
 def grid_from_args(args) -> Grid:
@@ -491,6 +512,8 @@ def grid_from_args(args) -> Grid:
         friction=_floats(args.friction) if args.friction else (None,),
         torque_limit=_floats(args.torque_limit) if args.torque_limit else (None,),
         step_time=tuple(_pair(t) for t in args.step_time) if args.step_time else (None,),
+        velocity_limit=_floats(args.velocity_limit) if args.velocity_limit else (None,),
+        position_bounds=(position_overrides(args.position_bound) or None,),
         robot_parameters=robot_parameters,
         scheme=args.scheme,
         intervals=args.intervals,
@@ -584,6 +607,14 @@ def register_cli(sub) -> None:
     p.add_argument("--cost", default=",".join(STUDY_COSTS), help="comma-separated cost names")
     p.add_argument("--friction", default=None, help="values to sweep (range or list)")
     p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")
+    p.add_argument("--velocity-limit", default=None, help="joint velocity limits to sweep")
+    p.add_argument(
+        "--position-bound",
+        action="append",
+        default=[],
+        metavar="NAME=MIN,MAX",
+        help="override a coordinate's position bounds (repeat for several)",
+    )
     p.add_argument(
         "--step-time",
         action="append",

@@ -329,8 +329,8 @@ class _Violations:
         self._note("normal_force", max(0.0, -normal))
         self._note("friction", max(0.0, np.linalg.norm(tangential) - spec.friction * normal))
         self._note("torque", max(0.0, np.max(np.abs(u)) - spec.torque_limit))
-        q_lo, q_hi = robot.position_bounds()
-        v_lo, v_hi = robot.velocity_bounds()
+        q_lo, q_hi = robot.position_bounds(spec.position_bounds)
+        v_lo, v_hi = robot.velocity_bounds(spec.velocity_limit)
         self._note("position", max(0.0, np.max(q_lo - q), np.max(q - q_hi)))
         self._note("velocity", max(0.0, np.max(v_lo - v), np.max(v - v_hi)))
         if self.clearance_height is not None:

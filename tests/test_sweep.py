@@ -149,3 +149,21 @@ def test_refined_sweep_keeps_its_points_and_meets_the_tolerance(tmp_path):
     )
     again = sweep(grid, path, executor="serial", starts=[(0.64, False)], refine_to=1e-3)
     assert again.n_skipped == 1 and len(Library(path)) == 1
+
+
+def test_bounds_are_grid_axes(tmp_path):
+    """Velocity limits and position bounds sweep like any other parameter, and bind."""
+    grid = Grid(
+        step_length=(0.4,),
+        cost=("effort",),
+        velocity_limit=(None, 2.0),
+        position_bounds=(None, {"hip_b": (-0.25, 0.25)}),
+    )
+    report = sweep(grid, tmp_path / "bounds.sqlite", executor="serial", starts=[(0.64, False)])
+    assert report.n_total == 4
+    for entry in Library(tmp_path / "bounds.sqlite").query(success=True):
+        g = entry.gait()
+        if entry.spec.velocity_limit:
+            assert abs(g.v[:, g.coordinate_names.index("hip_b")]).max() <= 2.0 + 1e-7
+        if entry.spec.position_bounds:
+            assert abs(g.coordinate("hip_b")).max() <= 0.25 + 1e-7
