@@ -332,9 +332,13 @@ def sweep(
     from gaitopt.library import Library
 
     start = time.perf_counter()
+    lines = list(grid.lines())
+    for line in lines:  # every request is checked before a file is touched or a solve is run
+        for step_length in line.step_lengths:
+            _spec_of(line, step_length)
     store = Library(library, create=True)
     starts = starts or default_starts(grid)
-    todo = [line for line in grid.lines() if not _line_done(store, line)]
+    todo = [line for line in lines if not _line_done(store, line)]
     skipped = len(grid) - len(todo) * len(grid.step_length)
     parts = [part for line in todo for part in _segments(line, segment)]
     pool = make_executor(executor, workers, scheduler)

@@ -167,3 +167,14 @@ def test_bounds_are_grid_axes(tmp_path):
             assert abs(g.v[:, g.coordinate_names.index("hip_b")]).max() <= 2.0 + 1e-7
         if entry.spec.position_bounds:
             assert abs(g.coordinate("hip_b")).max() <= 0.25 + 1e-7
+
+
+def test_a_bad_grid_fails_before_anything_is_written(tmp_path):
+    from gaitopt.solver import GaitError
+
+    path = tmp_path / "never.sqlite"
+    with pytest.raises(GaitError, match="unknown cost"):
+        sweep(Grid(step_length=(0.3,), cost=("fast",)), path, executor="serial")
+    with pytest.raises(GaitError, match="reach"):
+        sweep(Grid(step_length=(0.3, 2.5), cost=("effort",)), path, executor="serial")
+    assert not path.exists()
