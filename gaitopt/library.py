@@ -194,10 +194,24 @@ class Library:
         except sqlite3.Error as exc:
             raise LibraryError(f"cannot open gait library {self.path}: {exc}") from exc
         try:
-            self._prepare(create)
+            self._prepare_waiting(create, timeout)
         except BaseException:
             self.close()
             raise
+
+    def _prepare_waiting(self, create: bool, timeout: float) -> None:
+        """:meth:`_prepare`, retried while another process holds the file (switching a new file
+        to WAL fails with "database is locked" at once instead of waiting for the busy timeout)."""
+        deadline = time.monotonic() + timeout
+        delay = 0.01
+        while True:
+            try:
+                return self._prepare(create)
+            except sqlite3.OperationalError as exc:
+                if "locked" not in str(exc) or time.monotonic() + delay > deadline:
+                    raise LibraryError(f"cannot open gait library {self.path}: {exc}") from exc
+                time.sleep(delay)
+                delay = min(2 * delay, 0.5)
 
     # --- opening -----------------------------------------------------------------------------
     def _prepare(self, create: bool) -> None:

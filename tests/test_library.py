@@ -352,3 +352,23 @@ def test_unopenable_path(tmp_path):
         Library(tmp_path / "no" / "such" / "dir" / "lib.db", create=True)
     with pytest.raises(LibraryError, match="is a directory"):
         Library(tmp_path, create=True)
+
+
+def _open_new(path: str) -> str:
+    try:
+        with Library(path, create=True) as lib:
+            return f"ok {len(lib)}"
+    except Exception as exc:  # reported, not raised: the test counts them
+        return repr(exc)
+
+
+def test_processes_creating_one_new_library_at_once(tmp_path):
+    """Switching a brand-new file to WAL fails at once, without waiting, while another process
+    holds it; opening must wait and retry instead (this raced before the fix, ~1 in 3 trials)."""
+    import multiprocessing
+
+    results = []
+    with multiprocessing.get_context("spawn").Pool(4) as pool:
+        for trial in range(16):
+            results += pool.map(_open_new, [str(tmp_path / f"new{trial}.db")] * 4)
+    assert results == ["ok 0"] * 64
