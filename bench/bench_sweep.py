@@ -25,8 +25,9 @@ def one_pass(grid: Grid, workers: int) -> float:
     try:
         # the sweep's own unit of work: segments of ~20 step lengths, each a continuation path
         lines = [part for line in grid.lines() for part in _segments(line, 20)]
-        # warm the workers' problem caches so the figure is the pass, not the build
-        list(pool.as_completed([pool.submit(run_pass, lines[0], 0.64, False)]))
+        # warm every worker's problem cache so the figure is the pass, not the build
+        warmup = [pool.submit(run_pass, lines[i % len(lines)], 0.64, False) for i in range(workers)]
+        list(pool.as_completed(warmup))
         start = time.perf_counter()
         futures = [pool.submit(run_pass, line, 0.64, False) for line in lines]
         results = [f.result() for f in pool.as_completed(futures)]

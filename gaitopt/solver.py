@@ -38,7 +38,7 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 }
 WARM_START = {
     "ipopt.warm_start_init_point": "yes",
-    "ipopt.mu_init": 1e-6,
+    "ipopt.mu_init": 1e-5,  # measured: fewest iterations over the study grid (1e-6: +18%)
     "ipopt.warm_start_bound_push": 1e-9,
     "ipopt.warm_start_bound_frac": 1e-9,
     "ipopt.warm_start_slack_bound_push": 1e-9,
