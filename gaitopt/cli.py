@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
-from gaitopt.gait import Gait
+from gaitopt.gait import Gait, jsonable
 from gaitopt.robot import RobotError, load_robot
 from gaitopt.transcription import SCHEMES
 
@@ -112,7 +111,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         gait.save(args.out)
     _views(gait, robot, args)
     if args.json:
-        print(json.dumps(_json_safe(gait.summary())))
+        print(json.dumps(jsonable(gait.summary(), nonfinite=str)))  # strict JSON: no inf
     else:
         print_summary(gait)
         if args.out:
@@ -129,13 +128,6 @@ def _views(gait: Gait, robot, args: argparse.Namespace) -> None:
         viz.export_html(gait, robot, args.html)
     if args.png:
         viz.snapshot_figure(gait, robot, path=args.png)
-
-
-def _json_safe(d: dict) -> dict:
-    """JSON has no inf/nan: report them as strings rather than emit invalid JSON."""
-    return {
-        k: (str(v) if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()
-    }
 
 
 def cmd_show(args: argparse.Namespace) -> int:

@@ -13,7 +13,9 @@ the robot's coordinate names. ``FORMAT`` names the version; loading checks it.
 from __future__ import annotations
 
 import json
+import math
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -150,8 +152,8 @@ class Gait:
             "iterations": int(self.iterations),
             "solve_seconds": float(self.solve_seconds),
             "coordinate_names": list(self.coordinate_names),
-            "verification": _jsonable(self.verification),
-            "solver_stats": _jsonable(self.solver_stats),
+            "verification": jsonable(self.verification),
+            "solver_stats": jsonable(self.solver_stats),
         }
         arrays = {name: np.asarray(getattr(self, name)) for name in ARRAYS}
         tmp = path.with_name(path.name + ".tmp")
@@ -188,14 +190,21 @@ class Gait:
         )
 
 
-def _jsonable(value: Any) -> Any:
-    """numpy scalars and arrays inside dicts/lists, as plain JSON values."""
+def jsonable(value: Any, nonfinite: Callable[[float], Any] | None = None) -> Any:
+    """numpy scalars and arrays inside dicts/lists, as plain JSON values.
+
+    Strict JSON has no NaN or infinity: ``nonfinite`` maps them (e.g. ``lambda x: None`` for a web
+    client, ``str`` for a command line's output); by default they are kept, which Python's own
+    ``json`` reads back.
+    """
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v, nonfinite) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v, nonfinite) for v in value]
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return jsonable(value.tolist(), nonfinite)
     if isinstance(value, np.generic):
-        return value.item()
+        value = value.item()
+    if nonfinite is not None and isinstance(value, float) and not math.isfinite(value):
+        return nonfinite(value)
     return value

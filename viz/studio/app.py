@@ -32,10 +32,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from gaitopt.costs import BUILTIN_COSTS
 from gaitopt.gait import Gait
+from gaitopt.gait import jsonable as gait_jsonable
 from gaitopt.problem import DEFAULT_INTERVALS
 from gaitopt.robot import Robot, load_robot, shipped_robots
 from gaitopt.transcription import SCHEMES
@@ -65,18 +64,8 @@ class ApiError(Exception):
 
 # --- JSON ------------------------------------------------------------------------------------
 def jsonable(value: Any) -> Any:
-    """Plain JSON values: numpy to lists/scalars, NaN and ±inf to None (JSON has neither)."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+    """Plain JSON values for the browser: numpy to lists/scalars, NaN and ±inf to None."""
+    return gait_jsonable(value, nonfinite=lambda _: None)
 
 
 def _choices(values) -> str:
