@@ -64,6 +64,12 @@ def leg_length(robot) -> float:
     return length
 
 
+def pendulum_step_time(robot) -> float:
+    """About the swing period of the legs as pendulums, 2 sqrt(L / g): a fast step's time."""
+    g = float(np.linalg.norm(robot.model.gravity.linear))
+    return 2.0 * np.sqrt(leg_length(robot) / g)
+
+
 class GaitSolver:
     """Solves a :class:`GaitProblem` again and again with different numbers."""
 
@@ -203,9 +209,8 @@ class GaitSolver:
         return gait
 
     def default_step_time(self) -> float:
-        """About the swing period of the legs as pendulums: 2 sqrt(L / g)."""
-        g = float(np.linalg.norm(self.problem.robot.model.gravity.linear))
-        return 2.0 * np.sqrt(leg_length(self.problem.robot) / g)
+        """The step-time guess when none is given: :func:`pendulum_step_time`."""
+        return pendulum_step_time(self.problem.robot)
 
     def _bounds(self, spec: GaitSpec) -> tuple[np.ndarray, np.ndarray]:
         built, robot = self.built, self.problem.robot

@@ -302,11 +302,10 @@ def default_starts(grid: Grid) -> list[tuple[float, bool]]:
     length, and a slow one (near the upper step-time bound) descending — both guesses, both
     directions, at half the cost of every combination (pass ``starts`` for more)."""
     from gaitopt.robot import load_robot
-    from gaitopt.solver import leg_length
+    from gaitopt.solver import pendulum_step_time
 
     robot = load_robot(grid.robot)
-    g = float(np.linalg.norm(robot.model.gravity.linear))
-    fast = 2.0 * np.sqrt(leg_length(robot) / g)
+    fast = pendulum_step_time(robot)
     slow = 0.97 * robot.description.bounds.step_time[1]
     return [(round(float(fast), 3), False), (round(float(slow), 3), True)]
 

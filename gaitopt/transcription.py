@@ -167,9 +167,8 @@ class Radau(Transcription):
         roots = np.array(ca.collocation_points(self.degree, "radau"))
         self.tau = np.concatenate([[0.0], roots])
         # Derivative of the interpolating polynomial through all d+1 points, at the d roots.
-        self.A = np.array(
-            [[_lagrange_derivative(self.tau, r, t) for r in range(len(self.tau))] for t in roots]
-        )
+        derivatives = [_basis(self.tau, r).deriv() for r in range(len(self.tau))]
+        self.A = np.array([[float(d(t)) for d in derivatives] for t in roots])
         self.B = np.hstack([np.zeros((self.degree, 1)), np.eye(self.degree)])
         self.control_nodes = np.arange(1, self.degree + 1)
         # Radau quadrature: integrate the polynomial through the d roots (exact to degree 2d−2).
@@ -179,26 +178,19 @@ class Radau(Transcription):
         return f"Radau(intervals={self.intervals}, degree={self.degree})"
 
 
-def _lagrange_derivative(nodes: Sequence[float], j: int, t: float) -> float:
-    """d/dt of the j-th Lagrange basis polynomial on ``nodes``, at t."""
+def _basis(nodes: Sequence[float], j: int) -> np.poly1d:
+    """The j-th Lagrange basis polynomial on ``nodes`` (1 at node j, 0 at the others)."""
     poly = np.poly1d([1.0])
     for m, xm in enumerate(nodes):
         if m != j:
             poly *= np.poly1d([1.0, -xm]) / (nodes[j] - xm)
-    return float(poly.deriv()(t))
+    return poly
 
 
 def _integrals(nodes: np.ndarray) -> np.ndarray:
     """∫_0^1 of each Lagrange basis polynomial on ``nodes``."""
-    out = []
-    for j, xj in enumerate(nodes):
-        poly = np.poly1d([1.0])
-        for m, xm in enumerate(nodes):
-            if m != j:
-                poly *= np.poly1d([1.0, -xm]) / (xj - xm)
-        antiderivative = poly.integ()
-        out.append(antiderivative(1.0) - antiderivative(0.0))
-    return np.array(out)
+    antiderivatives = [_basis(nodes, j).integ() for j in range(len(nodes))]
+    return np.array([F(1.0) - F(0.0) for F in antiderivatives])
 
 
 SCHEMES = {"trapezoidal": Trapezoidal, "hermite-simpson": HermiteSimpson, "lgr": Radau}

@@ -186,6 +186,12 @@ def _point_samples(tr, samples: int) -> list[int]:
     return [int(np.argmin(np.abs(grid - t))) for t in tr.tau]
 
 
+def _control(gait, tr, k: int) -> _Polynomial:
+    """Interval k's control polynomial, through its control nodes."""
+    nodes = tr.nodes_of(k, control=True)
+    return _Polynomial(gait.times[nodes], gait.u[nodes])
+
+
 def _state(gait, j: int) -> np.ndarray:
     return np.concatenate([gait.q[j], gait.v[j]])
 
@@ -198,8 +204,7 @@ def _simulate_pinocchio(gait, robot, tr, contact, rtol, atol, samples):
     times, states, controls = [], [], []
     for k in range(tr.intervals):
         s = tr.interval_slice(k)
-        c = tr.nodes_of(k, control=True)
-        control = _Polynomial(gait.times[c], gait.u[c])
+        control = _control(gait, tr, k)
 
         def rhs(t, x, control=control):
             a, _ = contact.forward(x[:nq], x[nq:], control(t), stance)
@@ -239,15 +244,8 @@ def _simulate_casadi(gait, robot, tr, contact, rtol, atol, samples):
     xf = np.array(out["xf"]).reshape(nx, N, len(local) - 1, order="F")  # (nx, N, G-1)
     states = np.concatenate([X0.T[:, None, :], xf.transpose(1, 2, 0)], axis=1)
     times = gait.times[[tr.interval_slice(k).start for k in range(N)]][:, None] + h * local
-    controls = np.array(
-        [
-            [
-                _Polynomial(gait.times[tr.nodes_of(k, True)], gait.u[tr.nodes_of(k, True)])(t)
-                for t in times[k]
-            ]
-            for k in range(N)
-        ]
-    )
+    polynomials = [_control(gait, tr, k) for k in range(N)]
+    controls = np.array([[polynomials[k](t) for t in times[k]] for k in range(N)])
     return times, states, controls
 
 
