@@ -70,7 +70,5 @@ def label(name: str) -> Label:
     """The catalogue's label ``name`` (case-insensitive); a clear error naming the choices."""
     key = str(name).strip().lower()
     if key not in CATALOGUE:
-        raise KeyError(
-            f"unknown style label {name!r}; choose one of {', '.join(CATALOGUE)}"
-        ) from None
+        raise ValueError(f"unknown style label {name!r}; choose one of {', '.join(CATALOGUE)}")
     return CATALOGUE[key]
