@@ -111,6 +111,17 @@ class Gait:
     def impact_valid(self) -> bool | None:
         return self.verification.get("impact_valid")
 
+    @property
+    def verified(self) -> bool | None:
+        """Whether the gait met the verification tolerance it was asked to meet (see
+        :class:`gaitopt.verify.Tolerance`); None for a gait never held to one (e.g. older files)."""
+        return self.verification.get("verified")
+
+    @property
+    def tolerance(self) -> float | None:
+        """The state-error tolerance the gait was held to, or None."""
+        return (self.verification.get("tolerance") or {}).get("state")
+
     def summary(self) -> dict[str, Any]:
         """The scalar results, as plain JSON-able values."""
         ver = self.verification
@@ -131,6 +142,9 @@ class Gait:
             "periodicity_error": ver.get("periodicity_error"),
             "max_violation": ver.get("max_violation"),
             "impact_valid": ver.get("impact_valid"),
+            "verified": self.verified,
+            "tolerance": self.tolerance,
+            "verified_reasons": ver.get("verified_reasons"),
         }
 
     def coordinate(self, name: str) -> np.ndarray:

@@ -83,6 +83,8 @@ RESULT_COLUMNS = {
     "periodicity_error": "REAL",
     "max_violation": "REAL",
     "impact_valid": "INTEGER",
+    "verified": "INTEGER",
+    "tolerance": "REAL",
     "added": "REAL",
 }
 METRIC_COLUMNS = {name: "REAL" for name in METRICS}
@@ -91,7 +93,7 @@ SCALAR_COLUMNS = {**KEY_COLUMNS, **SPEC_COLUMNS, **RESULT_COLUMNS, **METRIC_COLU
 #: Friendlier filter names: ``cost="effort"`` means the cost's name, not its value.
 ALIASES = {"cost": "cost_name"}
 _JSON_COLUMNS = ("robot_parameters", "cost_weights")
-_BOOL_COLUMNS = ("success", "impact_validity", "swing_clearance", "impact_valid")
+_BOOL_COLUMNS = ("success", "impact_validity", "swing_clearance", "impact_valid", "verified")
 _ENTRY_COLUMNS = ("id", "point", "branch", "spec", "summary", *METRICS)
 
 
@@ -455,11 +457,19 @@ class Library:
             raise KeyError(f"no gait with id {id} in {self.path}")
         return found[0]
 
-    def lowest(self, point: GaitSpec | str, successful: bool = True) -> LibraryEntry | None:
-        """The branch of ``point`` with the lowest objective (among successful ones by default)."""
+    def lowest(
+        self, point: GaitSpec | str, successful: bool = True, verified: bool = True
+    ) -> LibraryEntry | None:
+        """The branch of ``point`` with the lowest objective, among its verified branches by
+        default (``verified=False``: among every successful one; ``successful=False`` too: any).
+
+        Why verified by default: an unverified optimum is often a coarse mesh's artifact, far
+        below the true optimum."""
         filters: dict[str, Any] = {"point": point_key(point)}
         if successful:
             filters["success"] = True
+        if successful and verified:
+            filters["verified"] = True
         found = self.query(order_by="objective", limit=1, **filters)
         return found[0] if found else None
 
@@ -534,7 +544,14 @@ class Library:
         return [] if rows == ["ok"] else rows
 
 
-_SUMMARY_RESULTS = ("max_state_error", "periodicity_error", "max_violation", "impact_valid")
+_SUMMARY_RESULTS = (
+    "max_state_error",
+    "periodicity_error",
+    "max_violation",
+    "impact_valid",
+    "verified",
+    "tolerance",
+)
 
 
 def _check_file(path: Path, create: bool) -> None:

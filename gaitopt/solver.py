@@ -24,6 +24,7 @@ from gaitopt.gait import Gait, GaitSpec
 from gaitopt.guess import default_guess, resample_gait
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import RobotError
+from gaitopt.verify import DEFAULT_TOLERANCE, Tolerance
 
 IPOPT_DEFAULTS: dict[str, Any] = {
     "ipopt.print_level": 0,
@@ -178,7 +179,10 @@ class GaitSolver:
         step_time_guess: float | None = None,
         verify: bool = True,
         engine: str = "pinocchio",
+        tolerance: Tolerance = DEFAULT_TOLERANCE,
     ) -> Gait:
+        """Solve one gait posed by ``spec`` on this solver's mesh; with ``verify``, verify it and
+        mark it verified (or not, with reasons) against ``tolerance``."""
         built = self.built
         lbx, ubx = self._bounds(spec)
         p = np.zeros(built.p.size)
@@ -201,11 +205,18 @@ class GaitSolver:
         seconds = time.perf_counter() - start
         gait = self._gait(spec, sol, args["p"], solver.stats(), seconds)
         if verify:
-            from gaitopt.verify import verify_gait
+            self.verify(gait, engine, tolerance)
+        return gait
 
-            gait.verification = verify_gait(
-                gait, self.problem.robot, self.problem.clearance_height, engine=engine
-            )
+    def verify(self, gait: Gait, engine: str = "pinocchio", tolerance=DEFAULT_TOLERANCE) -> Gait:
+        """Verify ``gait`` (see :func:`gaitopt.verify.verify_gait`) and mark it against
+        ``tolerance``; returns the gait, its ``verification`` replaced."""
+        from gaitopt.verify import mark, verify_gait
+
+        robot = self.problem.robot
+        report = verify_gait(gait, robot, self.problem.clearance_height, engine=engine)
+        mark(report, gait.spec, robot, tolerance, gait.success)
+        gait.verification = report
         return gait
 
     def default_step_time(self) -> float:

@@ -177,14 +177,11 @@ def retry_point(line: Line, spec: GaitSpec, neighbours: list[Gait]) -> Gait:
 def verify_many(line: Line, gaits: list[Gait], refine_to: float | None = None) -> list[Gait]:
     """Verify each gait; with ``refine_to``, refine the mesh of those whose error is larger."""
     from gaitopt.solver import refine
-    from gaitopt.verify import verify_gait
 
     solver = _solver(line)
     out = []
     for gait in gaits:
-        gait.verification = verify_gait(
-            gait, solver.problem.robot, solver.problem.clearance_height, engine="casadi"
-        )
+        solver.verify(gait, engine="casadi")
         if refine_to is not None:
             gait = _strip(
                 refine(

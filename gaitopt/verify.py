@@ -16,6 +16,8 @@ optimizer used) and an adaptive integrator at tight tolerances:
 
 from __future__ import annotations
 
+import math
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -25,6 +27,91 @@ from scipy.integrate import solve_ivp
 from gaitopt.transcription import make_transcription
 
 TOLERANCE = 1e-7  # what counts as a violation, in the constraint's own units
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """What a gait must meet to count as *verified*: a true periodic motion of the robot.
+
+    Why these numbers: ``state`` bounds the forward-simulated minus optimized state (q and v) at
+    every point of every interval; ``periodicity`` the impact-and-relabel map of the simulated
+    pre-impact state against the initial state. Path constraints are held between the points with
+    margins relative to their scale: ``torque`` × the torque limit, ``force`` × the robot's weight
+    (normal force and friction), and bounds on q and v within the state tolerance.
+    """
+
+    state: float = 1e-3
+    periodicity: float = 1e-4
+    torque: float = 0.01
+    force: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"tolerance {name} must be a finite number > 0, got {value!r}")
+
+    @classmethod
+    def at(cls, state: float) -> Tolerance:
+        """The default margins with a state tolerance ``state`` (periodicity ten times tighter)."""
+        return cls(state=float(state), periodicity=float(state) / 10.0)
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+DEFAULT_TOLERANCE = Tolerance()
+
+
+def assess(
+    report: dict[str, Any], spec, robot, tolerance: Tolerance = DEFAULT_TOLERANCE
+) -> list[str]:
+    """Why a verification ``report`` misses ``tolerance`` (an empty list: it meets it).
+
+    Each reason names the quantity, its value and its bound, so a user sees what to change."""
+    reasons = []
+    if "failure" in report:
+        return [str(report["failure"])]
+    weight = robot_weight(robot)
+    checks = [
+        ("state error", report.get("max_state_error", math.inf), tolerance.state),
+        ("periodicity error", report.get("periodicity_error", math.inf), tolerance.periodicity),
+    ]
+    violations = report.get("violations", {})
+    margins = {
+        "torque": tolerance.torque * spec.torque_limit,
+        "normal_force": tolerance.force * weight,
+        "friction": tolerance.force * weight,
+        "position": tolerance.state,
+        "velocity": tolerance.state,
+        "clearance": tolerance.state,
+    }
+    for name, amount in violations.items():
+        checks.append((f"{name.replace('_', ' ')} violation", amount, margins.get(name, 0.0)))
+    for name, value, bound in checks:
+        if not (value is not None and value <= bound):
+            reasons.append(f"{name} {_show(value)} > {bound:.3g}")
+    if spec.impact_validity and not report.get("impact_valid", False):
+        reasons.append("impact not valid (normal impulse < 0 or trailing foot does not lift off)")
+    return reasons
+
+
+def robot_weight(robot) -> float:
+    """m g of the whole robot (N): the scale of its contact forces."""
+    gravity = float(np.linalg.norm(robot.model.gravity.linear))
+    return gravity * sum(inertia.mass for inertia in robot.model.inertias)
+
+
+def _show(value) -> str:
+    return "missing" if value is None else f"{value:.3g}"
+
+
+def mark(report: dict[str, Any], spec, robot, tolerance: Tolerance, success: bool) -> None:
+    """Record in ``report`` the tolerance asked, whether the gait met it, and if not why."""
+    reasons = [] if success else ["the solver did not converge"]
+    reasons += assess(report, spec, robot, tolerance)
+    report["tolerance"] = tolerance.to_dict()
+    report["verified"] = not reasons
+    report["verified_reasons"] = reasons
 
 
 class ContactModel:

@@ -125,13 +125,18 @@ def test_unknown_filter_lists_valid_ones(lib):
         lib.query(step_length=(0.1, 0.2, 0.3))
 
 
-def test_lowest_is_the_cheapest_successful_branch(lib, compass):
-    for branch, (cost, ok) in enumerate([(3.0, True), (1.0, True), (0.5, False), (2.0, True)]):
-        lib.add(compass_gait(objective=cost, success=ok), compass, branch=branch)
+def test_lowest_is_the_cheapest_verified_branch(lib, compass):
+    branches = [(3.0, True, True), (1.0, True, True), (0.5, False, False), (0.8, True, False)]
+    for branch, (cost, ok, verified) in enumerate(branches):
+        gait = compass_gait(objective=cost, success=ok)
+        gait.verification = {"verified": verified}
+        lib.add(gait, compass, branch=branch)
     point = compass_gait().spec
     assert lib.lowest(point).cost == 1.0 and lib.lowest(point).branch == 1
+    assert lib.lowest(point, verified=False).cost == 0.8  # successful, not verified
     assert lib.lowest(point, successful=False).cost == 0.5
     assert lib.lowest(GaitSpec(robot="compass", step_length=0.9)) is None
+    assert [e.branch for e in lib.query(verified=True)] == [0, 1]
 
 
 def test_reopen_keeps_everything(tmp_path, compass):
