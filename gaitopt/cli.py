@@ -18,8 +18,6 @@ from gaitopt.robot import RobotError, load_robot
 from gaitopt.transcription import SCHEMES
 
 EXIT_FAILED, EXIT_USAGE = 1, 2
-#: A verified state error above this earns a hint to refine the mesh.
-COARSE = 1e-2
 
 
 def _parameters(items: list[str]) -> dict[str, float]:
@@ -51,6 +49,24 @@ def _add_problem_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_verification_arguments(p: argparse.ArgumentParser) -> None:
+    """--tolerance and --no-refine, the same for every command that solves."""
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=1e-3,
+        metavar="TOL",
+        help="verified max state error (q and v) a gait must meet; meshes are refined until it "
+        "does (periodicity TOL/10, path constraints within 1%% of their scale). Default 1e-3",
+    )
+    p.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="solve on the given mesh only (fast); the gait is still verified, and is stored "
+        "as not verified unless that mesh happens to meet the tolerance",
+    )
+
+
 def _fmt(value) -> str:
     if isinstance(value, float):
         return f"{value:.6g}"
@@ -63,7 +79,8 @@ def print_summary(gait: Gait) -> None:
     print(f"  success           {s['success']}  ({s['status']}, {s['iterations']} iterations)")
     for key in ("cost", "step_time", "speed", "solve_seconds"):
         print(f"  {key:<17} {_fmt(s[key])}")
-    print("  verification")
+    print(f"  verified          {_verdict(gait)}")
+    print(f"  mesh              {s['intervals']} intervals of degree {s['degree']}{_smoothed(s)}")
     for key in (
         "max_state_error",
         "max_position_error",
@@ -72,18 +89,30 @@ def print_summary(gait: Gait) -> None:
         "impact_valid",
     ):
         print(f"    {key:<18} {_fmt(s[key])}")
-    error = s["max_state_error"]
-    if error is not None and error > COARSE:
-        print(
-            f"  note: the mesh is coarse for this gait (state error {error:.1e}); "
-            "re-solve with --refine 1e-4 (slow steps need far finer meshes than fast ones)"
-        )
+    for reason in s.get("verified_reasons") or []:
+        print(f"    not met: {reason}")
+
+
+def _verdict(gait: Gait) -> str:
+    if gait.verified is None:
+        return "not verified at a tolerance"
+    tolerance = f"at state tolerance {gait.tolerance:g}"
+    if gait.verified:
+        return f"yes, {tolerance}"
+    stopped = (gait.verification.get("refinement") or {}).get("stopped")
+    return f"NO, {tolerance}" + (f" (refinement stopped: {stopped})" if stopped else "")
+
+
+def _smoothed(summary: dict) -> str:
+    weight = summary.get("smoothing")
+    return f", control smoothing {weight:g}" if weight else ""
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.problem import GaitProblem
-    from gaitopt.solver import GaitSolver, refine
+    from gaitopt.solver import GaitSolver, as_tolerance
 
+    tolerance = as_tolerance(args.tolerance)
     robot = load_robot(args.robot, **_parameters(args.param))
     problem = GaitProblem(
         robot, args.scheme, args.intervals, args.degree, impact_validity=args.impact_validity
@@ -104,9 +133,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
         position_bounds=position_overrides(args.position_bound),
         **bounds,
     )
-    gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess)
-    if args.refine:
-        gait = refine(gait, robot, tolerance=args.refine)
+    gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess, tolerance=tolerance)
+    if gait.success and not args.no_refine:
+        gait = solver.refine(gait, tolerance)
     if args.out:
         gait.save(args.out)
     _views(gait, robot, args)
@@ -116,7 +145,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print_summary(gait)
         if args.out:
             print(f"  saved             {args.out}")
-    return 0 if gait.success else EXIT_FAILED
+    ok = gait.success and (args.no_refine or gait.verified)
+    return 0 if ok else EXIT_FAILED
 
 
 def _views(gait: Gait, robot, args: argparse.Namespace) -> None:
@@ -172,9 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a coordinate's position bounds (repeat for several)",
     )
     solve.add_argument("--step-time-guess", type=float, default=None)
-    solve.add_argument(
-        "--refine", type=float, default=None, metavar="TOL", help="refine the mesh to TOL"
-    )
+    add_verification_arguments(solve)
     solve.add_argument("--out", type=Path, help="save the gait (.npz)")
     solve.add_argument("--html", type=Path, help="write a self-contained animation (HTML)")
     solve.add_argument("--png", type=Path, help="write the snapshot figure (PNG or SVG)")

@@ -118,6 +118,14 @@ class Gait:
         return self.verification.get("verified")
 
     @property
+    def mesh(self) -> np.ndarray:
+        """The interval fractions of the mesh the gait was solved on (they sum to 1)."""
+        from gaitopt.transcription import make_transcription
+
+        spec = self.spec
+        return make_transcription(spec.scheme, spec.intervals, spec.degree or 4).mesh_of(self.times)
+
+    @property
     def tolerance(self) -> float | None:
         """The state-error tolerance the gait was held to, or None."""
         return (self.verification.get("tolerance") or {}).get("state")
@@ -145,6 +153,10 @@ class Gait:
             "verified": self.verified,
             "tolerance": self.tolerance,
             "verified_reasons": ver.get("verified_reasons"),
+            "intervals": int(self.spec.intervals),
+            "degree": int(self.spec.degree),
+            "smoothing": (ver.get("refinement") or {}).get("smoothing"),
+            "dropped_branches": ver.get("dropped_branches"),
         }
 
     def coordinate(self, name: str) -> np.ndarray:

@@ -41,8 +41,11 @@ def _ik(built: BuiltProblem, swing_target: np.ndarray, q_ref: np.ndarray) -> np.
     return np.array(sol["x"]).ravel()
 
 
-def default_guess(built: BuiltProblem, step_length: float, step_time: float) -> np.ndarray:
-    """A flat decision vector for ``built``: three IK poses joined linearly over ``step_time``."""
+def default_guess(
+    built: BuiltProblem, step_length: float, step_time: float, mesh: np.ndarray | None = None
+) -> np.ndarray:
+    """A flat decision vector for ``built`` on ``mesh`` (uniform if None): three IK poses joined
+    linearly over ``step_time``."""
     prob, robot = built.problem, built.problem.robot
     q_ref = nominal_pose(robot)
     # Stand on the stance foot first so the reference has the hip above it.
@@ -53,7 +56,7 @@ def default_guess(built: BuiltProblem, step_length: float, step_time: float) -> 
         _ik(built, np.array([0.0, 0.0, lift]), q_ref),
         _ik(built, np.array([step_length, 0.0, 0.0]), q_ref),
     ]
-    tau = built.tau
+    tau = built.points(mesh)
     Q = np.array([np.interp(tau, [0.0, 0.5, 1.0], [p[i] for p in poses]) for i in range(robot.nq)])
     V = np.gradient(Q, tau * step_time, axis=1)
     w = np.zeros(built.x.size)
@@ -72,8 +75,11 @@ def default_guess(built: BuiltProblem, step_length: float, step_time: float) -> 
     return w
 
 
-def resample_gait(built: BuiltProblem, gait, step_time: float | None = None) -> np.ndarray:
-    """A flat decision vector for ``built`` from an earlier gait (any scheme or resolution).
+def resample_gait(
+    built: BuiltProblem, gait, step_time: float | None = None, mesh: np.ndarray | None = None
+) -> np.ndarray:
+    """A flat decision vector for ``built`` on ``mesh`` from an earlier gait (any scheme,
+    resolution or mesh).
 
     Why resample by normalized time: a neighbour's step time differs, but the shape of its motion is
     the best guess we have; the scheme's own interpolant is used between the old points.
@@ -83,7 +89,7 @@ def resample_gait(built: BuiltProblem, gait, step_time: float | None = None) -> 
     spec = gait.spec
     old = make_transcription(spec.scheme, spec.intervals, spec.degree or 4)
     T = float(step_time or gait.step_time)
-    t_new = built.tau * gait.step_time
+    t_new = built.points(mesh) * gait.step_time
     x = built.x
     w = np.zeros(x.size)
     x.put(w, "T", T)
@@ -93,3 +99,90 @@ def resample_gait(built: BuiltProblem, gait, step_time: float | None = None) -> 
     x.put(w, "v_plus", gait.v_plus)
     x.put(w, "impulse", gait.impulse)
     return w
+
+
+#: Constraint blocks defined at one point each (``name[j]``): their multipliers scale with the
+#: point's quadrature weight, like the running cost they balance.
+_POINTWISE = ("dynamics", "contact", "normal_force", "friction", "clearance")
+
+
+def transfer_multipliers(old: BuiltProblem, gait, new: BuiltProblem, mesh: np.ndarray):
+    """IPOPT multipliers for ``new`` on ``mesh`` from ``gait`` solved on ``old`` (same scheme).
+
+    Why bother: a refined mesh re-solved from a resampled primal alone starts IPOPT from scratch
+    (tens of iterations); with multipliers close to the solution's it starts near it. Multipliers
+    of a collocation NLP are quadrature-weighted costates, so: pointwise constraints' multipliers
+    are divided by the old points' weights, interpolated in time and multiplied by the new
+    weights; defect multipliers are divided by the scheme's local weights the same way;
+    constraints of the same size everywhere (impact, periodicity) are copied; the others
+    (bounds between the points, control jumps) start at zero. Returns (lam_x, lam_g)."""
+    t_old, t_new = gait.times / gait.step_time, new.points(mesh)
+    lam_x_old, lam_g_old = gait.warm["lam_x"], gait.warm["lam_g"]
+    lam_x = np.zeros(new.x.size)
+    for name, (_, shape) in new.x.blocks.items():
+        values = old.x.get(lam_x_old, name)
+        if len(shape) == 2:
+            values = np.array([np.interp(t_new, t_old, row) for row in values])
+        new.x.put(lam_x, name, values)
+    w_old = old.transcription.quadrature(old.transcription.mesh_of(gait.times))
+    w_new = new.transcription.quadrature(mesh)
+    old_rows = {name: (a, b) for name, a, b in old.g.names}
+    lam_g = np.zeros(new.g.size)
+    for base in _POINTWISE:
+        per_point = (
+            [lam_g_old[slice(*old_rows[f"{base}[{j}]"])] for j in range(old.n_points)]
+            if f"{base}[0]" in old_rows
+            else None
+        )
+        if per_point is None or f"{base}[0]" not in {n for n, _, _ in new.g.names}:
+            continue
+        rows = np.array(per_point)  # (P_old, m)
+        scaled = rows[1:] / w_old[1:, None]
+        for j in range(new.n_points):
+            block = new.constraint_block(f"{base}[{j}]")
+            if j == 0:
+                lam_g[block] = rows[0]
+            else:
+                lam_g[block] = w_new[j] * np.array(
+                    [np.interp(t_new[j], t_old[1:], scaled[:, i]) for i in range(rows.shape[1])]
+                )
+    _transfer_defects(old, gait, new, mesh, lam_g_old, lam_g, old_rows)
+    for name, a, b in new.g.names:
+        if "[" not in name and name in old_rows and old_rows[name][1] - old_rows[name][0] == b - a:
+            lam_g[a:b] = lam_g_old[slice(*old_rows[name])]
+    return lam_x, lam_g
+
+
+def _transfer_defects(old, gait, new, mesh, lam_g_old, lam_g, old_rows) -> None:
+    """Defect multipliers: per collocation row, divided by its local weight, interpolated."""
+    tr_old, tr_new = old.transcription, new.transcription
+    m_old, m_new = tr_old.A.shape[0], tr_new.A.shape[0]
+
+    def row_times(tr, times, m):
+        # each defect row belongs to the point it collocates (LGR), else the interval's centre
+        local = tr.tau[1:] if m == len(tr.tau) - 1 else np.full(m, 0.5)
+        starts = times[:: tr.per_interval][: tr.intervals]
+        ends = times[:: tr.per_interval][1:]
+        return (starts[:, None] + (ends - starts)[:, None] * local[None, :]).ravel()
+
+    def local_weights(tr, m):
+        return tr.weights[1:] if m == len(tr.tau) - 1 else np.ones(m)
+
+    nx = 2 * old.problem.robot.nq
+    old_values = (
+        np.concatenate(
+            [
+                lam_g_old[slice(*old_rows[f"defect[{k}]"])].reshape(m_old, nx)
+                for k in range(tr_old.intervals)
+            ]
+        )
+        / np.tile(local_weights(tr_old, m_old), tr_old.intervals)[:, None]
+    )
+    t_old = row_times(tr_old, gait.times / gait.step_time, m_old)
+    t_new = row_times(tr_new, new.points(mesh), m_new)
+    new_values = np.array([np.interp(t_new, t_old, old_values[:, i]) for i in range(nx)]).T
+    new_values *= np.tile(local_weights(tr_new, m_new), tr_new.intervals)[:, None]
+    for k in range(tr_new.intervals):
+        lam_g[new.constraint_block(f"defect[{k}]")] = new_values[
+            k * m_new : (k + 1) * m_new
+        ].ravel()

@@ -29,7 +29,12 @@ import numpy as np
 from gaitopt.costs import BUILTIN_COSTS, Point, as_point_function
 from gaitopt.kinematics import Kinematics
 from gaitopt.robot import Robot, load_robot
-from gaitopt.transcription import Transcription, make_transcription
+from gaitopt.transcription import (
+    Transcription,
+    derivative_matrix,
+    lagrange,
+    make_transcription,
+)
 
 #: Default resolution per scheme: chosen so the verified state error at the benchmark gait
 #: (compass, TL = 0.5, effort) is below 1e-4; slow steps need mesh refinement (see solver).
@@ -42,6 +47,11 @@ class UserConstraint:
     fn: Callable[[Point], ca.SX]
     lower: float | np.ndarray
     upper: float | np.ndarray
+
+
+def _is_zero(value) -> bool:
+    """A quadrature weight that is exactly zero (numeric, or a structurally zero symbol)."""
+    return (float(value) == 0.0) if isinstance(value, int | float) else bool(value.is_zero())
 
 
 class Layout:
@@ -123,6 +133,8 @@ class GaitProblem:
         clearance_height: float | None = None,
         min_normal_force: float = 1e-3,
         regularization: float = 0.0,
+        control_samples: int = 8,
+        path_midpoints: bool = True,
     ) -> None:
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
         if self.robot.nq != self.robot.nv:
@@ -140,12 +152,38 @@ class GaitProblem:
         self.clearance_height = d.clearance_height if clearance_height is None else clearance_height
         self.min_normal_force = float(min_normal_force)
         self.regularization = float(regularization)
+        #: Local samples per interval where the control polynomial is held within the torque
+        #: limit between its nodes (0: only at the nodes).
+        self.control_samples = int(control_samples)
+        #: Whether bounds and contact-force constraints also hold midway between the points.
+        self.path_midpoints = bool(path_midpoints)
         self.costs: dict[str, Callable[[Point], ca.SX]] = dict(BUILTIN_COSTS)
         self.user_constraints: list[UserConstraint] = []
         self._built = None
 
     def __repr__(self) -> str:
         return f"GaitProblem({self.robot.name!r}, {self.transcription!r})"
+
+    def with_mesh(self, intervals: int, degree: int | None = None) -> GaitProblem:
+        """The same problem (robot, options, costs, constraints) on ``intervals`` intervals of
+        ``degree``: what mesh refinement re-solves on."""
+        tr = self.transcription
+        other = GaitProblem(
+            self.robot,
+            self.scheme,
+            intervals,
+            getattr(tr, "degree", 4) if degree is None else degree,
+            impact_validity=self.impact_validity,
+            swing_clearance=self.swing_clearance,
+            clearance_height=self.clearance_height,
+            min_normal_force=self.min_normal_force,
+            regularization=self.regularization,
+            control_samples=self.control_samples,
+            path_midpoints=self.path_midpoints,
+        )
+        other.costs = dict(self.costs)
+        other.user_constraints = list(self.user_constraints)
+        return other
 
     # --- extension API -----------------------------------------------------------------------
     def add_cost(self, name: str, fn: Callable) -> None:
@@ -177,15 +215,18 @@ class GaitProblem:
 
 
 class BuiltProblem:
-    """The NLP of a :class:`GaitProblem` as CasADi SX expressions, with its variable layout."""
+    """The NLP of a :class:`GaitProblem` as CasADi SX expressions, with its variable layout.
+
+    The mesh (interval fractions), step length, friction, torque limit and cost weights are NLP
+    parameters: only the number of intervals and the scheme's degree are structure."""
 
     def __init__(self, problem: GaitProblem) -> None:
         self.problem = problem
         robot, tr = problem.robot, problem.transcription
+        self.transcription = tr
         self.kin = Kinematics(robot)
         nq, nv, nu, nc, P = robot.nq, robot.nv, robot.nu, robot.ncontact, tr.n_points
         self.n_points = P
-        self.tau = tr.points()
 
         x = self.x = Layout()
         T = x.add("T", (1,))
@@ -196,63 +237,175 @@ class BuiltProblem:
         p = self.p = Layout()
         step_length, friction = p.add("step_length", (1,)), p.add("friction", (1,))
         weights = p.add("weights", (len(problem.costs),))
+        mesh, torque_limit = p.add("mesh", (tr.intervals,)), p.add("torque_limit", (1,))
+        # Contact forces are held this far (N) inside their constraints, so that between the
+        # points, where only verification sees them, they stay within its margins.
+        self.backoff = p.add("force_backoff", (1,))
+        smoothing = p.add("smoothing", (1,))  # weight of ∫|du/dt|², see _control_rate
+        tau = tr.points(mesh)  # normalized point times, symbolic in the mesh
 
         g = self.g = Constraints()
         B = ca.DM(robot.actuation)
         points = [
-            Point(T * self.tau[j], Q[:, j], V[:, j], A[:, j], U[:, j], L[:, j], self.kin)
+            Point(T * tau[j], Q[:, j], V[:, j], A[:, j], U[:, j], L[:, j], self.kin)
             for j in range(P)
         ]
         for j, pt in enumerate(points):
-            self._swing_phase(g, pt, B, friction, j)
-        for k, defect in enumerate(
-            tr.defects(ca.vertcat(Q, V), ca.vertcat(V, A), T / tr.intervals)
-        ):
+            self._swing_phase(g, pt, B, friction, tau[j], j)
+        for k, defect in enumerate(tr.defects(ca.vertcat(Q, V), ca.vertcat(V, A), T * mesh)):
             g.equal(f"defect[{k}]", defect)
         extrapolate = tr.start_control_weights()
         if extrapolate is not None:
             nodes = tr.nodes_of(0, control=True)
             g.equal("start_control", U[:, 0] - U[:, nodes] @ ca.DM(extrapolate))
+        self._control_between_nodes(g, U, torque_limit)
+        self._control_jumps(g, U)
+        self._path_between_points(g, Q, V, L, friction)
         self._boundary(g, Q[:, -1], V[:, -1], v_plus, impulse, Q[:, 0], V[:, 0], step_length)
 
-        w = tr.quadrature()
+        w = tr.quadrature(mesh)
         terms = [
-            T * sum(w[j] * fn(pt) for j, pt in enumerate(points) if w[j] != 0.0)
+            T * sum(w[j] * fn(pt) for j, pt in enumerate(points) if not _is_zero(w[j]))
             for fn in problem.costs.values()
         ]
-        self.cost_terms = ca.Function("cost_terms", [x.vector()], [ca.vertcat(*terms)])
-        self.cost = ca.Function(
-            "cost", [x.vector(), p.vector()], [ca.dot(weights, ca.vertcat(*terms))]
-        )
+        self.cost_terms = ca.Function("cost_terms", [x.vector(), p.vector()], [ca.vertcat(*terms)])
         self.objective = ca.dot(weights, ca.vertcat(*terms))
+        self.cost = ca.Function("cost", [x.vector(), p.vector()], [self.objective])
         # Optional effort regularization (off by default: the study's problem); costs reported
         # in gaits leave it out.
-        effort = T * sum(w[j] * ca.sumsqr(pt.u) for j, pt in enumerate(points) if w[j] != 0.0)
+        effort = T * sum(
+            w[j] * ca.sumsqr(pt.u) for j, pt in enumerate(points) if not _is_zero(w[j])
+        )
         self.nlp = {
             "x": x.vector(),
             "p": p.vector(),
-            "f": self.objective + problem.regularization * effort,
+            "f": self.objective
+            + problem.regularization * effort
+            + smoothing * self._control_rate(U, T * mesh),
             "g": ca.vertcat(*g.exprs),
         }
         self.lbg, self.ubg = np.concatenate(g.lower), np.concatenate(g.upper)
 
-    def _swing_phase(self, g: Constraints, pt: Point, B, friction, j: int) -> None:
+    def points(self, fractions=None) -> np.ndarray:
+        """Normalized times of the points on the mesh ``fractions`` (uniform if None)."""
+        return self.transcription.points(fractions)
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Normalized times of the points on the uniform mesh."""
+        return self.points()
+
+    def _control_rate(self, U: ca.SX, h: ca.SX) -> ca.SX:
+        """∫ |du/dt|² over the step, by each interval's control polynomial at its nodes.
+
+        Why: minimum-time and singular gaits chatter, or touch the friction cone with torque
+        spikes one interval wide, which no mesh resolves; weighted by a small ``smoothing``
+        (a parameter, zero unless refinement needs it, see :mod:`gaitopt.mesh`) this term
+        removes them for a small change of the study's cost."""
+        tr = self.transcription
+        nodes = tr.tau[tr.local_control_nodes()]
+        D = derivative_matrix(nodes, nodes)
+        w = tr.weights[tr.local_control_nodes()]
+        total = 0
+        for k in range(tr.intervals):
+            rate = U[:, tr.nodes_of(k, control=True)] @ ca.DM(D.T)  # (nu, n) times h_k
+            total += ca.sum2(ca.sum1(rate**2) * ca.DM(w).T) / h[k]
+        return total
+
+    def _control_jumps(self, g: Constraints, U: ca.SX) -> None:
+        """Continuous controls for schemes whose interval start is not a control node (LGR):
+        each interval's control at its start equals that of the point it shares with the
+        previous interval.
+
+        Why: the shared point's forces and path constraints are those of the previous interval's
+        control; a jump there would be a torque step whose forces no constraint checks (and the
+        verification would find them violated). Switches of bang-bang gaits are resolved by
+        small intervals around them instead (see :mod:`gaitopt.mesh`)."""
+        tr = self.transcription
+        weights = tr.start_control_weights()
+        if weights is None or tr.intervals < 2:
+            return
+        for k in range(1, tr.intervals):
+            start = U[:, tr.nodes_of(k, control=True)] @ ca.DM(weights)
+            g.equal(f"control_jump[{k}]", start - U[:, tr.interval_slice(k).start])
+
+    def _path_between_points(self, g: Constraints, Q, V, L, friction) -> None:
+        """Bounds on q and v and the contact-force constraints at the midpoints between each
+        interval's points, on the scheme's own interpolants.
+
+        Why: a collocation solution meets its path constraints at its points only; where a bound
+        is active over an arc (joint speed, friction), the motion between the points crosses it.
+        These rows are linear in the decision variables, so they cost little."""
+        tr, prob = self.transcription, self.problem
+        if not prob.path_midpoints:
+            return
+        local = (tr.tau[1:] + tr.tau[:-1]) / 2.0
+        eye = np.eye(len(tr.tau))
+        W = ca.DM([[lagrange(tr.tau, eye[j], s) for s in local] for j in range(len(tr.tau))])
+        planar = prob.robot.description.contact == "planar"
+        for k in range(tr.intervals):
+            sl = tr.interval_slice(k)
+            g.add(f"path_q[{k}]", Q[:, sl] @ W)  # bounds per solve: constraint_bounds
+            g.add(f"path_v[{k}]", V[:, sl] @ W)
+            lam = L[:, sl] @ W
+            normal, tangential = lam[-1, :], lam[:-1, :]
+            g.add(f"path_normal[{k}]", normal - self.backoff, prob.min_normal_force, np.inf)
+            if planar:
+                cone = ca.vertcat(friction * normal - tangential, friction * normal + tangential)
+                cone = cone - self.backoff
+            else:
+                cone = (friction * normal) ** 2 - ca.sum1(tangential**2)
+            g.positive(f"path_friction[{k}]", cone)
+
+    def constraint_bounds(self, q_bounds: tuple, v_bounds: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """lbg, ubg of one solve: the q and v bounds of the rows between the points."""
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        names = {block for block, _, _ in self.g.names}
+        for k in range(self.transcription.intervals):
+            for name, (lo, hi) in (("path_q", q_bounds), ("path_v", v_bounds)):
+                if f"{name}[{k}]" in names:
+                    rows = self.constraint_block(f"{name}[{k}]")
+                    n = rows.stop - rows.start
+                    lbg[rows] = np.tile(lo, n // len(lo))
+                    ubg[rows] = np.tile(hi, n // len(hi))
+        return lbg, ubg
+
+    def _control_between_nodes(self, g: Constraints, U: ca.SX, torque_limit: ca.SX) -> None:
+        """|u| ≤ limit on each interval's control polynomial between its nodes, not only at them.
+
+        Why: torque bounds hold at the nodes by variable bounds, but a polynomial through nodes
+        at ±limit overshoots in between (bang-bang and singular gaits put their nodes there), and
+        the overshoot is a torque the motor cannot give. A few linear rows per interval stop it.
+        """
+        tr, samples = self.transcription, self.problem.control_samples
+        weights = tr.control_samples(samples) if samples else np.zeros((0, 0))
+        if weights.shape[0] == 0:
+            return
+        W = ca.DM(weights.T)
+        for k in range(tr.intervals):
+            between = U[:, tr.nodes_of(k, control=True)] @ W  # (nu, S)
+            g.positive(
+                f"control_bound[{k}]",
+                ca.vertcat(ca.vec(torque_limit - between), ca.vec(torque_limit + between)),
+            )
+
+    def _swing_phase(self, g: Constraints, pt: Point, B, friction, tau, j: int) -> None:
         kin, robot, prob = self.kin, self.problem.robot, self.problem
         J = kin.contact_jacobian(kin.stance, pt.q)
         dyn = robot.dynamics
         g.equal(f"dynamics[{j}]", dyn.rnea(pt.q, pt.v, pt.a) - B @ pt.u - J.T @ pt.lam)
         g.equal(f"contact[{j}]", J @ pt.a + kin.contact_drift(kin.stance, pt.q, pt.v))
         normal, tangential = pt.lam[-1], pt.lam[:-1]
-        g.add(f"normal_force[{j}]", normal, prob.min_normal_force, np.inf)
+        g.add(f"normal_force[{j}]", normal - self.backoff, prob.min_normal_force, np.inf)
         if robot.description.contact == "planar":
             g.positive(
                 f"friction[{j}]",
-                ca.vertcat(friction * normal - tangential, friction * normal + tangential),
+                ca.vertcat(friction * normal - tangential, friction * normal + tangential)
+                - self.backoff,
             )
         else:  # friction cone, written as μ²λ_N² − |λ_T|² ≥ 0 with λ_N ≥ ε > 0
             g.positive(f"friction[{j}]", (friction * normal) ** 2 - ca.sumsqr(tangential))
-        tau = self.tau[j]
-        if prob.swing_clearance and 0.0 < tau < 1.0:
+        if prob.swing_clearance and 0 < j < self.n_points - 1:
             height = kin.position(kin.swing, pt.q)[2]
             g.positive(f"clearance[{j}]", height - prob.clearance_height * 4.0 * tau * (1.0 - tau))
         for c in prob.user_constraints:

@@ -13,7 +13,6 @@ iterations.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from typing import Any
 
 import casadi as ca
@@ -21,7 +20,8 @@ import numpy as np
 
 from gaitopt.costs import cost_weights
 from gaitopt.gait import Gait, GaitSpec
-from gaitopt.guess import default_guess, resample_gait
+from gaitopt.guess import default_guess, resample_gait, transfer_multipliers
+from gaitopt.mesh import Budget
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import RobotError
 from gaitopt.verify import DEFAULT_TOLERANCE, Tolerance
@@ -46,6 +46,18 @@ WARM_START = {
     "ipopt.warm_start_slack_bound_frac": 1e-9,
     "ipopt.warm_start_mult_bound_push": 1e-9,
 }
+
+
+def _same_mesh(guess: Gait, built, fractions: np.ndarray) -> bool:
+    """Whether ``guess`` was solved on this very NLP and mesh (so its multipliers fit)."""
+    if guess.warm is None or guess.warm["x"].size != built.x.size:
+        return False
+    spec, tr = guess.spec, built.transcription
+    if (spec.scheme, spec.intervals) != (built.problem.scheme, tr.intervals):
+        return False
+    if spec.degree != getattr(tr, "degree", 0):
+        return False
+    return bool(np.allclose(tr.mesh_of(guess.times), fractions, rtol=0, atol=1e-12))
 
 
 class GaitError(ValueError):
@@ -78,6 +90,8 @@ class GaitSolver:
         self.problem = problem
         self.options = {**IPOPT_DEFAULTS, **(ipopt_options or {})}
         self._solvers: dict[bool, ca.Function] = {}
+        #: Solvers of the same problem on other mesh sizes (shared by the whole family).
+        self._family: dict[tuple[int, int], GaitSolver] = {}
         self._reach = 2.0 * leg_length(problem.robot)
 
     @property
@@ -158,8 +172,15 @@ class GaitSolver:
         velocity_limit: float | None = None,
         position_bounds: dict[str, tuple[float, float]] | None = None,
         verify: bool = True,
+        refine: bool = True,
+        tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+        budget: Budget | None = None,
+        engine: str = "pinocchio",
     ) -> Gait:
-        """One gait. An infeasible problem is a Gait with ``success = False``, not an exception."""
+        """One gait, verified and — unless ``refine=False`` — refined on adaptive meshes until it
+        meets ``tolerance`` (a :class:`~gaitopt.verify.Tolerance`, or a state tolerance) or
+        ``budget`` ends; then it is returned with ``verified = False`` and the reasons.
+        An infeasible problem is a Gait with ``success = False``, not an exception."""
         spec = self.spec(
             step_length,
             cost,
@@ -169,7 +190,52 @@ class GaitSolver:
             velocity_limit=velocity_limit,
             position_bounds=position_bounds,
         )
-        return self.solve_spec(spec, guess=guess, step_time_guess=step_time_guess, verify=verify)
+        tolerance = as_tolerance(tolerance)
+        gait = self.solve_spec(
+            spec,
+            guess=guess,
+            step_time_guess=step_time_guess,
+            verify=verify,
+            tolerance=tolerance,
+            engine=engine,
+        )
+        if verify and refine and gait.success:
+            gait = self.refine(gait, tolerance, budget, engine)
+        return gait
+
+    def refine(
+        self,
+        gait: Gait,
+        tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+        budget: Budget | None = None,
+        engine: str = "pinocchio",
+    ) -> Gait:
+        """``gait`` (verified) re-solved on adaptive meshes until it meets ``tolerance``; see
+        :func:`gaitopt.mesh.refine_to`. Problems of each mesh size are built once and kept."""
+        from gaitopt.mesh import refine_to
+
+        return refine_to(
+            gait,
+            self.problem.robot,
+            self.on_mesh,
+            as_tolerance(tolerance),
+            budget or Budget(),
+            engine,
+        )
+
+    def on_mesh(self, intervals: int, degree: int | None = None) -> GaitSolver:
+        """This solver's problem with ``intervals`` intervals of ``degree`` (built on first use,
+        then kept: refinement is a parameter change after that)."""
+        tr = self.problem.transcription
+        degree = getattr(tr, "degree", 0) if degree is None else degree
+        if (intervals, degree) == (tr.intervals, getattr(tr, "degree", 0)):
+            return self
+        key = (int(intervals), int(degree))
+        if key not in self._family:
+            problem = self.problem.with_mesh(intervals, degree or None)
+            self._family[key] = GaitSolver(problem, self.options)
+            self._family[key]._family = self._family
+        return self._family[key]
 
     def solve_spec(
         self,
@@ -177,33 +243,57 @@ class GaitSolver:
         *,
         guess: Gait | None = None,
         step_time_guess: float | None = None,
+        mesh: np.ndarray | None = None,
+        guess_problem=None,
+        smoothing: float = 0.0,
         verify: bool = True,
         engine: str = "pinocchio",
         tolerance: Tolerance = DEFAULT_TOLERANCE,
     ) -> Gait:
-        """Solve one gait posed by ``spec`` on this solver's mesh; with ``verify``, verify it and
-        mark it verified (or not, with reasons) against ``tolerance``."""
+        """Solve one gait posed by ``spec`` on this solver's intervals, spaced by ``mesh`` (the
+        interval fractions; uniform if None); with ``verify``, verify it and mark it verified (or
+        not, with reasons) against ``tolerance``.
+
+        A guess from this solver on the same mesh warm-starts IPOPT with its multipliers too; any
+        other gait is resampled onto the mesh as a primal guess, and, given the built problem it
+        was solved on (``guess_problem``, same scheme), its multipliers are transferred too."""
         built = self.built
-        lbx, ubx = self._bounds(spec)
+        tr = built.transcription
+        fractions = tr.check_mesh(mesh)
+        robot = self.problem.robot
+        margin = velocity_backoff(tolerance)
+        v_bounds = robot.velocity_bounds(spec.velocity_limit)
+        v_bounds = (v_bounds[0] + margin, v_bounds[1] - margin)
+        lbx, ubx = self._bounds(spec, v_bounds)
         p = np.zeros(built.p.size)
         built.p.put(p, "step_length", spec.step_length)
         built.p.put(p, "friction", spec.friction)
         built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
-        args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": built.lbg, "ubg": built.ubg}
-        warm = guess is not None and guess.warm is not None and guess.warm["x"].size == built.x.size
+        built.p.put(p, "mesh", fractions)
+        built.p.put(p, "torque_limit", spec.torque_limit)
+        built.p.put(p, "force_backoff", force_backoff(robot, tolerance))
+        built.p.put(p, "smoothing", smoothing)
+        lbg, ubg = built.constraint_bounds(robot.position_bounds(spec.position_bounds), v_bounds)
+        args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        warm = guess is not None and _same_mesh(guess, built, fractions)
         if warm:
             args.update(x0=guess.warm["x"], lam_x0=guess.warm["lam_x"], lam_g0=guess.warm["lam_g"])
         elif guess is not None:
-            args["x0"] = resample_gait(built, guess, step_time_guess)
+            args["x0"] = resample_gait(built, guess, step_time_guess, fractions)
+            if guess_problem is not None and guess.warm is not None:
+                lam_x, lam_g = transfer_multipliers(guess_problem, guess, built, fractions)
+                args.update(lam_x0=lam_x, lam_g0=lam_g)
+                warm = True
         else:
             T0 = step_time_guess or self.default_step_time()
-            args["x0"] = default_guess(built, spec.step_length, float(np.clip(T0, *spec.step_time)))
+            T0 = float(np.clip(T0, *spec.step_time))
+            args["x0"] = default_guess(built, spec.step_length, T0, fractions)
         args["x0"] = np.clip(args["x0"], lbx, ubx)
         solver = self._solver(warm)
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start
-        gait = self._gait(spec, sol, args["p"], solver.stats(), seconds)
+        gait = self._gait(spec, sol, args["p"], solver.stats(), seconds, fractions, smoothing)
         if verify:
             self.verify(gait, engine, tolerance)
         return gait
@@ -223,12 +313,12 @@ class GaitSolver:
         """The step-time guess when none is given: :func:`pendulum_step_time`."""
         return pendulum_step_time(self.problem.robot)
 
-    def _bounds(self, spec: GaitSpec) -> tuple[np.ndarray, np.ndarray]:
+    def _bounds(self, spec: GaitSpec, v_bounds) -> tuple[np.ndarray, np.ndarray]:
         built, robot = self.built, self.problem.robot
         x = built.x
         lbx, ubx = np.full(x.size, -np.inf), np.full(x.size, np.inf)
         q_lo, q_hi = robot.position_bounds(spec.position_bounds)
-        v_lo, v_hi = robot.velocity_bounds(spec.velocity_limit)
+        v_lo, v_hi = v_bounds
         P = built.n_points
         x.put(lbx, "T", spec.step_time[0])
         x.put(ubx, "T", spec.step_time[1])
@@ -240,14 +330,16 @@ class GaitSolver:
         x.put(ubx, "u", spec.torque_limit)
         return lbx, ubx
 
-    def _gait(self, spec: GaitSpec, sol: dict, p, stats: dict, seconds: float) -> Gait:
+    def _gait(
+        self, spec: GaitSpec, sol: dict, p, stats: dict, seconds: float, mesh, smoothing: float
+    ) -> Gait:
         built = self.built
         w = np.array(sol["x"]).ravel()
         x = built.x
         T = float(x.get(w, "T")[0])
         return Gait(
             spec=spec,
-            times=built.tau * T,
+            times=built.points(mesh) * T,
             q=x.get(w, "q").T.copy(),
             v=x.get(w, "v").T.copy(),
             a=x.get(w, "a").T.copy(),
@@ -261,7 +353,7 @@ class GaitSolver:
             iterations=int(stats.get("iter_count", -1)),
             solve_seconds=seconds,
             coordinate_names=list(self.problem.robot.coordinate_names),
-            solver_stats={"t_wall_total": stats.get("t_wall_total")},
+            solver_stats={"t_wall_total": stats.get("t_wall_total"), "smoothing": smoothing},
             warm={
                 "x": w,
                 "lam_x": np.array(sol["lam_x"]).ravel(),
@@ -281,51 +373,74 @@ def solve(
     impact_validity: bool = False,
     guess: Gait | None = None,
     verify: bool = True,
+    refine: bool = True,
+    tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+    budget: Budget | None = None,
     **bounds,
 ) -> Gait:
-    """Build and solve one gait in a call (for many gaits, keep a :class:`GaitSolver`)."""
+    """Build, solve, verify and refine one gait in a call (for many, keep a :class:`GaitSolver`)."""
     problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
-    return GaitSolver(problem).solve(step_length, cost, guess=guess, verify=verify, **bounds)
+    return GaitSolver(problem).solve(
+        step_length,
+        cost,
+        guess=guess,
+        verify=verify,
+        refine=refine,
+        tolerance=tolerance,
+        budget=budget,
+        **bounds,
+    )
 
 
 def refine(
     gait: Gait,
     robot,
-    tolerance: float = 1e-4,
-    max_intervals: int = 400,
-    solver_for=None,
+    tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+    budget: Budget | None = None,
+    engine: str = "pinocchio",
     **problem_options,
 ) -> Gait:
-    """Re-solve on finer meshes (intervals doubled) until the verified state error is ≤ tolerance.
+    """Refine ``gait`` (of ``robot``) on adaptive meshes until it verifies at ``tolerance``.
 
-    Why: slow steps (T near its bound) need far finer meshes than fast ones for the same accuracy,
-    and only an independent forward simulation can tell how fine is fine enough. ``solver_for``
-    (intervals → GaitSolver) lets a caller that refines many gaits re-use built problems.
-    """
+    A convenience for one gait: it builds the problems it needs; keep a :class:`GaitSolver` and
+    call :meth:`GaitSolver.refine` to re-use them across gaits."""
     spec = gait.spec
-    verify = {k: v for k, v in problem_options.items() if k == "engine"}
-    options = {k: v for k, v in problem_options.items() if k != "engine"}
-    if solver_for is None:
+    problem = GaitProblem(
+        robot,
+        spec.scheme,
+        spec.intervals,
+        spec.degree or 4,
+        impact_validity=spec.impact_validity,
+        swing_clearance=spec.swing_clearance,
+        **problem_options,
+    )
+    solver = GaitSolver(problem)
+    tolerance = as_tolerance(tolerance)
+    if gait.verification.get("tolerance") != tolerance.to_dict():
+        solver.verify(gait, engine, tolerance)
+    return solver.refine(gait, tolerance, budget, engine)
 
-        def solver_for(intervals: int) -> GaitSolver:
-            problem = GaitProblem(
-                robot,
-                spec.scheme,
-                intervals,
-                spec.degree or 4,
-                impact_validity=spec.impact_validity,
-                swing_clearance=spec.swing_clearance,
-                **options,
-            )
-            return GaitSolver(problem)
 
-    while gait.verification.get("max_state_error", np.inf) > tolerance:
-        intervals = spec.intervals * 2
-        if intervals > max_intervals:
-            break
-        spec = replace(spec, intervals=intervals)
-        finer = solver_for(intervals).solve_spec(spec, guess=gait, **verify)
-        if not finer.success:
-            break  # keep the last gait that solved; its report says how good it is
-        gait = finer
-    return gait
+def force_backoff(robot, tolerance: Tolerance) -> float:
+    """How far inside (N) the contact-force constraints a solve holds its points: half the
+    margin verification allows between them (see :func:`gaitopt.verify.margins`)."""
+    from gaitopt.verify import robot_weight
+
+    return 0.5 * tolerance.force * robot_weight(robot)
+
+
+def velocity_backoff(tolerance: Tolerance) -> float:
+    """How far inside the joint-velocity bounds a solve holds its points: half the state
+    tolerance (the simulated motion may differ from the optimized one by that much)."""
+    return 0.5 * tolerance.state
+
+
+def as_tolerance(tolerance: Tolerance | float) -> Tolerance:
+    """A :class:`Tolerance` from itself or a state tolerance (a number)."""
+    if isinstance(tolerance, Tolerance):
+        return tolerance
+    try:
+        value = float(tolerance)
+    except (TypeError, ValueError):
+        raise ValueError(f"tolerance must be a number > 0, got {tolerance!r}") from None
+    return Tolerance.at(value)

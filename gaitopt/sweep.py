@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from gaitopt.gait import Gait, GaitSpec
+from gaitopt.verify import DEFAULT_TOLERANCE, Tolerance
 
 STUDY_STEP_LENGTHS = tuple(np.round(np.arange(0.10, 0.9001, 0.01), 2))
 STUDY_COSTS = ("swing-angle", "swing-velocity", "constant", "effort")
@@ -121,22 +122,17 @@ class Line:
 _SOLVERS: dict[tuple, Any] = {}
 
 
-def _solver(line: Line, intervals: int | None = None):
-    """This process's solver for the line's group (and resolution, when refining)."""
+def _solver(line: Line):
+    """This process's solver for the line's group (its other mesh sizes: ``.on_mesh``)."""
     from gaitopt.problem import GaitProblem
     from gaitopt.robot import load_robot
     from gaitopt.solver import GaitSolver
 
-    key = (line.group, intervals)
+    key = line.group
     if key not in _SOLVERS:
-        scheme, default_intervals, degree, impact_validity = line.structure
-        if intervals is None:
-            robot = load_robot(line.robot, **line.robot_parameters)
-        else:
-            robot = _solver(line).problem.robot
-        problem = GaitProblem(
-            robot, scheme, intervals or default_intervals, degree, impact_validity=impact_validity
-        )
+        scheme, intervals, degree, impact_validity = line.structure
+        robot = load_robot(line.robot, **line.robot_parameters)
+        problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
         _SOLVERS[key] = GaitSolver(problem)
     return _SOLVERS[key]
 
@@ -174,25 +170,19 @@ def retry_point(line: Line, spec: GaitSpec, neighbours: list[Gait]) -> Gait:
     return _strip(gait)
 
 
-def verify_many(line: Line, gaits: list[Gait], refine_to: float | None = None) -> list[Gait]:
-    """Verify each gait; with ``refine_to``, refine the mesh of those whose error is larger."""
-    from gaitopt.solver import refine
-
+def verify_many(
+    line: Line, gaits: list[Gait], tolerance: Tolerance | None = None, refine: bool = True
+) -> list[Gait]:
+    """Verify each gait against ``tolerance``; with ``refine``, refine the meshes of those that
+    miss it (CVODES verification: the sweep's engine)."""
+    tolerance = tolerance or DEFAULT_TOLERANCE
     solver = _solver(line)
     out = []
     for gait in gaits:
-        solver.verify(gait, engine="casadi")
-        if refine_to is not None:
-            gait = _strip(
-                refine(
-                    gait,
-                    solver.problem.robot,
-                    refine_to,
-                    solver_for=lambda n, line=line: _solver(line, n),
-                    engine="casadi",
-                )
-            )
-        out.append(gait)
+        solver.verify(gait, engine="casadi", tolerance=tolerance)
+        if refine and gait.success:
+            gait = solver.refine(gait, tolerance, engine="casadi")
+        out.append(_strip(gait))
     return out
 
 
@@ -282,10 +272,17 @@ def make_executor(kind: str = "local", workers: int | None = None, scheduler: st
 # --- the sweep ---------------------------------------------------------------------------------
 @dataclass
 class SweepReport:
+    """What a sweep left in its library. "Verified" counts points with at least one gait that
+    met the tolerance; ``n_success`` counts points the solver converged at, verified or not."""
+
     n_total: int
+    n_verified: int
+    n_verified_by_cost: dict[str, int]
     n_success: int
     n_success_by_cost: dict[str, int]
     n_gaits: int
+    n_verified_gaits: int
+    n_dropped: int
     n_skipped: int
     wall_seconds: float
     library: str
@@ -316,15 +313,18 @@ def sweep(
     scheduler: str | None = None,
     starts: list[tuple[float, bool]] | None = None,
     segment: int = 20,
-    refine_to: float | None = None,
+    tolerance: Tolerance | float | None = None,
+    refine: bool = True,
     progress: bool = False,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
 
     Work is pipelined per segment of a line: as soon as every start of a segment is back, its
     points are deduplicated, retried if unsolved, verified and written, while other segments are
-    still being solved. A kill loses only the segments in flight. ``refine_to`` refines the mesh
-    of every kept gait whose verified state error is larger (slow steps need it; it costs)."""
+    still being solved. A kill loses only the segments in flight. Every kept gait is verified
+    against ``tolerance`` (default :data:`gaitopt.verify.DEFAULT_TOLERANCE`, or a state tolerance)
+    and, unless ``refine=False``, its mesh refined until it meets it; branches are compared after
+    refinement and those that do not survive it are dropped (see :func:`finish_segment`)."""
     from gaitopt.library import Library
 
     start = time.perf_counter()
@@ -340,7 +340,7 @@ def sweep(
     pool = make_executor(executor, workers, scheduler)
     bar = _progress(sum(len(p.step_lengths) for p in parts), progress)
     try:
-        _pipeline(pool, store, parts, starts, bar, refine_to)
+        _pipeline(pool, store, parts, starts, bar, (tolerance, refine))
     finally:
         pool.close()
         bar.close()
@@ -356,7 +356,7 @@ def _spec_of(line: Line, step_length: float) -> GaitSpec:
     return _solver(line).spec(step_length, **_solve_kwargs(line))
 
 
-def _pipeline(pool, store, parts: list[Line], starts, bar, refine_to: float | None) -> None:
+def _pipeline(pool, store, parts: list[Line], starts, bar, checking: tuple) -> None:
     """Passes → (per segment, when all its passes are back) finish → store."""
     runs: dict[int, list[list[Gait]]] = defaultdict(list)
     jobs = {}
@@ -370,7 +370,7 @@ def _pipeline(pool, store, parts: list[Line], starts, bar, refine_to: float | No
                 runs[i].append(future.result())
                 if len(runs[i]) == len(starts):
                     candidates = {s: _distinct(g) or [g[0]] for s, g in _by_point(runs[i]).items()}
-                    job = pool.submit(finish_segment, parts[i], candidates, refine_to)
+                    job = pool.submit(finish_segment, parts[i], candidates, *checking)
                     jobs[job] = ("finish", i)
             else:
                 for step_length, gaits in future.result().items():
@@ -381,17 +381,41 @@ def _pipeline(pool, store, parts: list[Line], starts, bar, refine_to: float | No
 
 
 def finish_segment(
-    line: Line, candidates: dict[float, list[Gait]], refine_to: float | None = None
+    line: Line,
+    candidates: dict[float, list[Gait]],
+    tolerance: Tolerance | float | None = None,
+    refine: bool = True,
 ) -> dict[float, list[Gait]]:
-    """Retry the segment's unsolved points from their nearest solved neighbours, then verify all
-    (refining meshes to ``refine_to`` if given)."""
+    """Retry the segment's unsolved points from their nearest solved neighbours, verify (and
+    refine) every candidate, then keep each point's distinct optima *after* refinement.
+
+    Why after: two coarse-mesh optima may refine to one gait, and a coarse optimum may be an
+    artifact of its mesh that no refined mesh confirms. A point keeps its verified branches
+    (distinct, lowest cost first); only if none verified does it keep its best unverified gait,
+    marked as such."""
+    from gaitopt.solver import as_tolerance
+
+    tolerance = as_tolerance(tolerance) if tolerance is not None else DEFAULT_TOLERANCE
     solved = [s for s, g in candidates.items() if g[0].success]
     for s, kept in candidates.items():
         if kept[0].success or not solved:
             continue
         nearest = sorted(solved, key=lambda t: abs(t - s))[:3]
         candidates[s] = [retry_point(line, kept[0].spec, [candidates[t][0] for t in nearest])]
-    return {s: verify_many(line, gaits, refine_to) for s, gaits in candidates.items()}
+    return {
+        s: keep_branches(verify_many(line, g, tolerance, refine)) for s, g in candidates.items()
+    }
+
+
+def keep_branches(gaits: list[Gait]) -> list[Gait]:
+    """A point's stored branches: its distinct verified optima; else its best unverified gait.
+
+    Each dropped gait is an optimum that did not survive refinement (or a duplicate after it);
+    the first kept branch records how many (``verification["dropped_branches"]``)."""
+    verified = _distinct([g for g in gaits if g.verified])
+    kept = verified or (_distinct(gaits) or gaits)[:1]
+    kept[0].verification["dropped_branches"] = len(gaits) - len(kept)
+    return kept
 
 
 def _segments(line: Line, size: int) -> list[Line]:
@@ -432,26 +456,38 @@ def _by_point(runs: list[list[Gait]]) -> dict[float, list[Gait]]:
 def _report(store, grid: Grid, skipped: int, seconds: float, path) -> SweepReport:
     from gaitopt.library import point_key
 
-    by_cost: dict[str, int] = {}
-    n_success = 0
-    n_gaits = 0
+    counts: dict[str, dict[str, int]] = {"success": {}, "verified": {}}
+    n_gaits = n_verified_gaits = n_dropped = 0
     for line in grid.lines():
-        name = line.solve["cost"]
+        name = _cost_label(line.solve["cost"])
         for s in line.step_lengths:
             entries = store.query(point=point_key(_spec_of(line, s)))
             n_gaits += len(entries)
-            ok = any(e.summary.get("success") for e in entries)
-            n_success += ok
-            by_cost[name] = by_cost.get(name, 0) + ok
+            n_verified_gaits += sum(bool(e.summary.get("verified")) for e in entries)
+            n_dropped += sum(int(e.summary.get("dropped_branches") or 0) for e in entries)
+            for kind in counts:
+                ok = any(e.summary.get(kind) for e in entries)
+                counts[kind][name] = counts[kind].get(name, 0) + ok
     return SweepReport(
         n_total=len(grid),
-        n_success=n_success,
-        n_success_by_cost=by_cost,
+        n_verified=sum(counts["verified"].values()),
+        n_verified_by_cost=counts["verified"],
+        n_success=sum(counts["success"].values()),
+        n_success_by_cost=counts["success"],
         n_gaits=n_gaits,
+        n_verified_gaits=n_verified_gaits,
+        n_dropped=n_dropped,
         n_skipped=skipped,
         wall_seconds=seconds,
         library=str(Path(path)),
     )
+
+
+def _cost_label(cost) -> str:
+    """A cost axis value as a name: the name itself, or ``a*w+b*w`` for a mix."""
+    if isinstance(cost, str):
+        return cost
+    return "+".join(f"{k}*{w:g}" for k, w in dict(cost).items())
 
 
 class _NoBar:
@@ -523,22 +559,27 @@ def grid_from_args(args) -> Grid:
 
 
 def summary_table(library: str | os.PathLike) -> str:
-    """Per cost: points, solved points, gaits, and the range of step times, as text."""
+    """Per cost: points, verified points ("solved": solved *and* verified), gaits stored, verified
+    gaits, and the range of step times of the verified gaits, as text."""
     from gaitopt.library import Library
 
     rows: dict[str, dict[str, Any]] = {}
     for e in Library(library, create=False).query():
-        r = rows.setdefault(e.spec.cost_name, {"points": set(), "solved": set(), "T": []})
+        r = rows.setdefault(e.spec.cost_name, {"points": set(), "solved": set(), "n": 0, "T": []})
         r["points"].add(e.point)
-        if e.summary.get("success"):
+        r["n"] += 1
+        if e.summary.get("success") and e.summary.get("verified"):
             r["solved"].add(e.point)
             r["T"].append(e.summary["step_time"])
-    lines = [f"{'cost':<16}{'points':>8}{'solved':>8}{'gaits':>8}   step time (s)"]
+    head = f"{'cost':<16}{'points':>8}{'solved':>8}{'gaits':>8}{'verified':>10}   step time (s)"
+    lines = [head]
     for name, r in sorted(rows.items()):
         span = f"{min(r['T']):.2f} .. {max(r['T']):.2f}" if r["T"] else "-"
         lines.append(
-            f"{name:<16}{len(r['points']):>8}{len(r['solved']):>8}{len(r['T']):>8}   {span}"
+            f"{name:<16}{len(r['points']):>8}{len(r['solved']):>8}{r['n']:>8}"
+            f"{len(r['T']):>10}   {span}"
         )
+    lines.append("solved = solved and verified at the tolerance asked (gaitopt.verify.Tolerance)")
     return "\n".join(lines)
 
 
@@ -584,7 +625,8 @@ def cmd_sweep(args) -> int:
         executor=args.executor,
         workers=args.workers,
         scheduler=args.scheduler,
-        refine_to=args.refine,
+        tolerance=args.tolerance,
+        refine=not args.no_refine,
         progress=not args.json,
     )
     if args.heat_map:
@@ -594,7 +636,9 @@ def cmd_sweep(args) -> int:
     else:
         print(summary_table(args.library))
         print(
-            f"{report.n_success}/{report.n_total} points solved, {report.n_gaits} gaits, "
+            f"{report.n_verified}/{report.n_total} points solved and verified "
+            f"({report.n_success} converged), {report.n_verified_gaits} verified gaits of "
+            f"{report.n_gaits} stored, {report.n_dropped} dropped as mesh artifacts, "
             f"{report.wall_seconds:.1f} s -> {report.library}"
         )
     return 0
@@ -635,7 +679,9 @@ def register_cli(sub) -> None:
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
     )
-    p.add_argument("--refine", type=float, default=None, metavar="TOL", help="refine meshes to TOL")
+    from gaitopt.cli import add_verification_arguments
+
+    add_verification_arguments(p)
     p.add_argument("--heat-map", default=None, help="write a TL x cost map (PNG)")
     p.add_argument("--json", action="store_true", help="end with one JSON object")
     p.set_defaults(func=cmd_sweep)

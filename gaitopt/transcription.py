@@ -1,14 +1,17 @@
 """Collocation schemes: how a continuous trajectory becomes finitely many points and equations.
 
-Every scheme here is the same idea written with different numbers. The step [0, T] is cut into N equal
-intervals of length h = T/N; each interval carries ``len(tau)`` points at local times ``tau`` in [0, 1]
-(the first and last are shared with the neighbours). The state x and its derivative ẋ at those points
-are tied by linear *defect* equations
+Every scheme here is the same idea written with different numbers. The step [0, T] is cut into N
+intervals, interval k of length h_k = T f_k (the *mesh* is the fractions f, summing to 1; uniform by
+default); each interval carries ``len(tau)`` points at local times ``tau`` in [0, 1] (the first and
+last are shared with the neighbours). The state x and its derivative ẋ at those points are tied by
+linear *defect* equations
 
-    A @ X = h * B @ Xdot        (one row per equation, one column per local point),
+    A @ X = h_k * B @ Xdot        (one row per equation, one column per local point),
 
-and integrals are ``h * weights @ L``. So a scheme is only ``(tau, A, B, weights)``; the base class turns
-them into constraints, quadrature and interpolation for any dynamics. Trapezoidal and Hermite–Simpson
+and integrals are ``Σ_k h_k * weights @ L``. So a scheme is only ``(tau, A, B, weights)``; the base
+class turns them into constraints, quadrature and interpolation for any dynamics. The number of
+intervals is structure (it sizes the NLP); the fractions are numbers, so a gait problem takes them as
+parameters and an adaptive mesh moves its intervals without rebuilding anything. Trapezoidal and Hermite–Simpson
 are the classic low-order rules; Legendre–Gauss–Radau (LGR) orthogonal collocation is what the study
 used (GPOPS-II).
 """
@@ -52,39 +55,73 @@ class Transcription:
     def n_points(self) -> int:
         return self.intervals * self.per_interval + 1
 
-    def points(self) -> np.ndarray:
-        """Normalized times in [0, 1] of all points of the step."""
-        k = np.arange(self.intervals)[:, None]
-        inner = ((k + self.tau[None, 1:]) / self.intervals).ravel()
-        return np.concatenate([[0.0], inner])
+    def uniform(self) -> np.ndarray:
+        """The uniform mesh: N equal fractions."""
+        return np.full(self.intervals, 1.0 / self.intervals)
+
+    def check_mesh(self, fractions) -> np.ndarray:
+        """``fractions`` as a float array, checked: N positive numbers summing to 1."""
+        f = self.uniform() if fractions is None else np.asarray(fractions, dtype=float).ravel()
+        if f.shape != (self.intervals,) or not np.all(f > 0) or abs(f.sum() - 1.0) > 1e-9:
+            raise ValueError(
+                f"a mesh of {self.intervals} intervals is {self.intervals} positive fractions "
+                f"summing to 1, got {np.round(f, 6).tolist()}"
+            )
+        return f
+
+    def points(self, fractions=None):
+        """Normalized times in [0, 1] of all points of the step on the mesh ``fractions``
+        (uniform if None). Symbolic fractions (CasADi) give symbolic times."""
+        if fractions is None or isinstance(fractions, np.ndarray | list | tuple):
+            f = self.check_mesh(fractions)
+            starts = np.concatenate([[0.0], np.cumsum(f)[:-1]])
+            inner = (starts[:, None] + f[:, None] * self.tau[None, 1:]).ravel()
+            return np.concatenate([[0.0], inner])
+        starts = ca.vertcat(0, ca.cumsum(fractions)[:-1])
+        inner = [starts[k] + fractions[k] * t for k in range(self.intervals) for t in self.tau[1:]]
+        return ca.vertcat(0, *inner)
 
     def interval_slice(self, k: int) -> slice:
         """Indices of interval k's points in the global point list."""
         start = k * self.per_interval
         return slice(start, start + len(self.tau))
 
-    def defects(self, X: ca.SX, Xdot: ca.SX, h: ca.SX) -> list[ca.SX]:
-        """Defect residuals (each a column) for states ``X`` and derivatives ``Xdot`` (n_x × P)."""
+    def defects(self, X: ca.SX, Xdot: ca.SX, h) -> list[ca.SX]:
+        """Defect residuals (each a column) for states ``X`` and derivatives ``Xdot`` (n_x × P);
+        ``h`` is each interval's length (a scalar for a uniform mesh)."""
         A, B = ca.DM(self.A), ca.DM(self.B)
         out = []
         for k in range(self.intervals):
             s = self.interval_slice(k)
-            residual = X[:, s] @ A.T - h * (Xdot[:, s] @ B.T)
+            h_k = h if _size(h) == 1 else h[k]
+            residual = X[:, s] @ A.T - h_k * (Xdot[:, s] @ B.T)
             out.append(ca.vec(residual))
         return out
 
-    def quadrature(self) -> np.ndarray:
-        """Weights w (P,) with ∫_0^T L dt ≈ T * w @ L over all points."""
-        w = np.zeros(self.n_points)
+    def quadrature(self, fractions=None):
+        """Weights w (P,) with ∫_0^T L dt ≈ T * w @ L over all points, on the mesh ``fractions``
+        (numeric, or CasADi symbols for weights that follow a parametric mesh)."""
+        numeric = fractions is None or isinstance(fractions, np.ndarray | list | tuple)
+        f = self.check_mesh(fractions) if numeric else fractions
+        w = [0.0] * self.n_points
         for k in range(self.intervals):
-            w[self.interval_slice(k)] += self.weights / self.intervals
-        return w
+            for i, j in enumerate(range(*self.interval_slice(k).indices(self.n_points))):
+                if self.weights[i] != 0.0:
+                    w[j] = w[j] + self.weights[i] * f[k]
+        return np.array(w, dtype=float) if numeric else w
 
     def local_control_nodes(self) -> np.ndarray:
         return np.arange(len(self.tau)) if self.control_nodes is None else self.control_nodes
 
-    def interval_of(self, t: float, step_time: float) -> int:
-        return int(np.clip(int(t / step_time * self.intervals), 0, self.intervals - 1))
+    def interval_of(self, t: float, times: np.ndarray) -> int:
+        """The interval holding time ``t``, for points at ``times`` (any mesh)."""
+        starts = np.asarray(times)[:: self.per_interval][: self.intervals]
+        return int(np.clip(np.searchsorted(starts, t, side="right") - 1, 0, self.intervals - 1))
+
+    def mesh_of(self, times: np.ndarray) -> np.ndarray:
+        """The mesh fractions of a trajectory stored at this scheme's ``times``."""
+        breaks = np.asarray(times, dtype=float)[:: self.per_interval]
+        return np.diff(breaks) / (breaks[-1] - breaks[0])
 
     def interpolate(
         self, t: np.ndarray | float, times: np.ndarray, values: np.ndarray, control: bool = False
@@ -99,9 +136,21 @@ class Transcription:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.empty((t.size, *values.shape[1:]))
         for i, ti in enumerate(t):
-            idx = self.nodes_of(self.interval_of(ti, times[-1]), control)
+            idx = self.nodes_of(self.interval_of(ti, times), control)
             out[i] = lagrange(times[idx], values[idx], ti)
         return out
+
+    def control_samples(self, samples: int) -> np.ndarray:
+        """Weights (S, n_c) giving an interval's control polynomial at S local times strictly
+        between its control nodes (and before the first, for LGR): where a polynomial through
+        the nodes can overshoot a bound the nodes respect."""
+        nodes = self.tau[self.local_control_nodes()]
+        if len(nodes) <= 2:
+            return np.zeros((0, len(nodes)))  # linear: within bounds whenever the nodes are
+        grid = np.linspace(0.0, 1.0, samples + 1)
+        local = np.array([s for s in grid if np.min(np.abs(nodes - s)) > 1e-9])
+        eye = np.eye(len(nodes))
+        return np.array([[lagrange(nodes, eye[j], s) for j in range(len(nodes))] for s in local])
 
     def nodes_of(self, k: int, control: bool = False) -> np.ndarray:
         """Global indices of interval k's points (or of its control nodes)."""
@@ -117,6 +166,11 @@ class Transcription:
             return None
         tau = self.tau[nodes]
         return np.array([lagrange(tau, np.eye(len(tau))[j], 0.0) for j in range(len(tau))])
+
+
+def _size(value) -> int:
+    """Number of entries of a float, a sequence, an array or a CasADi matrix."""
+    return int(value.numel()) if hasattr(value, "numel") else int(np.size(value))
 
 
 def lagrange(nodes: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
@@ -167,8 +221,7 @@ class Radau(Transcription):
         roots = np.array(ca.collocation_points(self.degree, "radau"))
         self.tau = np.concatenate([[0.0], roots])
         # Derivative of the interpolating polynomial through all d+1 points, at the d roots.
-        derivatives = [_basis(self.tau, r).deriv() for r in range(len(self.tau))]
-        self.A = np.array([[float(d(t)) for d in derivatives] for t in roots])
+        self.A = derivative_matrix(self.tau, roots)
         self.B = np.hstack([np.zeros((self.degree, 1)), np.eye(self.degree)])
         self.control_nodes = np.arange(1, self.degree + 1)
         # Radau quadrature: integrate the polynomial through the d roots (exact to degree 2d−2).
@@ -185,6 +238,13 @@ def _basis(nodes: Sequence[float], j: int) -> np.poly1d:
         if m != j:
             poly *= np.poly1d([1.0, -xm]) / (nodes[j] - xm)
     return poly
+
+
+def derivative_matrix(nodes: Sequence[float], at: Sequence[float]) -> np.ndarray:
+    """D (len(at) × len(nodes)): D @ values is the derivative, at ``at``, of the interpolating
+    polynomial through (nodes, values)."""
+    derivatives = [_basis(nodes, r).deriv() for r in range(len(nodes))]
+    return np.array([[float(d(t)) for d in derivatives] for t in at])
 
 
 def _integrals(nodes: np.ndarray) -> np.ndarray:

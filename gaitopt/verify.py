@@ -71,13 +71,25 @@ def assess(
     reasons = []
     if "failure" in report:
         return [str(report["failure"])]
-    weight = robot_weight(robot)
     checks = [
         ("state error", report.get("max_state_error", math.inf), tolerance.state),
         ("periodicity error", report.get("periodicity_error", math.inf), tolerance.periodicity),
     ]
-    violations = report.get("violations", {})
-    margins = {
+    allowed = margins(spec, robot, tolerance)
+    for name, amount in report.get("violations", {}).items():
+        checks.append((f"{name.replace('_', ' ')} violation", amount, allowed.get(name, 0.0)))
+    for name, value, bound in checks:
+        if not (value is not None and value <= bound):
+            reasons.append(f"{name} {_show(value)} > {bound:.3g}")
+    if spec.impact_validity and not report.get("impact_valid", False):
+        reasons.append("impact not valid (normal impulse < 0 or trailing foot does not lift off)")
+    return reasons
+
+
+def margins(spec, robot, tolerance: Tolerance) -> dict[str, float]:
+    """How far each path constraint may be violated between the points, in its own units."""
+    weight = robot_weight(robot)
+    return {
         "torque": tolerance.torque * spec.torque_limit,
         "normal_force": tolerance.force * weight,
         "friction": tolerance.force * weight,
@@ -85,14 +97,6 @@ def assess(
         "velocity": tolerance.state,
         "clearance": tolerance.state,
     }
-    for name, amount in violations.items():
-        checks.append((f"{name.replace('_', ' ')} violation", amount, margins.get(name, 0.0)))
-    for name, value, bound in checks:
-        if not (value is not None and value <= bound):
-            reasons.append(f"{name} {_show(value)} > {bound:.3g}")
-    if spec.impact_validity and not report.get("impact_valid", False):
-        reasons.append("impact not valid (normal impulse < 0 or trailing foot does not lift off)")
-    return reasons
 
 
 def robot_weight(robot) -> float:
@@ -229,7 +233,6 @@ def verify_gait(
         if rtol < 1e-8:  # CVODES sometimes gives up at 1e-9 on long, coarse intervals
             return verify_gait(gait, robot, clearance_height, 1e-8, 1e-8, samples, engine)
         return verify_gait(gait, robot, clearance_height, samples=samples, engine="pinocchio")
-    nx = 2 * robot.nq
     # Simulated minus optimized state at every point of each interval but its first (where the
     # simulation starts): (N, points - 1, nx). Interior points matter: LGR is far more accurate
     # at interval ends (order 2d-1) than inside (order d+1), and the gait's data is all of them.
@@ -243,11 +246,10 @@ def verify_gait(
     deviation = np.abs(states[:, at_points] - optimized)
     errors = deviation.max(axis=(1, 2)).tolist()
     nq = robot.nq
-    violations = _Violations(clearance_height if spec.swing_clearance else None)
-    for t, x, u in zip(
-        times.ravel(), states.reshape(-1, nx), controls.reshape(-1, robot.nu), strict=True
-    ):
-        violations.check(contact, robot, spec, gait, t, x, u)
+    violations = _Violations(clearance_height if spec.swing_clearance else None, tr.intervals)
+    for k in range(tr.intervals):
+        for t, x, u in zip(times[k], states[k], controls[k], strict=True):
+            violations.check(contact, robot, spec, gait, t, x, u, k)
     report = {
         "max_state_error": max(errors),
         "max_position_error": float(deviation[..., :nq].max()),
@@ -320,17 +322,17 @@ def _simulate_casadi(gait, robot, tr, contact, rtol, atol, samples):
     """All intervals at once: one CVODES run of the stacked interval ODEs in local time."""
     sim = _stacked_simulator(robot, tr, samples, rtol, atol)
     N, nx = tr.intervals, 2 * robot.nq
-    h = gait.step_time / N
+    h = gait.step_time * tr.mesh_of(gait.times)  # each interval's length
     X0 = np.stack([_state(gait, tr.interval_slice(k).start) for k in range(N)], axis=1)
     U = np.stack([gait.u[tr.nodes_of(k, control=True)].ravel() for k in range(N)], axis=1)
     try:
-        out = sim(x0=X0.ravel(order="F"), p=np.concatenate([U.ravel(order="F"), [h]]))
+        out = sim(x0=X0.ravel(order="F"), p=np.concatenate([U.ravel(order="F"), h]))
     except RuntimeError as exc:
         raise RuntimeError(str(exc).splitlines()[-1]) from exc
     local = local_grid(tr, samples)
     xf = np.array(out["xf"]).reshape(nx, N, len(local) - 1, order="F")  # (nx, N, G-1)
     states = np.concatenate([X0.T[:, None, :], xf.transpose(1, 2, 0)], axis=1)
-    times = gait.times[[tr.interval_slice(k).start for k in range(N)]][:, None] + h * local
+    times = gait.times[[tr.interval_slice(k).start for k in range(N)]][:, None] + h[:, None] * local
     polynomials = [_control(gait, tr, k) for k in range(N)]
     controls = np.array([[polynomials[k](t) for t in times[k]] for k in range(N)])
     return times, states, controls
@@ -366,14 +368,14 @@ def _stacked_simulator(robot, tr, samples: int, rtol: float, atol: float):
     ]
     X = ca.SX.sym("X", 2 * nv, N)
     Uc = ca.SX.sym("U", nu * len(nodes), N)
-    h = ca.SX.sym("h")
+    h = ca.SX.sym("h", 1, N)  # interval lengths: local time s in [0, 1] is t = t_k + h_k s
     U_s = sum(basis[r] * Uc[r * nu : (r + 1) * nu, :] for r in range(len(nodes)))
     A = accel.map(N)(X[:nq, :], X[nq:, :], U_s)
     dae = {
         "x": ca.vec(X),
-        "p": ca.vertcat(ca.vec(Uc), h),
+        "p": ca.vertcat(ca.vec(Uc), ca.vec(h)),
         "t": s,
-        "ode": h * ca.vec(ca.vertcat(X[nq:, :], A)),
+        "ode": ca.vec(ca.repmat(h, 2 * nv, 1) * ca.vertcat(X[nq:, :], A)),
     }
     grid = local_grid(tr, samples)[1:]
     sim = ca.integrator(
@@ -399,14 +401,20 @@ def _stacked_simulator(robot, tr, samples: int, rtol: float, atol: float):
 class _Violations:
     """The worst violation of each path constraint seen along the simulated motion."""
 
-    def __init__(self, clearance_height: float | None) -> None:
+    def __init__(self, clearance_height: float | None, intervals: int) -> None:
         self.worst: dict[str, float] = {}
+        self.per_interval: dict[str, list[float]] = {}
         self.clearance_height = clearance_height
+        self.intervals = intervals
+        self._k = 0
 
     def _note(self, name: str, amount: float) -> None:
         self.worst[name] = max(self.worst.get(name, 0.0), float(amount))
+        row = self.per_interval.setdefault(name, [0.0] * self.intervals)
+        row[self._k] = max(row[self._k], float(amount))
 
-    def check(self, contact, robot, spec, gait, t, x, u) -> None:
+    def check(self, contact, robot, spec, gait, t, x, u, k: int = 0) -> None:
+        self._k = k
         nq = robot.nq
         q, v = x[:nq], x[nq:]
         _, lam = contact.forward(q, v, u, robot.description.feet[0])
@@ -425,7 +433,11 @@ class _Violations:
             self._note("clearance", max(0.0, floor - height))
 
     def report(self) -> dict[str, Any]:
-        return {"max_violation": max(self.worst.values(), default=0.0), "violations": self.worst}
+        return {
+            "max_violation": max(self.worst.values(), default=0.0),
+            "violations": self.worst,
+            "interval_violations": self.per_interval,
+        }
 
 
 def _periodicity(contact, robot, gait, x_minus) -> dict[str, Any]:

@@ -137,18 +137,22 @@ def test_dask_executor_on_a_local_cluster(tmp_path):
     assert a == b and serial.n_success == 2
 
 
-def test_refined_sweep_keeps_its_points_and_meets_the_tolerance(tmp_path):
+def test_sweeps_refine_every_gait_to_the_tolerance_by_default(tmp_path):
     path = tmp_path / "refined.sqlite"
     grid = Grid(step_length=(0.5,), cost=("effort",))
-    report = sweep(grid, path, executor="serial", starts=[(0.64, False)], refine_to=1e-3)
-    assert report.n_success == 1
+    report = sweep(grid, path, executor="serial", starts=[(0.64, False)])
+    assert report.n_verified == 1 and report.n_verified_gaits == report.n_gaits == 1
     (entry,) = Library(path).query()
+    assert entry.summary["verified"] is True and entry.summary["tolerance"] == 1e-3
     assert entry.summary["max_state_error"] <= 1e-3
-    assert (
-        entry.spec.intervals > Grid().intervals if Grid().intervals else entry.spec.intervals > 10
-    )
-    again = sweep(grid, path, executor="serial", starts=[(0.64, False)], refine_to=1e-3)
+    assert entry.spec.intervals > 10  # the default mesh (10) misses 1e-3 for this gait
+    again = sweep(grid, path, executor="serial", starts=[(0.64, False)])
     assert again.n_skipped == 1 and len(Library(path)) == 1
+    coarse = sweep(grid, tmp_path / "coarse.sqlite", executor="serial", refine=False)
+    (entry,) = Library(tmp_path / "coarse.sqlite").query()
+    assert coarse.n_success == 1 and coarse.n_verified == 0
+    assert entry.summary["verified"] is False and entry.spec.intervals == 10
+    assert any("state error" in r for r in entry.summary["verified_reasons"])
 
 
 def test_bounds_are_grid_axes(tmp_path):

@@ -1,0 +1,330 @@
+"""Adaptive meshes: from a verified gait's per-interval errors to the next mesh, until it verifies.
+
+Why adaptive: a fast, smooth step is resolved by ten intervals; a slow step near the step-time
+bound, a minimum-time (bang-bang) step or a singular swing-angle step needs small intervals where
+the motion is sharp and nowhere else. Uniform doubling pays for fine intervals everywhere.
+
+The strategy is hp in the spirit of the LGR mesh methods of Patterson, Hager & Rao (2015) and Liu,
+Hager & Rao (2015), driven by what :func:`gaitopt.verify.verify_gait` measures per interval (not by
+a collocation residual estimate): the forward-simulated state error ``e_k`` and the worst path
+violation between the points ``r_k`` (as a fraction of its margin). With ``need_k = max(e_k /
+(s·tol), r_k / s)`` (``s`` = :data:`SAFETY`):
+
+- **h (split)**: an interval with ``need_k > 1`` is cut into ``ceil(need_k^(1/(d+1)))`` parts
+  (2 to 6), since the error inside an LGR interval of degree d falls as h^(d+1);
+- **switches**: where the torque saturates at some of an interval's nodes and not at others, the
+  cuts go at the estimated switching time and close around it, so the continuous control ramps
+  from one bound to the other in a short interval (bang-bang gaits then verify within their
+  torque limits);
+- **p (degree)**: when most intervals need refinement and none switches, the solution is smooth
+  and the error evenly spread: the degree is raised instead (up to :data:`MAX_DEGREE`);
+- **coarsen**: adjacent intervals whose errors are far below the tolerance (``need < 2^-(d+2)``)
+  are merged.
+
+The number of intervals is NLP structure, the fractions are parameters: interval counts are rounded
+up to :data:`LADDER` sizes (by splitting the largest intervals), so a worker builds a handful of
+problems once and re-solves them with new meshes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from gaitopt.transcription import make_transcription
+from gaitopt.verify import DEFAULT_TOLERANCE, Tolerance, margins
+
+#: Interval counts a mesh may have: each one NLP structure, built once per worker and degree.
+LADDER = (10, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, 128, 160, 200, 256, 320)
+#: Aim below the tolerance: a refined interval's error is an estimate, not a promise.
+SAFETY = 0.5
+MAX_DEGREE = 6
+#: |u| at least this fraction of the torque limit counts as saturated.
+SATURATED = 0.98
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """Interval fractions (summing to 1) and the scheme's degree."""
+
+    fractions: np.ndarray
+    degree: int
+
+    @property
+    def intervals(self) -> int:
+        return len(self.fractions)
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How far refinement may go for one gait before it is stored as not verified."""
+
+    rounds: int = 8
+    max_intervals: int = LADDER[-1]
+    seconds: float = 60.0
+
+    def __post_init__(self) -> None:
+        if not (int(self.rounds) >= 1 and int(self.max_intervals) >= 1 and self.seconds > 0):
+            raise ValueError(
+                f"a refinement budget needs rounds >= 1, max_intervals >= 1 and seconds > 0, "
+                f"got {self.rounds}, {self.max_intervals}, {self.seconds}"
+            )
+
+
+def interval_needs(gait, robot, tolerance: Tolerance) -> np.ndarray:
+    """``need_k`` of each interval (see the module docstring): > 1 means refine it."""
+    report = gait.verification
+    need = np.asarray(report["interval_state_errors"], dtype=float) / (SAFETY * tolerance.state)
+    allowed = margins(gait.spec, robot, tolerance)
+    for name, values in report.get("interval_violations", {}).items():
+        need = np.maximum(need, np.asarray(values) / (SAFETY * allowed.get(name, math.inf)))
+    return need
+
+
+def propose(gait, robot, tolerance: Tolerance, budget: Budget = Budget()) -> Mesh | None:
+    """The next mesh for ``gait`` (verified already against ``tolerance``), or None if the gait
+    needs none, or the next one would exceed ``budget.max_intervals``."""
+    spec = gait.spec
+    tr = make_transcription(spec.scheme, spec.intervals, spec.degree or 4)
+    degree = spec.degree or 4
+    fractions = tr.mesh_of(gait.times)
+    need = interval_needs(gait, robot, tolerance)
+    if np.all(need <= 1.0):
+        return None
+    switching = [_switch_split(gait, tr, k) if need[k] > 1.0 else None for k in range(len(need))]
+    saturates = bool(np.any(np.abs(gait.u) >= SATURATED * spec.torque_limit))
+    if spec.scheme == "lgr" and not saturates and np.mean(need > 1.0) > 0.8 and degree < MAX_DEGREE:
+        return Mesh(fractions, degree + 2)  # p: smooth, evenly spread error
+    breaks = _split(fractions, need, degree, switching)
+    breaks = _coarsen(breaks, need, fractions, degree)
+    size = next((n for n in LADDER if n >= len(breaks) - 1), None)
+    if size is None or size > budget.max_intervals:
+        return None
+    return Mesh(np.diff(_pad(breaks, size)), degree)
+
+
+def _switch_split(gait, tr, k: int) -> float | None:
+    """Normalized time between interval k's last saturated node and the first that is not (or
+    the reverse): an estimate of a switching time inside it; None if the torque does not both
+    saturate and not saturate there."""
+    nodes = tr.nodes_of(k, control=True)
+    limit = gait.spec.torque_limit
+    saturated = np.any(np.abs(gait.u[nodes]) >= SATURATED * limit, axis=1)
+    if saturated.all() or not saturated.any():
+        return None
+    change = int(np.flatnonzero(saturated[1:] != saturated[:-1])[0])
+    t = 0.5 * (gait.times[nodes[change]] + gait.times[nodes[change + 1]])
+    return float(t / gait.step_time)
+
+
+def _split(fractions, need, degree, switching) -> np.ndarray:
+    """Breakpoints (normalized, from 0 to 1) after splitting each interval that needs it."""
+    starts = np.concatenate([[0.0], np.cumsum(fractions)])
+    breaks = [0.0]
+    for k, f in enumerate(fractions):
+        a, b = starts[k], starts[k + 1]
+        if need[k] > 1.0 and switching[k] is not None:
+            s, w = switching[k], 0.1 * f  # a short interval around the switch
+            breaks += [max(a + w, s - w), min(b - w, s + w), b]
+        elif need[k] > 1.0:
+            n = int(np.clip(math.ceil(need[k] ** (1.0 / (degree + 1))), 2, 6))
+            breaks += list(a + f * np.arange(1, n + 1) / n)
+        else:
+            breaks.append(b)
+    breaks = np.unique(np.round(breaks, 14))
+    breaks[-1] = 1.0
+    return breaks
+
+
+def _coarsen(breaks, need, fractions, degree) -> np.ndarray:
+    """Merge pairs of adjacent old intervals whose errors are far below the tolerance."""
+    starts = np.concatenate([[0.0], np.cumsum(fractions)])
+    low = need < 2.0 ** -(degree + 2)
+    drop = set()
+    k = 0
+    while k + 1 < len(fractions):
+        if low[k] and low[k + 1]:
+            drop.add(round(float(starts[k + 1]), 12))
+            k += 2
+        else:
+            k += 1
+    return np.array([b for b in breaks if round(float(b), 12) not in drop])
+
+
+def _pad(breaks, size: int) -> np.ndarray:
+    """Split the largest intervals in half until there are ``size``."""
+    breaks = list(breaks)
+    while len(breaks) - 1 < size:
+        k = int(np.argmax(np.diff(breaks)))
+        breaks.insert(k + 1, 0.5 * (breaks[k] + breaks[k + 1]))
+    return np.array(breaks)
+
+
+# --- the refinement loop -------------------------------------------------------------------
+@dataclass
+class Refinement:
+    """What refinement did to one gait: the meshes tried and why it stopped."""
+
+    rounds: int = 0
+    meshes: list[dict] = field(default_factory=list)
+    stopped: str = ""
+
+    def to_dict(self) -> dict:
+        return {"rounds": self.rounds, "meshes": self.meshes, "stopped": self.stopped}
+
+
+def refine_to(
+    gait,
+    robot,
+    solver_for: Callable[[int, int], object],
+    tolerance: Tolerance = DEFAULT_TOLERANCE,
+    budget: Budget = Budget(),
+    engine: str = "pinocchio",
+):
+    """Re-solve ``gait`` on adapted meshes until it verifies at ``tolerance`` or the budget ends.
+
+    ``gait`` must carry its verification (marked against ``tolerance``); ``solver_for(intervals,
+    degree)`` returns a :class:`~gaitopt.solver.GaitSolver` of that structure (callers cache
+    them). Each round warm-starts from the previous gait, resampled onto the new mesh.
+
+    Gaits that do not converge in :data:`PLAIN_ROUNDS` rounds (bang-bang and singular gaits chatter or
+    spike between the points on any mesh) are smoothed: a small ∫|du/dt|² weight is switched on
+    (:data:`SMOOTHING`), and once the gait verifies it is relaxed tenfold at a time, as long as the
+    gait still verifies, so the gait returned is as close to the study's problem as verification
+    allows. The gait returned is the last verified one, else the last that solved; its
+    ``verification["refinement"]`` says what was done (meshes, smoothing, why it stopped)."""
+    run = _Run(gait, robot, solver_for, tolerance, budget, engine)
+    while not run.gait.verified and run.within_budget():
+        if run.smoothing == 0.0 and run.rounds >= PLAIN_ROUNDS:
+            run.smooth(SMOOTHING)
+            continue
+        proposal = propose(run.gait, robot, tolerance, budget)
+        if proposal is None:
+            if run.smoothing == 0.0:
+                run.smooth(SMOOTHING)
+                continue
+            run.log.stopped = f"a finer mesh would exceed {budget.max_intervals} intervals"
+            break
+        if not run.step(proposal, run.smoothing):
+            break
+    while run.gait.verified and run.smoothing > 0.0 and run.within_budget():
+        if not run.relax():
+            break
+    return run.finish()
+
+
+#: Refinement rounds without smoothing before it is switched on.
+PLAIN_ROUNDS = 2
+#: The smoothing weight switched on for gaits that do not converge, and the least one tried.
+SMOOTHING = 1e-6
+SMOOTHING_MIN = 1e-9
+#: Relaxing stops once a tenfold smaller smoothing changes the cost by less than this fraction.
+RELAXED = 1e-3
+
+
+class _Run:
+    """One gait's refinement in progress: the current gait, smoothing and log."""
+
+    def __init__(self, gait, robot, solver_for, tolerance, budget, engine) -> None:
+        self.gait, self.robot, self.solver_for = gait, robot, solver_for
+        self.tolerance, self.budget, self.engine = tolerance, budget, engine
+        self.smoothing = 0.0
+        self.rounds = 0
+        self.start = time.perf_counter()
+        self.log = Refinement()
+        self.log.meshes.append(_mesh_entry(gait, 0.0))
+
+    def within_budget(self) -> bool:
+        if self.rounds >= self.budget.rounds:
+            self.log.stopped = self.log.stopped or f"{self.budget.rounds} refinement rounds"
+            return False
+        if time.perf_counter() - self.start > self.budget.seconds:
+            self.log.stopped = self.log.stopped or f"time budget of {self.budget.seconds:g} s"
+            return False
+        return True
+
+    def _solve(self, mesh: Mesh, smoothing: float):
+        spec = replace(self.gait.spec, intervals=mesh.intervals, degree=mesh.degree)
+        solver = self.solver_for(mesh.intervals, mesh.degree)
+        self.rounds += 1
+        return solver.solve_spec(
+            spec,
+            guess=self.gait,
+            mesh=mesh.fractions,
+            guess_problem=self.solver_for(self.gait.spec.intervals, self.gait.spec.degree).built,
+            smoothing=smoothing,
+            engine=self.engine,
+            tolerance=self.tolerance,
+        )
+
+    def _here(self) -> Mesh:
+        spec = self.gait.spec
+        tr = make_transcription(spec.scheme, spec.intervals, spec.degree or 4)
+        return Mesh(tr.mesh_of(self.gait.times), spec.degree)
+
+    def step(self, mesh: Mesh, smoothing: float) -> bool:
+        """Solve on ``mesh``; keep the result if it solved (False: it did not, stop)."""
+        trial = self._solve(mesh, smoothing)
+        if not trial.success:
+            self.log.stopped = f"the solve on {mesh.intervals} intervals failed ({trial.status})"
+            return False
+        self.gait, self.smoothing = trial, smoothing
+        self.log.meshes.append(_mesh_entry(trial, smoothing))
+        return True
+
+    def smooth(self, weight: float) -> None:
+        """Switch smoothing on, re-solving on the current mesh."""
+        if not self.step(self._here(), weight):
+            self.smoothing = weight  # refine on with it regardless
+
+    def relax(self) -> bool:
+        """Try a tenfold smaller smoothing (then none) on the current mesh, refining once if
+        needed; keep it if it still verifies."""
+        weight = self.smoothing / 10.0
+        weight = weight if weight >= SMOOTHING_MIN else 0.0
+        verified = self.gait
+        if not self.step(self._here(), weight):
+            self.gait, self.smoothing = verified, verified_smoothing(verified)
+            return False
+        if not self.gait.verified and self.within_budget():
+            proposal = propose(self.gait, self.robot, self.tolerance, self.budget)
+            if proposal is not None:
+                self.step(proposal, weight)
+        if not self.gait.verified:
+            self.gait = verified
+            self.smoothing = verified_smoothing(verified)
+            return False
+        # relaxing further would change the cost by less than the tolerance resolves
+        settled = abs(self.gait.cost - verified.cost) <= RELAXED * (1.0 + abs(verified.cost))
+        return weight > 0.0 and not settled
+
+    def finish(self):
+        if self.gait.verified:
+            self.log.stopped = "verified"
+        report = self.log.to_dict()
+        report["smoothing"] = self.smoothing
+        self.gait.verification["refinement"] = report
+        return self.gait
+
+
+def verified_smoothing(gait) -> float:
+    """The smoothing weight ``gait`` was solved with (0 for the study's own problem)."""
+    return float(gait.solver_stats.get("smoothing", 0.0))
+
+
+def _mesh_entry(gait, smoothing: float) -> dict:
+    ver = gait.verification
+    return {
+        "smoothing": smoothing,
+        "intervals": gait.spec.intervals,
+        "degree": gait.spec.degree,
+        "max_state_error": ver.get("max_state_error"),
+        "max_violation": ver.get("max_violation"),
+        "cost": float(gait.cost),
+        "iterations": int(gait.iterations),
+        "solve_seconds": float(gait.solve_seconds),
+    }
