@@ -196,11 +196,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _register_optional(sub) -> None:
     """Sub-commands that live in their own modules (each imports its heavy parts lazily)."""
+    from gaitopt.study.cli import register_cli as register_study
     from gaitopt.sweep import register_cli as register_sweep
     from viz.studio import register_cli as register_studio
 
     register_sweep(sub)
     register_studio(sub)
+    register_study(sub)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,195 @@
+"""``gaitopt study create``: a complete viewer study directory from gaits of a library and labels.
+
+A study directory holds everything a study needs, and nothing is fetched at run time::
+
+    DIR/study.json          the editable config (questions, quiz, checks, demographics, gaits)
+    DIR/www/                what ``gaitopt study serve`` serves, and nothing else
+        index.html, labels.html, static/ (the pages and the vendored jsPsych build)
+        media/<key>.html    each gait's offline meshcat animation
+        media/<key>.mp4/.gif  the same walk as a short video (hosted platforms take videos)
+    DIR/export/             for hosted survey tools: videos/, questions.csv (see hosted.py)
+    DIR/responses.sqlite    written by ``serve``: every answer as it is given
+
+Why labels come only from :mod:`gaitopt.styles.catalogue`: the meaning and example sentence shown in
+training are the study's own table, one source shared with style scoring and palettes.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from gaitopt.styles.catalogue import label as catalogue_label
+
+from .config import CONFIG_NAME, StudyError, default_config
+
+STATIC = Path(__file__).resolve().parent / "static"
+RESPONSES_NAME = "responses.sqlite"
+
+
+@dataclass(frozen=True)
+class StudyGait:
+    """One gait of a study: its library id and the label viewers rate it against."""
+
+    id: int
+    label: str
+
+
+def parse_gait(text: str) -> StudyGait:
+    """``"ID:LABEL"`` (from ``--gait``) as a :class:`StudyGait`; the label must be in the catalogue."""
+    ident, sep, name = str(text).partition(":")
+    if not sep or not name.strip():
+        raise StudyError(f"--gait expects ID:LABEL (e.g. 3:drag), got {text!r}")
+    try:
+        gait_id = int(ident)
+    except ValueError:
+        raise StudyError(f"--gait {text!r}: the id {ident!r} is not an integer") from None
+    return StudyGait(gait_id, catalogue_label(name).name)
+
+
+def read_palette(path: str | Path) -> list[StudyGait]:
+    """The gaits and labels of a ``gaitopt palette --json`` file (its ``gaits``: id and label)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no palette file at {path}")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise StudyError(f"{path} is not valid JSON: {exc}") from None
+    gaits = data.get("gaits") if isinstance(data, dict) else None
+    if not isinstance(gaits, list) or not gaits:
+        raise StudyError(f'{path}: expected {{"gaits": [{{"id", "label", ...}}, ...]}}')
+    out = []
+    for i, item in enumerate(gaits):
+        if not isinstance(item, dict) or "id" not in item or "label" not in item:
+            raise StudyError(f'{path}: "gaits"[{i}] needs an "id" and a "label"')
+        out.append(parse_gait(f"{item['id']}:{item['label']}"))
+    return out
+
+
+def check_gaits(gaits: list[StudyGait]) -> None:
+    """Each gait once and each label once: a label rated twice would confound its mean."""
+    if not gaits:
+        raise StudyError("a study needs at least one gait: give --gait ID:LABEL or --palette")
+    seen_label: dict[str, int] = {}
+    seen_id: set[int] = set()
+    for g in gaits:
+        if g.label in seen_label:
+            raise StudyError(
+                f"label {g.label!r} given twice (gaits {seen_label[g.label]} and {g.id}); "
+                "each gait needs its own label"
+            )
+        if g.id in seen_id:
+            raise StudyError(f"gait {g.id} given twice; each gait is rated once")
+        seen_label[g.label] = g.id
+        seen_id.add(g.id)
+
+
+def create_study(
+    library: str | Path,
+    gaits: list[StudyGait],
+    out: str | Path,
+    *,
+    video: bool = True,
+    title: str | None = None,
+    log=print,
+) -> Path:
+    """Write a study directory (see the module docstring) and return its path.
+
+    Fails before writing anything on an unknown gait id or label, and refuses a directory that
+    already holds responses (they are finished work).
+    """
+    from gaitopt.library import Library
+
+    check_gaits(gaits)
+    out = Path(out)
+    if (out / RESPONSES_NAME).exists():
+        raise StudyError(
+            f"{out} already holds responses ({RESPONSES_NAME}); choose a new --out directory"
+        )
+    library = Path(library)
+    if not library.is_file():
+        raise FileNotFoundError(f"no gait library file at {library}")
+    with Library(library) as lib:
+        entries = []
+        for g in gaits:
+            try:
+                entries.append(lib.get(g.id))
+            except KeyError:
+                ids = [e.id for e in lib.query()]
+                raise StudyError(
+                    f"gait id {g.id} is not in library {library} (its ids: "
+                    f"{_ranges(ids) or 'none'})"
+                ) from None
+        for g, entry in zip(gaits, entries, strict=True):
+            if entry.summary.get("verified") is False:
+                print(
+                    f"warning: gait {g.id} ({g.label}) is not verified by forward simulation",
+                    file=sys.stderr,
+                )
+        www = out / "www"
+        _copy_pages(www)
+        records = []
+        for g, entry in zip(gaits, entries, strict=True):
+            records.append(_render(g, entry, www / "media", video, log))
+    config = default_config(records, **({"title": title} if title else {}))
+    config["library"] = str(library.resolve())
+    (out / CONFIG_NAME).write_text(json.dumps(config, indent=2) + "\n", encoding="utf-8")
+    if video:
+        from .hosted import export_survey
+
+        export_survey(out)
+    return out
+
+
+def _ranges(ids: list[int]) -> str:
+    ids = sorted(ids)
+    if len(ids) > 12:
+        return f"{ids[0]}..{ids[-1]}"
+    return ", ".join(map(str, ids))
+
+
+def _copy_pages(www: Path) -> None:
+    """The pages and vendored scripts: copied so the directory serves on its own."""
+    www.mkdir(parents=True, exist_ok=True)
+    for name in ("index.html", "labels.html"):
+        shutil.copy2(STATIC / name, www / name)
+    dest = www / "static"
+    if dest.exists():
+        shutil.rmtree(dest)
+    shutil.copytree(STATIC, dest, ignore=shutil.ignore_patterns("*.html", "__pycache__", "*.py"))
+
+
+def _render(g: StudyGait, entry, media: Path, video: bool, log) -> dict:
+    """One gait's animation (and videos), and its config record."""
+    import viz
+    from gaitopt.robot import load_robot
+
+    lab = catalogue_label(g.label)
+    key = f"g{g.id}"
+    gait = entry.gait()
+    robot = load_robot(entry.spec.robot, **entry.spec.robot_parameters)
+    media.mkdir(parents=True, exist_ok=True)
+    viz.export_html(gait, robot, media / f"{key}.html")
+    record = {
+        "key": key,
+        "id": g.id,
+        "label": lab.name,
+        "meaning": lab.meaning,
+        "sentence": lab.sentence,
+        "animation": f"media/{key}.html",
+        "verified": entry.summary.get("verified"),
+        "step_length": float(entry.spec.step_length),
+        "step_time": float(gait.step_time),
+    }
+    if video:
+        from viz.video import export_video
+
+        for suffix in ("mp4", "gif"):
+            export_video(gait, robot, media / f"{key}.{suffix}")
+            record[suffix] = f"media/{key}.{suffix}"
+    log(f"  gait {g.id}: {lab.name} ({'animation, mp4, gif' if video else 'animation'})")
+    return record

@@ -1,0 +1,189 @@
+"""Hosted survey tools (Qualtrics, LimeSurvey, Google Forms, ...): the study exported, their CSV imported.
+
+Why both directions: many groups must run on their institution's survey platform with paid crowd
+workers. ``export_survey`` writes what such a tool needs to rebuild the study by hand: the videos
+and ``questions.csv``, one row per question in page order, whose ``id`` column is the question name
+to give it in the tool (Qualtrics: "question export tag"). ``import_survey`` reads the tool's CSV
+export (one row per participant, one column per question id) back into the interchange rows, with
+the validity rule of :mod:`gaitopt.study.responses`, so ``analyze`` treats both the same way.
+
+Column names expected in an import: ``<key>_rating`` and ``<key>_explanation`` for each gait
+(``key`` as in ``study.json``, e.g. ``g3``), one column per attention check ``id`` and optionally
+``quiz1``, ``quiz2``, ...; the participant column is ``--participant-column`` or the first of
+``participant``, ``PROLIFIC_PID``, ``workerId``, ``ResponseId``. Qualtrics' two extra header rows
+(question text and ``{"ImportId": ...}``) are skipped.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+from pathlib import Path
+
+from .config import StudyError, load_config
+from .responses import Rating, parse_rating, validity
+
+QUESTION_COLUMNS = ("id", "page", "kind", "prompt", "options", "media")
+PARTICIPANT_COLUMNS = ("participant", "PROLIFIC_PID", "workerId", "ResponseId")
+
+
+def questions(config: dict) -> list[dict[str, str]]:
+    """The study as a flat list of questions in page order (ratings in the config's gait order:
+    let the hosted tool randomise that block)."""
+    rows = []
+    page = 0
+
+    def add(ident: str, kind: str, prompt: str, options=None, media: str = "") -> None:
+        rows.append(
+            {
+                "id": ident,
+                "page": str(page),
+                "kind": kind,
+                "prompt": prompt,
+                "options": "|".join(options or []),
+                "media": media,
+            }
+        )
+
+    for text in config.get("tutorial") or []:
+        page += 1
+        add(f"tutorial{page}", "text", text)
+    page += 1
+    for i, q in enumerate(config.get("quiz") or [], start=1):
+        add(f"quiz{i}", "choice (must be correct to go on)", q["prompt"], q["options"])
+    for g in config["gaits"]:
+        page += 1
+        add(f"{g['key']}_training", "text", _training_text(g), media=_video(g))
+    checks = {}
+    for c in config.get("attention_checks") or []:
+        checks.setdefault(c["after"], []).append(c)
+    rating = config["rating"]
+    scale = [str(i) for i in range(1, rating["scale"] + 1)]
+    for n, g in enumerate(config["gaits"], start=1):
+        page += 1
+        prompt = rating["prompt"].format(label=g["label"])
+        add(
+            f"{g['key']}_rating",
+            f"rating 1..7 ({rating['low']}; {rating['high']})",
+            prompt,
+            scale,
+            _video(g),
+        )
+        add(f"{g['key']}_explanation", "text entry (required)", rating["explain_prompt"])
+        for c in checks.get(n, []):
+            page += 1
+            add(c["id"], f"attention check (answer: {c['answer']})", c["prompt"], c["options"])
+    page += 1
+    for d in config.get("demographics") or []:
+        add(d["id"], "choice" if d.get("options") else "text entry", d["prompt"], d.get("options"))
+    return rows
+
+
+def _training_text(g: dict) -> str:
+    return f'{g["label"]}: {g["meaning"]} Example: "{g["sentence"]}"'
+
+
+def _video(g: dict) -> str:
+    return f"videos/{g['key']}.mp4" if g.get("mp4") else ""
+
+
+def export_survey(study_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
+    """Write ``videos/``, ``questions.csv`` and ``labels.csv`` for a hosted survey tool."""
+    study_dir = Path(study_dir)
+    config = load_config(study_dir)
+    out = Path(out) if out else study_dir / "export"
+    videos = out / "videos"
+    videos.mkdir(parents=True, exist_ok=True)
+    for g in config["gaits"]:
+        for suffix in ("mp4", "gif"):
+            if g.get(suffix):
+                shutil.copy2(study_dir / "www" / g[suffix], videos / f"{g['key']}.{suffix}")
+    with (out / "questions.csv").open("w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, QUESTION_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(questions(config))
+    with (out / "labels.csv").open("w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(["label", "meaning", "example"])
+        for g in config["gaits"]:
+            writer.writerow([g["label"], g["meaning"], g["sentence"]])
+    return out
+
+
+def _is_header_row(rec: dict, rating_columns: list[str], first: bool) -> bool:
+    """Qualtrics' question-text and ImportId rows under the real header."""
+    cells = [(rec.get(c) or "").strip() for c in rating_columns]
+    if any(c.startswith("{") and "ImportId" in c for c in cells):
+        return True
+    return first and all(c and not c.replace(".", "", 1).isdigit() for c in cells)
+
+
+def import_survey(
+    path: str | os.PathLike, study_dir: str | os.PathLike, participant_column: str | None = None
+) -> tuple[list[Rating], dict[str, list[str]]]:
+    """A hosted survey's CSV export as interchange rows, and each participant's exclusion reasons."""
+    path = Path(path)
+    config = load_config(study_dir)
+    if not path.is_file():
+        raise FileNotFoundError(f"no survey export at {path}")
+    with path.open(newline="", encoding="utf-8-sig") as f:
+        reader = csv.DictReader(f)
+        fields = reader.fieldnames or []
+        pcol = participant_column or next((c for c in PARTICIPANT_COLUMNS if c in fields), None)
+        if pcol is None or pcol not in fields:
+            raise StudyError(
+                f"{path}: no participant column (looked for "
+                f"{participant_column or ', '.join(PARTICIPANT_COLUMNS)}); "
+                "name it with --participant-column"
+            )
+        gaits = config["gaits"]
+        needed = [f"{g['key']}_{part}" for g in gaits for part in ("rating", "explanation")]
+        needed += [c["id"] for c in config.get("attention_checks") or []]
+        missing = [c for c in needed if c not in fields]
+        if missing:
+            raise StudyError(f"{path}: missing column(s) {', '.join(missing)} (see questions.csv)")
+        rating_columns = [f"{g['key']}_rating" for g in gaits]
+        rows, reasons, seen = [], {}, {}
+        for n, rec in enumerate(reader, start=2):
+            if n <= 3 and _is_header_row(rec, rating_columns, n == 2):
+                continue
+            where = f"{path} row {n}"
+            pid = (rec.get(pcol) or "").strip()
+            if not pid:
+                raise StudyError(f"{where}: empty {pcol}")
+            if pid in seen:
+                raise StudyError(f"{where}: participant {pid!r} again (first in row {seen[pid]})")
+            seen[pid] = n
+            participant, ratings = _participant(rec, pid, config, where)
+            why = validity(participant, config)
+            reasons[pid] = why
+            rows += [Rating(pid, str(g["id"]), g["label"], r, e, not why) for g, r, e in ratings]
+    return rows, reasons
+
+
+def _participant(rec: dict, pid: str, config: dict, where: str):
+    answers: dict[str, dict] = {"quiz": {}, "rating": {}, "check": {}, "demographic": {}}
+    quiz = config.get("quiz") or []
+    quiz_cols = [f"quiz{i}" for i in range(1, len(quiz) + 1)]
+    if all(c in rec for c in quiz_cols):
+        ok = all(
+            (rec[c] or "").strip() == q["answer"] for c, q in zip(quiz_cols, quiz, strict=True)
+        )
+    else:
+        ok = True  # the hosted tool let nobody past its quiz without the right answers
+    answers["quiz"]["1"] = {"value": None, "correct": ok}
+    for c in config.get("attention_checks") or []:
+        value = (rec.get(c["id"]) or "").strip()
+        if value:
+            answers["check"][c["id"]] = {"value": value, "correct": value == c["answer"]}
+    ratings = []
+    for g in config["gaits"]:
+        cell = (rec.get(f"{g['key']}_rating") or "").strip()
+        if not cell:
+            continue
+        rating = parse_rating(cell, f"{where} field {g['key']}_rating")
+        explanation = rec.get(f"{g['key']}_explanation") or ""
+        answers["rating"][g["key"]] = {"value": {"rating": rating}, "correct": None}
+        ratings.append((g, rating, explanation))
+    return {"id": pid, "answers": answers}, ratings
