@@ -5,7 +5,7 @@ A study directory holds everything a study needs, and nothing is fetched at run 
     DIR/study.json          the editable config (questions, quiz, checks, demographics, gaits)
     DIR/www/                what ``gaitopt study serve`` serves, and nothing else
         index.html, labels.html, static/ (the pages and the vendored jsPsych build)
-        media/<key>.html    each gait's offline meshcat animation
+        media/<key>.html    each gait's offline meshcat animation (robot.png: the tutorial's)
         media/<key>.mp4/.gif  the same walk as a short video (hosted platforms take videos)
     DIR/export/             for hosted survey tools: videos/, questions.csv (see hosted.py)
     DIR/responses.sqlite    written by ``serve``: every answer as it is given
@@ -132,9 +132,11 @@ def create_study(
                 )
         www = out / "www"
         _copy_pages(www)
-        records = []
-        for g, entry in zip(gaits, entries, strict=True):
-            records.append(_render(g, entry, www / "media", video, log))
+        records = [
+            _render(g, entry, www / "media", video, log)
+            for g, entry in zip(gaits, entries, strict=True)
+        ]
+        _robot_figure(entries[0], www / "media" / "robot.png")
     config = default_config(records, **({"title": title} if title else {}))
     config["library"] = str(library.resolve())
     (out / CONFIG_NAME).write_text(json.dumps(config, indent=2) + "\n", encoding="utf-8")
@@ -161,6 +163,15 @@ def _copy_pages(www: Path) -> None:
     if dest.exists():
         shutil.rmtree(dest)
     shutil.copytree(STATIC, dest, ignore=shutil.ignore_patterns("*.html", "__pycache__", "*.py"))
+
+
+def _robot_figure(entry, path: Path) -> None:
+    """The tutorial's picture of the robot: one step of the first gait as a stick figure."""
+    import viz
+    from gaitopt.robot import load_robot
+
+    robot = load_robot(entry.spec.robot, **entry.spec.robot_parameters)
+    viz.snapshot_figure(entry.gait(), robot, n=6, path=path, dpi=80)
 
 
 def _render(g: StudyGait, entry, media: Path, video: bool, log) -> dict:

@@ -325,6 +325,8 @@ class StudyHandler(BaseHTTPRequestHandler):
             path = urlsplit(self.path).path
             if method == "POST":
                 self._post(path)
+            elif path == "/favicon.ico":  # browsers ask for it; the study has none
+                self._send(204, b"", "image/x-icon")
             elif path == "/api/config":
                 self._json(200, client_config(self.server.study.config))
             elif path.startswith("/api/"):
