@@ -259,7 +259,9 @@ class StudyServer(ThreadingHTTPServer):
 
     def start(self) -> threading.Thread:
         """Serve on a daemon thread (tests, notebooks); stop with :meth:`close`."""
-        thread = threading.Thread(target=self.serve_forever, name="study-http", daemon=True)
+        thread = threading.Thread(
+            target=self.serve_forever, args=(0.05,), name="study-http", daemon=True
+        )  # a short poll interval: close() returns at once
         thread.start()
         return thread
 
