@@ -239,6 +239,15 @@ def test_completion_and_restart(study_dir):
         srv.close()
     rows = (study_dir / "responses.csv").read_text().splitlines()
     assert sum(1 for r in rows if r.startswith(pid)) == len(state["order"])
+    # analysed from the directory, exclusions come with their reasons from the store
+    from gaitopt.study import analyze_ratings, load_responses
+
+    analysis = analyze_ratings(*load_responses(study_dir))
+    assert pid not in analysis.excluded and analysis.n_participants >= 1
+    assert all(why for why in analysis.excluded.values())
+    assert all(
+        r.startswith(("did not", "failed")) for why in analysis.excluded.values() for r in why
+    )
 
 
 def test_orders_are_random_permutations(server):

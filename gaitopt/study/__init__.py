@@ -16,7 +16,15 @@ Importing this package is light: the CLI imports it to register the sub-command.
 
 from __future__ import annotations
 
-from .analyze import Analysis, LabelStats, analyze_ratings, bar_chart, label_stats, load_responses
+from .analyze import (
+    Analysis,
+    LabelStats,
+    analyze_ratings,
+    bar_chart,
+    chart,
+    label_stats,
+    load_responses,
+)
 from .config import StudyError, load_config
 from .create import StudyGait, create_study, parse_gait, read_palette
 from .hosted import export_survey, import_survey
@@ -32,6 +40,7 @@ __all__ = [
     "StudyGait",
     "analyze_ratings",
     "bar_chart",
+    "chart",
     "create_study",
     "export_survey",
     "import_survey",

@@ -148,8 +148,8 @@ def load_responses(path: str | os.PathLike) -> tuple[list[Rating], dict[str, lis
     return read_csv(path), None
 
 
-def bar_chart(analysis: Analysis, path: str | os.PathLike) -> Path:
-    """The study's figure: mean ± 1 SD per label, the midline at 4, on the 1..7 scale."""
+def chart(analysis: Analysis):
+    """The study's figure (a matplotlib Figure): mean ± 1 SD per label, the midline at 4."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -165,8 +165,13 @@ def bar_chart(analysis: Analysis, path: str | os.PathLike) -> Path:
     ax.set_yticks(range(1, 8))
     ax.set_ylabel("rating (1 least, 7 most accurate)")
     ax.set_title(f"mean ± SD, n = {analysis.n_participants} participants", fontsize=10)
+    return fig
+
+
+def bar_chart(analysis: Analysis, path: str | os.PathLike) -> Path:
+    """Write :func:`chart` to ``path`` (PNG or SVG)."""
     path = Path(path)
-    fig.savefig(path, dpi=150)
+    chart(analysis).savefig(path, dpi=150)
     return path
 
 
