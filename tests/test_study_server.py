@@ -243,6 +243,8 @@ def test_completion_and_restart(study_dir):
     from gaitopt.study import analyze_ratings, load_responses
 
     analysis = analyze_ratings(*load_responses(study_dir))
+    from_csv = analyze_ratings(*load_responses(study_dir / "responses.csv"))
+    assert analysis.to_json() == from_csv.to_json()
     assert pid not in analysis.excluded and analysis.n_participants >= 1
     assert all(why for why in analysis.excluded.values())
     assert all(

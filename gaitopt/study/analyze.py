@@ -106,7 +106,12 @@ def label_stats(ratings: list[int] | np.ndarray) -> LabelStats:
 
 
 def analyze_ratings(rows: list[Rating], reasons: dict[str, list[str]] | None = None) -> Analysis:
-    """Statistics of the valid rows; ``reasons`` (participant → why excluded) where known."""
+    """Statistics of the valid rows; ``reasons`` (participant → why excluded) where known.
+
+    Only participants with at least one rating count (included or excluded), so a study directory
+    and the CSV written from it give the same numbers: someone who left before their first rating
+    gave no response to exclude.
+    """
     by_label: dict[str, list[int]] = defaultdict(list)
     explanations: dict[str, list[tuple[int, str]]] = defaultdict(list)
     valid_participants, invalid = set(), set()
@@ -121,9 +126,6 @@ def analyze_ratings(rows: list[Rating], reasons: dict[str, list[str]] | None = N
         p: (reasons or {}).get(p) or ["marked invalid (valid = 0)"]
         for p in sorted(invalid - valid_participants)
     }
-    for p, why in (reasons or {}).items():
-        if why and p not in excluded and p not in valid_participants:
-            excluded[p] = why
     return Analysis(
         {name: label_stats(r) for name, r in sorted(by_label.items())},
         len(valid_participants),
