@@ -340,3 +340,28 @@ def test_animation_plays_offline_from_the_server(served, driver):
     assert canvas[0].size["width"] > 100
     failed = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
     assert not failed, failed
+
+
+def test_video_plays_in_the_browser(served, driver):
+    """The MP4 render (for hosted platforms, and "media": "mp4") decodes in Chromium."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    _, server = served
+    gait = server.study.config["gaits"][0]
+    driver.get(server.url + "labels.html")
+    driver.execute_script(
+        "const v = document.createElement('video'); v.id = 'v'; v.muted = true;"
+        "v.src = arguments[0]; document.body.appendChild(v); v.play();",
+        gait["mp4"],
+    )
+    state = WebDriverWait(driver, 20).until(
+        lambda d: d.execute_script(
+            "const v = document.getElementById('v');"
+            "return v.readyState >= 2 && v.currentTime > 0 ? [v.videoWidth, v.videoHeight, v.duration] : null"
+        )
+    )
+    import imageio.v3 as iio
+
+    frames = iio.imread(server.study.dir / "www" / gait["mp4"], index=None)
+    assert state[:2] == [384, 256]
+    assert state[2] == pytest.approx(len(frames) / 20, abs=0.06)  # 20 frames a second

@@ -29,7 +29,7 @@ TUTORIAL = [
     "ground while the other swings forward, then they swap, as your legs do when you walk.</p>"
     "<p>It has no knees, feet or arms: look at <i>how</i> it moves — fast or slow, long or short "
     "steps, smooth or unsteady — rather than at its shape.</p>"
-    '<img src="media/robot.png" alt="the robot during one step" style="max-width: 90%">',
+    '<img src="media/robot.png" alt="the robot during one step" style="max-width: 90%; max-height: 45vh">',
     "<h2>A short quiz</h2><p>Next, two questions about the robot. Answer both correctly to go on; "
     "you may try as often as you need.</p>",
 ]
