@@ -353,6 +353,11 @@ def test_import_hosted_export(made, tmp_path, capsys):
     assert code == 0, err
     assert "11 ratings of 4 participants, 3 invalid" in stdout
     assert read_csv(out) == rows
+    # a tool without Qualtrics' two extra header rows, naming participants "participant"
+    lines = export.read_text().splitlines()
+    plain = tmp_path / "plain.csv"
+    plain.write_text("\n".join([lines[0].replace("ResponseId", "participant"), *lines[3:]]) + "\n")
+    assert import_survey(plain, study_dir) == (rows, reasons)
 
 
 def test_import_bad_exports(made, tmp_path, capsys):

@@ -82,6 +82,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
         raise ValueError(
             f"cannot listen on {args.host}:{args.port} ({exc.strerror or exc}); try another --port"
         ) from None
+    for g in server.study.config["gaits"]:
+        if g.get("verified") is False:
+            print(f"warning: gait {g['id']} ({g['label']}) is not verified", file=sys.stderr)
     print(f"gaitopt study: {server.url}  (Ctrl-C to stop)", flush=True)
     print(f"  answers: {server.study.store.path}", flush=True)
     if not is_loopback(args.host):

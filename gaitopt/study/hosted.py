@@ -111,12 +111,17 @@ def export_survey(study_dir: str | os.PathLike, out: str | os.PathLike | None = 
     return out
 
 
-def _is_header_row(rec: dict, rating_columns: list[str], first: bool) -> bool:
-    """Qualtrics' question-text and ImportId rows under the real header."""
-    cells = [(rec.get(c) or "").strip() for c in rating_columns]
-    if any(c.startswith("{") and "ImportId" in c for c in cells):
-        return True
-    return first and all(c and not c.replace(".", "", 1).isdigit() for c in cells)
+def _header_rows(records: list[dict]) -> int:
+    """How many rows under the header are Qualtrics' question text and ``{"ImportId": ...}`` rows
+    (recognised by the ImportId row; other tools have none)."""
+
+    def import_ids(rec: dict) -> bool:
+        return any(str(v or "").lstrip().startswith('{"ImportId"') for v in rec.values())
+
+    for n in (2, 1):
+        if len(records) >= n and import_ids(records[n - 1]):
+            return n
+    return 0
 
 
 def import_survey(
@@ -143,11 +148,10 @@ def import_survey(
         missing = [c for c in needed if c not in fields]
         if missing:
             raise StudyError(f"{path}: missing column(s) {', '.join(missing)} (see questions.csv)")
-        rating_columns = [f"{g['key']}_rating" for g in gaits]
+        records = list(reader)
+        skip = _header_rows(records)
         rows, reasons, seen = [], {}, {}
-        for n, rec in enumerate(reader, start=2):
-            if n <= 3 and _is_header_row(rec, rating_columns, n == 2):
-                continue
+        for n, rec in enumerate(records[skip:], start=2 + skip):
             where = f"{path} row {n}"
             pid = (rec.get(pcol) or "").strip()
             if not pid:
