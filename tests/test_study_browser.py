@@ -210,7 +210,7 @@ def test_scripted_participants(served, driver, capsys):
     # A: fails the quiz, retries, then does everything right.
     a = Participant(driver, server)
     a.name = "A"
-    a.open(fresh=True)
+    a.open("?PROLIFIC_PID=worker-a", fresh=True)  # as a crowd platform links to a study
     a.tutorial()
     a.quiz(1, bad_quiz)
     a.retry()
@@ -290,6 +290,14 @@ def test_scripted_participants(served, driver, capsys):
         p, ratings = next(v for v in people.values() if v[0].id == r["participant"])
         key = next(k for k in keys if str(config["gaits"][keys.index(k)]["id"]) == r["gait"])
         assert (r["label"], int(r["rating"])) == (label_of[key], ratings[key])
+
+    # participants.csv: what a researcher approves crowd workers by
+    with (study_dir / "participants.csv").open() as f:
+        table = {r["participant"]: r for r in csv.DictReader(f)}
+    assert json.loads(table[a.id]["external"]) == {"PROLIFIC_PID": "worker-a"}
+    assert table[a.id]["completion_code"] == code_a and table[c.id]["completion_code"] == code_c
+    assert [table[p.id]["valid"] for p in (a, b, c)] == ["1", "0", "1"]
+    assert table[b.id]["reasons"] == "failed attention check check2"
 
     # analyze on that CSV equals scipy on the typed ratings of the valid participants.
     capsys.readouterr()

@@ -151,6 +151,15 @@ def test_malformed_and_oversized_bodies(server, raw, ctype, status):
     still_serving(server)
 
 
+@pytest.mark.parametrize(
+    "external", [["x"], {"a": 1}, {f"k{i}": "v" for i in range(11)}, {"id": "x" * 201}]
+)
+def test_bad_external_ids(server, external):
+    status, body = request(server, "POST", "/api/participants", {"external": external})
+    assert status == 400 and "external" in body["error"]
+    still_serving(server)
+
+
 def test_answers_rules(server):
     pid = new_participant(server)["participant"]
     gait = server.study.config["gaits"][0]["key"]

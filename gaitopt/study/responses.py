@@ -40,7 +40,8 @@ CREATE TABLE IF NOT EXISTS participants (
     created REAL NOT NULL,
     gait_order TEXT NOT NULL,
     completion_code TEXT NOT NULL,
-    completed REAL
+    completed REAL,
+    external TEXT NOT NULL DEFAULT '{}'
 );
 CREATE TABLE IF NOT EXISTS answers (
     seq INTEGER PRIMARY KEY,
@@ -103,19 +104,24 @@ class ResponseStore:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def add_participant(self, pid: str, order: list[str], code: str) -> None:
+    def add_participant(
+        self, pid: str, order: list[str], code: str, external: dict[str, str] | None = None
+    ) -> None:
+        """A new participant; ``external``: the crowd platform's ids from the study link."""
         with self._lock:
             self._conn.execute(
-                "INSERT INTO participants (id, created, gait_order, completion_code) "
-                "VALUES (?, ?, ?, ?)",
-                (pid, time.time(), json.dumps(order), code),
+                "INSERT INTO participants (id, created, gait_order, completion_code, external) "
+                "VALUES (?, ?, ?, ?, ?)",
+                (pid, time.time(), json.dumps(order), code, json.dumps(external or {})),
             )
 
     def participant(self, pid: str) -> dict[str, Any] | None:
-        """``{id, order, completion_code, completed, answers: {kind: {item: answer}}}`` or None."""
+        """``{id, order, completion_code, completed, external, answers: {kind: {item: answer}}}``
+        or None."""
         with self._lock:
             row = self._conn.execute(
-                "SELECT id, gait_order, completion_code, completed FROM participants WHERE id = ?",
+                "SELECT id, gait_order, completion_code, completed, external FROM participants "
+                "WHERE id = ?",
                 (pid,),
             ).fetchone()
             if row is None:
@@ -135,6 +141,7 @@ class ResponseStore:
             "order": json.loads(row[1]),
             "completion_code": row[2],
             "completed": row[3],
+            "external": json.loads(row[4]),
             "answers": grouped,
         }
 
@@ -206,6 +213,35 @@ def store_ratings(
     return rows, reasons
 
 
+def write_participants_csv(
+    store: ResponseStore, config: dict[str, Any], path: str | os.PathLike
+) -> Path:
+    """One row per participant: ids from the crowd platform, completion code and validity — what
+    a researcher needs to approve or pay crowd workers."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["participant", "external", "completion_code", "completed", "valid", "reasons"])
+    for p in store.participants():
+        why = validity(p, config)
+        done = (
+            ""
+            if p["completed"] is None
+            else time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(p["completed"]))
+        )
+        external = json.dumps(p["external"]) if p["external"] else ""
+        writer.writerow(
+            [p["id"], external, p["completion_code"], done, int(not why), "; ".join(why)]
+        )
+    return _write_atomic(buf.getvalue(), Path(path))
+
+
+def _write_atomic(text: str, path: Path) -> Path:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
 # --- the interchange CSV ---------------------------------------------------------------------
 def write_csv(rows: Iterable[Rating], path: str | os.PathLike) -> Path:
     """Write the interchange CSV atomically (a reader never sees half a file)."""
@@ -215,10 +251,7 @@ def write_csv(rows: Iterable[Rating], path: str | os.PathLike) -> Path:
     writer.writerow(COLUMNS)
     for row in rows:
         writer.writerow(row.as_row())
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return _write_atomic(buf.getvalue(), path)
 
 
 def parse_rating(text: Any, where: str) -> int:

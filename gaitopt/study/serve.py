@@ -5,8 +5,9 @@ Endpoints (JSON; errors are ``{"error": message, "status": code}`` with a 4xx st
 =====  =====================  ===============================================================
 GET    / and DIR/www/<file>   the pages, vendored jsPsych, each gait's animation and videos
 GET    /api/config            the study config without the attention checks' answers
-POST   /api/participants      ``{participant?}`` → a new participant (random id and gait
-                              order) or, for a known id (body, else cookie), their progress
+POST   /api/participants      ``{participant?, external?}`` → a new participant (random id
+                              and gait order) or, for a known id (body, else cookie), their
+                              progress; ``external``: the link's other parameters (crowd ids)
 POST   /api/answers           ``{participant, kind, item, value}`` → stored; 409 if answered
 POST   /api/complete          ``{participant}`` → ``{completion_code}`` once all is answered
 =====  =====================  ===============================================================
@@ -15,7 +16,7 @@ POST   /api/complete          ``{participant}`` → ``{completion_code}`` once a
 gait key, value: ``{rating: 1..7, explanation: text}``), ``check`` (item: check id, value: an
 option) or ``demographic`` (item: question id, value: text). Every answer is one SQLite transaction
 (see :mod:`gaitopt.study.responses`); after each rating, check or completion ``DIR/responses.csv``
-is rewritten. Only files under ``DIR/www`` are served (the config with its check answers and the
+and ``DIR/participants.csv`` (crowd ids, completion codes, validity) are rewritten. Only files under ``DIR/www`` are served (the config with its check answers and the
 responses are not), resolved and checked so that no path, encoded or symlinked, leaves it.
 
 Why the Host check: bound to a loopback address, the server answers only loopback ``Host`` names
@@ -42,7 +43,14 @@ from urllib.parse import unquote, urlsplit
 
 from .config import client_config, load_config
 from .create import RESPONSES_NAME
-from .responses import DuplicateAnswer, ResponseStore, quiz_passed, store_ratings, write_csv
+from .responses import (
+    DuplicateAnswer,
+    ResponseStore,
+    quiz_passed,
+    store_ratings,
+    write_csv,
+    write_participants_csv,
+)
 
 CONTENT_TYPES = {
     ".html": "text/html; charset=utf-8",
@@ -94,20 +102,25 @@ class Study:
         self.store.close()
 
     def write_csv(self) -> Path:
+        """Rewrite ``responses.csv`` (the interchange CSV) and ``participants.csv``."""
         with self._csv_lock:
             rows, _ = store_ratings(self.store, self.config)
+            write_participants_csv(self.store, self.config, self.dir / "participants.csv")
             return write_csv(rows, self.dir / "responses.csv")
 
     # --- participants ------------------------------------------------------------------------
-    def participant(self, pid: str | None) -> dict[str, Any]:
-        """Resume ``pid`` if it is known, else start a new participant."""
+    def participant(self, pid: str | None, external: Any = None) -> dict[str, Any]:
+        """Resume ``pid`` if it is known, else start a new participant (with ``external``: the
+        crowd platform's ids from the study link, e.g. ``{"PROLIFIC_PID": ...}``)."""
+        external = _external(external)
         state = self.store.participant(pid) if pid and _ID.match(pid) else None
         if state is None:
             pid = secrets.token_hex(8)
             order = list(self.keys)
             if self.config.get("randomize", True):
                 secrets.SystemRandom().shuffle(order)
-            self.store.add_participant(pid, order, secrets.token_hex(4).upper())
+            code = secrets.token_hex(4).upper()
+            self.store.add_participant(pid, order, code, external)
             state = self.store.participant(pid)
         return self._progress(state)
 
@@ -228,6 +241,20 @@ class Study:
         if path.suffix not in CONTENT_TYPES:
             raise ApiError(404, f"no such file: {url_path}")
         return path
+
+
+def _external(value: Any) -> dict[str, str]:
+    """The link's extra parameters as given, within bounds (a few short strings)."""
+    if value is None:
+        return {}
+    ok = isinstance(value, dict) and len(value) <= 10
+    ok = ok and all(
+        isinstance(k, str) and isinstance(v, str) and len(k) <= 64 and len(v) <= 200
+        for k, v in value.items()
+    )
+    if not ok:
+        raise ApiError(400, '"external" must map at most 10 names to short strings')
+    return dict(value)
 
 
 class StudyServer(ThreadingHTTPServer):
@@ -371,7 +398,7 @@ class StudyHandler(BaseHTTPRequestHandler):
                 pid = cookie[COOKIE].value if COOKIE in cookie else None
             if pid is not None and not isinstance(pid, str):
                 raise ApiError(400, '"participant" must be a string id')
-            state = study.participant(pid)
+            state = study.participant(pid, body.get("external"))
             cookie = f"{COOKIE}={state['participant']}; Path=/; Max-Age=2592000; SameSite=Lax"
             return self._json(200, state, {"Set-Cookie": cookie})
         if path == "/api/answers":

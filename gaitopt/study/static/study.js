@@ -200,7 +200,12 @@ async function main() {
   document.getElementById("study-title").textContent = config.title;
   document.title = config.title;
   const params = new URLSearchParams(window.location.search);
-  const { status, data: state } = await api("api/participants", { participant: params.get("p") || undefined });
+  // The link's other parameters (e.g. PROLIFIC_PID, workerId) are kept with a new participant.
+  const external = Object.fromEntries([...params].filter(([name]) => name !== "p"));
+  const { status, data: state } = await api("api/participants", {
+    participant: params.get("p") || undefined,
+    external,
+  });
   if (status !== 200) return showError(state.error);
   // The link with ?p= resumes this participant in any browser.
   params.set("p", state.participant);
