@@ -166,7 +166,9 @@ function timeline(config, state) {
   const gaits = Object.fromEntries(config.gaits.map((g) => [g.key, g]));
   const out = [];
   if (!state.quiz_passed) {
-    out.push({ type: jsPsychInstructions, pages: config.tutorial, show_clickable_nav: true, data: { page: "tutorial" } });
+    if (config.tutorial.length) {
+      out.push({ type: jsPsychInstructions, pages: config.tutorial, show_clickable_nav: true, data: { page: "tutorial" } });
+    }
     if (config.quiz.length) out.push(...quizTrials(config, state));
     out.push(trainingTrial(config));
   }
@@ -197,6 +199,8 @@ async function finish(config, state) {
 
 async function main() {
   const { data: config } = await api("api/config");
+  // A researcher may delete a section from study.json: an absent list is an empty one.
+  for (const name of ["tutorial", "quiz", "attention_checks", "demographics"]) config[name] = config[name] || [];
   document.getElementById("study-title").textContent = config.title;
   document.title = config.title;
   const params = new URLSearchParams(window.location.search);
