@@ -408,3 +408,15 @@ def test_video_shows_the_walk(tmp_path):
         assert xs[1] - xs[0] > 100
     with pytest.raises(ValueError, match="mp4 or .gif"):
         export_video(gait, robot, tmp_path / "walk.avi")
+
+
+def test_foreign_files_are_clear_errors(library, made, tmp_path, capsys):
+    path, _ = library  # a gait library: SQLite, neither a CSV nor a study's answer store
+    code, _, err = run(capsys, "study", "analyze", str(path))
+    assert code == 2 and "not a readable CSV file" in err
+    study = tmp_path / "foreign"
+    study.mkdir()
+    (study / "study.json").write_text((made[0] / "study.json").read_text())
+    (study / "responses.sqlite").write_bytes(path.read_bytes())
+    code, _, err = run(capsys, "study", "analyze", str(study))
+    assert code == 2 and "is not a study's answer store" in err and "gaits" in err

@@ -132,6 +132,13 @@ def import_survey(
     config = load_config(study_dir)
     if not path.is_file():
         raise FileNotFoundError(f"no survey export at {path}")
+    try:
+        return _import(path, config, participant_column)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise StudyError(f"{path} is not a readable CSV file (UTF-8): {exc}") from None
+
+
+def _import(path: Path, config: dict, participant_column: str | None):
     with path.open(newline="", encoding="utf-8-sig") as f:
         reader = csv.DictReader(f)
         fields = reader.fieldnames or []

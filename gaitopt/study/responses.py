@@ -90,9 +90,24 @@ class ResponseStore:
         self.path = Path(path)
         self._lock = threading.Lock()
         self._conn = sqlite3.connect(str(self.path), check_same_thread=False, isolation_level=None)
+        try:
+            self._prepare()
+        except sqlite3.DatabaseError as exc:
+            self._conn.close()
+            raise StudyError(f"{self.path} is not a study's answer store: {exc}") from None
+
+    def _prepare(self) -> None:
+        tables = {r[0] for r in self._conn.execute("SELECT name FROM sqlite_master")}
+        if tables and not {"participants", "answers"} <= tables:
+            raise sqlite3.DatabaseError(f"it has tables {', '.join(sorted(tables))}")
         self._conn.execute("PRAGMA journal_mode=WAL")
         self._conn.execute("PRAGMA synchronous=FULL")
         self._conn.executescript(_SCHEMA)
+        columns = {r[1] for r in self._conn.execute("PRAGMA table_info(participants)")}
+        if "external" not in columns:  # stores from before crowd ids were kept
+            self._conn.execute(
+                "ALTER TABLE participants ADD COLUMN external TEXT NOT NULL DEFAULT '{}'"
+            )
 
     def close(self) -> None:
         with self._lock:
@@ -270,6 +285,13 @@ def read_csv(path: str | os.PathLike) -> list[Rating]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no responses file at {path}")
+    try:
+        return _read_csv(path)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise StudyError(f"{path} is not a readable CSV file (UTF-8): {exc}") from None
+
+
+def _read_csv(path: Path) -> list[Rating]:
     with path.open(newline="", encoding="utf-8-sig") as f:
         reader = csv.DictReader(f)
         missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
