@@ -191,6 +191,15 @@ def test_bad_palette_and_config(tmp_path, capsys, library):
     assert code == 2 and '"media" must be one of' in err
 
 
+def test_serve_needs_pages(made, tmp_path, capsys):
+    study = tmp_path / "config-only"
+    study.mkdir()
+    (study / "study.json").write_text((made[0] / "study.json").read_text())
+    code, _, err = run(capsys, "study", "serve", str(study), "--port", "0")
+    assert code == 2 and "has no pages" in err
+    assert not (study / "responses.sqlite").exists()
+
+
 # --- the interchange CSV and analysis --------------------------------------------------------
 def synthetic_rows(seed: int = 3) -> tuple[list[Rating], dict[str, np.ndarray]]:
     """40 participants rating 3 labels, 5 of them invalid; the valid ratings per label."""

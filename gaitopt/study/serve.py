@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import unquote, urlsplit
 
-from .config import client_config, load_config
+from .config import StudyError, client_config, load_config
 from .create import RESPONSES_NAME
 from .responses import (
     DuplicateAnswer,
@@ -91,6 +91,8 @@ class Study:
         self.dir = Path(study_dir).resolve()
         self.config = load_config(self.dir)
         self.www = (self.dir / "www").resolve()
+        if not (self.www / "index.html").is_file():
+            raise StudyError(f"{self.dir} has no pages (www/index.html); make it with study create")
         self.store = ResponseStore(self.dir / RESPONSES_NAME)
         self.keys = [g["key"] for g in self.config["gaits"]]
         self.checks = {c["id"]: c for c in self.config.get("attention_checks") or []}
