@@ -148,13 +148,17 @@ def test_cli_create_from_palette_and_unverified_warning(library, tmp_path, capsy
         (["--gait", "x:drag"], ["not an integer"]),
         ([], ["at least one gait"]),
         (["--palette", "missing.json"], ["no palette file"]),
+        (["--gait", "{0}:drag", "--out", "{file}"], ["is a file"]),
     ],
 )
 def test_create_bad_input(library, tmp_path, capsys, args, words):
     path, ids = library
-    args = [a.format(*ids) for a in args]
+    (tmp_path / "a_file").touch()
+    args = [a.format(*ids, file=tmp_path / "a_file") for a in args]
     out = tmp_path / "study"
-    code, _, err = run(capsys, "study", "create", str(path), *args, "--out", str(out))
+    if "--out" not in args:
+        args += ["--out", str(out)]
+    code, _, err = run(capsys, "study", "create", str(path), *args)
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("gaitopt study: error:"), err

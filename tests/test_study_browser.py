@@ -78,10 +78,10 @@ def driver():
 class Participant:
     """One scripted viewer: does what a person would on each page and records what they gave."""
 
-    def __init__(self, driver, server):
+    def __init__(self, name: str, driver, server):
         from selenium.webdriver.support.ui import WebDriverWait
 
-        self.d, self.server = driver, server
+        self.name, self.d, self.server = name, driver, server
         self.wait = WebDriverWait(driver, 20)
         self.given: set[tuple[str, str, str]] = set()
         self.pages: list[str] = []  # gait keys in the order their rating pages appeared
@@ -208,8 +208,7 @@ def test_scripted_participants(served, driver, capsys):
     people = {}
 
     # A: fails the quiz, retries, then does everything right.
-    a = Participant(driver, server)
-    a.name = "A"
+    a = Participant("A", driver, server)
     a.open("?PROLIFIC_PID=worker-a", fresh=True)  # as a crowd platform links to a study
     a.tutorial()
     a.quiz(1, bad_quiz)
@@ -223,8 +222,7 @@ def test_scripted_participants(served, driver, capsys):
     people["A"] = (a, ratings_a)
 
     # B: fails the second attention check.
-    b = Participant(driver, server)
-    b.name = "B"
+    b = Participant("B", driver, server)
     b.open(fresh=True)
     b.tutorial()
     b.quiz(1, good_quiz)
@@ -237,8 +235,7 @@ def test_scripted_participants(served, driver, capsys):
 
     # C: rates one gait, leaves; comes back (cookie), rates one more and the check; leaves;
     # comes back in a fresh browser through the link with ?p=.
-    c = Participant(driver, server)
-    c.name = "C"
+    c = Participant("C", driver, server)
     pid = c.open(fresh=True)
     c.tutorial()
     c.quiz(1, good_quiz)

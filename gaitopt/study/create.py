@@ -106,6 +106,8 @@ def create_study(
 
     check_gaits(gaits)
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise StudyError(f"--out {out} is a file; give a directory for the study")
     if (out / RESPONSES_NAME).exists():
         raise StudyError(
             f"{out} already holds responses ({RESPONSES_NAME}); choose a new --out directory"

@@ -3,6 +3,10 @@
 // demographics, and the completion code. The server owns the order and every answer: each answer
 // is POSTed as it is given (one at a time, in order), and a returning participant (same link or
 // same browser) continues with what is still unanswered.
+//
+// Why survey-html-form for the rating page and not survey-likert + survey-text: the study put the
+// animation, the 1-7 rating and the required typed explanation on one page per gait; the likert and
+// text plugins are one trial each, which would split that page in two.
 "use strict";
 
 const api = async (path, body) => {
