@@ -14,13 +14,14 @@ import sqlite3
 import sys
 from collections import Counter
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 from study_fixtures import make_study  # noqa: E402
 
-from gaitopt.study import make_server  # noqa: E402
+from gaitopt.study import load_config, make_server  # noqa: E402
 from gaitopt.study.serve import MAX_BODY  # noqa: E402
 
 
@@ -290,3 +291,67 @@ def test_allowed_host_behind_a_proxy(study_dir):
         assert status == 403
     finally:
         srv.close()
+
+
+def test_concurrent_participants_all_stored(server):
+    """Answers arriving at once from many participants: every one is stored, once."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(n: int) -> tuple[str, int]:
+        state = passed_participant(server)
+        for key in state["order"]:
+            value = {"rating": 1 + n % 7, "explanation": f"participant {n}"}
+            status, _ = answer(server, state["participant"], "rating", key, value)
+            assert status == 200
+        return state["participant"], len(state["order"])
+
+    with ThreadPoolExecutor(8) as pool:
+        done = list(pool.map(one, range(16)))
+    with sqlite3.connect(server.study.store.path) as db:
+        for pid, n in done:
+            (count,) = db.execute(
+                "SELECT COUNT(*) FROM answers WHERE participant = ? AND kind = 'rating'", (pid,)
+            ).fetchone()
+            assert count == n
+
+
+def test_answers_survive_a_killed_server(study_dir, tmp_path):
+    """kill -9 of ``gaitopt study serve`` right after an answer: the answer is in the file."""
+    import os
+    import re
+    import signal
+    import subprocess
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gaitopt.cli", "study", "serve", str(study_dir), "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    try:
+        line = proc.stdout.readline()
+        url = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
+        assert url, line
+
+        # what the helpers need of a server: its address and its study's config
+        remote = SimpleNamespace(
+            server_address=("127.0.0.1", int(url.group(1))),
+            study=SimpleNamespace(config=load_config(study_dir)),
+        )
+
+        state = passed_participant(remote)
+        key = state["order"][0]
+        value = {"rating": 3, "explanation": "written before the crash"}
+        assert answer(remote, state["participant"], "rating", key, value)[0] == 200
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    with sqlite3.connect(study_dir / "responses.sqlite") as db:
+        rows = db.execute(
+            "SELECT kind, item, value FROM answers WHERE participant = ?", (state["participant"],)
+        ).fetchall()
+    assert ("rating", key, json.dumps(value)) in rows
+    assert {kind for kind, _, _ in rows} == {"quiz", "rating"}
