@@ -83,11 +83,13 @@ def print_summary(gait: Gait) -> None:
 def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.problem import GaitProblem
     from gaitopt.solver import GaitSolver, refine
+    from gaitopt.styles import cli as styles_cli
 
     robot = load_robot(args.robot, **_parameters(args.param))
     problem = GaitProblem(
         robot, args.scheme, args.intervals, args.degree, impact_validity=args.impact_validity
     )
+    args.cost = styles_cli.solve_cost(problem, args)  # --style / --effort: style cost terms
     solver = GaitSolver(problem)
     bounds = {}
     if args.step_time:
@@ -106,14 +108,16 @@ def cmd_solve(args: argparse.Namespace) -> int:
     )
     gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess)
     if args.refine:
-        gait = refine(gait, robot, tolerance=args.refine)
+        gait = refine(gait, robot, tolerance=args.refine, **styles_cli.refine_options(problem))
     if args.out:
         gait.save(args.out)
     _views(gait, robot, args)
+    summary = styles_cli.summary(gait, robot)  # gait.summary() with "styles": {label: score}
     if args.json:
-        print(json.dumps(jsonable(gait.summary(), nonfinite=str)))  # strict JSON: no inf
+        print(json.dumps(jsonable(summary, nonfinite=str)))  # strict JSON: no inf
     else:
         print_summary(gait)
+        styles_cli.print_styles(summary)
         if args.out:
             print(f"  saved             {args.out}")
     return 0 if gait.success else EXIT_FAILED
@@ -149,6 +153,8 @@ def cmd_robots(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from gaitopt.styles import cli as styles_cli
+
     parser = argparse.ArgumentParser(
         prog="gaitopt", description="Walking gaits by trajectory optimization."
     )
@@ -179,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--html", type=Path, help="write a self-contained animation (HTML)")
     solve.add_argument("--png", type=Path, help="write the snapshot figure (PNG or SVG)")
     solve.add_argument("--json", action="store_true", help="print one JSON object")
+    styles_cli.add_solve_arguments(solve)
     solve.set_defaults(func=cmd_solve)
 
     show = sub.add_parser("show", help="animate a saved gait in the browser")
@@ -196,11 +203,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _register_optional(sub) -> None:
     """Sub-commands that live in their own modules (each imports its heavy parts lazily)."""
+    from gaitopt.styles.cli import register_cli as register_styles
     from gaitopt.sweep import register_cli as register_sweep
     from viz.studio import register_cli as register_studio
 
     register_sweep(sub)
     register_studio(sub)
+    register_styles(sub)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -44,6 +44,7 @@ import numpy as np
 
 from gaitopt.gait import Gait, GaitSpec
 from gaitopt.metrics import METRICS
+from gaitopt.styles.descriptors import DESCRIPTORS
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -88,13 +89,21 @@ RESULT_COLUMNS = {
     "added": "REAL",
 }
 METRIC_COLUMNS = {name: "REAL" for name in METRICS}
+#: Style descriptors (:mod:`gaitopt.styles.descriptors`), stored like metrics.
+DESCRIPTOR_COLUMNS = {name: "REAL" for name in DESCRIPTORS}
 #: Every column a query may filter or sort on (JSON and blob columns excepted).
-SCALAR_COLUMNS = {**KEY_COLUMNS, **SPEC_COLUMNS, **RESULT_COLUMNS, **METRIC_COLUMNS}
+SCALAR_COLUMNS = {
+    **KEY_COLUMNS,
+    **SPEC_COLUMNS,
+    **RESULT_COLUMNS,
+    **METRIC_COLUMNS,
+    **DESCRIPTOR_COLUMNS,
+}
 #: Friendlier filter names: ``cost="effort"`` means the cost's name, not its value.
 ALIASES = {"cost": "cost_name"}
 _JSON_COLUMNS = ("robot_parameters", "cost_weights")
 _BOOL_COLUMNS = ("success", "impact_validity", "swing_clearance", "impact_valid", "verified")
-_ENTRY_COLUMNS = ("id", "point", "branch", "spec", "summary", *METRICS)
+_ENTRY_COLUMNS = ("id", "point", "branch", "spec", "summary", *METRICS, *DESCRIPTORS)
 
 
 class LibraryError(ValueError):
@@ -160,6 +169,8 @@ class LibraryEntry:
     summary: dict[str, Any]
     metrics: dict[str, float]
     _library: Library = field(repr=False, compare=False)
+    #: Style descriptors (NaN where a library made before them has none).
+    descriptors: dict[str, float] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -245,7 +256,7 @@ class Library:
             raise LibraryError(f"{self.path} is not a readable SQLite database ({exc})") from exc
 
     def _create_schema(self) -> None:
-        columns = {**SPEC_COLUMNS, **RESULT_COLUMNS, **METRIC_COLUMNS}
+        columns = {**SPEC_COLUMNS, **RESULT_COLUMNS, **METRIC_COLUMNS, **DESCRIPTOR_COLUMNS}
         declared = ",\n  ".join(f"{name} {kind}" for name, kind in columns.items())
         with self._transaction() as conn:
             conn.execute(
@@ -289,7 +300,8 @@ class Library:
             raise LibraryError(f"{self.path}: gait library without its gaits table")
 
     def _add_missing_columns(self) -> None:
-        """Metrics added to gaitopt after a library was made become new (empty) columns."""
+        """Metrics and descriptors added to gaitopt after a library was made become new (empty)
+        columns."""
         have = {row[1] for row in self._conn.execute("PRAGMA table_info(gaits)")}
         missing = [name for name in SCALAR_COLUMNS if name not in have]
         if missing:
@@ -398,6 +410,7 @@ class Library:
             **{k: _sql_scalar(summary.get(k)) for k in _SUMMARY_RESULTS},
             "added": time.time(),
             **self._metrics(gait, robot),
+            **self._descriptors(gait, robot),
             "spec": _canonical_json(spec.to_dict()),
             "summary": _canonical_json(summary),
             "trajectories": sqlite3.Binary(gait_to_bytes(gait)),
@@ -415,6 +428,17 @@ class Library:
             if gait.success:
                 raise
             return {name: None for name in METRICS}
+
+    def _descriptors(self, gait: Gait, robot: Robot | None) -> dict[str, float | None]:
+        """The gait's style descriptors; empty for a failed solve too broken to measure."""
+        from gaitopt.styles.descriptors import gait_descriptors
+
+        try:
+            return gait_descriptors(gait, robot or self._robot(gait.spec))
+        except Exception:
+            if gait.success:
+                raise
+            return {name: None for name in DESCRIPTORS}
 
     def _robot(self, spec: GaitSpec) -> Robot:
         from gaitopt.robot import load_robot
@@ -499,6 +523,9 @@ class Library:
             summary=json.loads(values["summary"]),
             metrics={k: math.nan if values[k] is None else float(values[k]) for k in METRICS},
             _library=self,
+            descriptors={
+                k: math.nan if values[k] is None else float(values[k]) for k in DESCRIPTORS
+            },
         )
 
     # --- tables and files --------------------------------------------------------------------

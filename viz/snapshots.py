@@ -44,12 +44,14 @@ def snapshot_figure(
     *,
     figsize: tuple[float, float] | None = None,
     dpi: float = 150,
+    ax=None,
 ) -> Figure:
     """Draw the robot's links at ``n`` instants of one step; save as PNG or SVG if ``path`` is given.
 
     ``projection`` names the plane: "xz" (side view, the default), "yz" (front) or "xy" (top). The
     PNG is ``figsize × dpi`` pixels; without ``figsize`` it is 6 in wide and as tall as the drawing's
-    aspect ratio needs (so a side view has no empty bands).
+    aspect ratio needs (so a side view has no empty bands). ``ax`` draws into an existing
+    matplotlib axes instead (e.g. one panel of a palette figure); its figure is returned.
     """
     if projection not in PROJECTIONS:
         raise ValueError(f"projection must be one of {', '.join(PROJECTIONS)}, got {projection!r}")
@@ -74,13 +76,16 @@ def snapshot_figure(
                 pb = (poses[i, j] @ np.append(b, 1.0))[:3]
                 drawn.append((i, link, pa, pb))
 
-    if figsize is None:
+    if ax is not None:
+        fig = ax.figure
+    elif figsize is None:
         corners = np.array([p[[h, v]] for _, _, pa, pb in drawn for p in (pa, pb)])
         span = np.ptp(corners, axis=0) + 0.1 * np.ptp(corners, axis=0).max()
         figsize = (6.0, float(np.clip(5.2 * span[1] / max(span[0], 1e-9) + 0.8, 2.0, 7.0)))
-    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
+    if ax is None:
+        fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
     for i, link, pa, pb in drawn:
         rgba = link.rgba or rgba_of.get(link.parent or "") or DEFAULT_RGBA
         ax.plot(

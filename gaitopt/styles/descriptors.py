@@ -1,0 +1,192 @@
+"""Style descriptors: how a gait looks, as numbers that compare across robots and speeds.
+
+Every descriptor is computed from a gait's trajectory with numeric Pinocchio through the robot
+description's swing foot (``feet[1]``), hip frame and actuators, so it is defined for any robot;
+and it is normalised by the robot's leg length ℓ (hip to foot along the chain,
+:func:`gaitopt.solver.leg_length`), its weight m g, and the step time T, so that gaits of
+different robots and speeds compare. Quantities :mod:`gaitopt.metrics` already defines (swing-foot
+peak height, excursion past the landing point, reversals, time below ground) are reused from
+there, never defined twice: a descriptor is at most that metric divided by a scale.
+
+The swing-leg angle θ is the virtual leg's angle from the vertical, atan2(hip_x - foot_x,
+hip_z - foot_z) (the study's q_sw for the compass). θ at the gait's points is interpolated by a
+quintic spline (SciPy ``make_interp_spline``) for its acceleration and jerk; positions between the
+points come from metrics' Hermite resampling (``dense`` samples per interval).
+
+Definitions (phase s = t / T; T_p = 2 sqrt(ℓ / g), the legs' pendulum time):
+
+phrasing
+    ``tempo`` T / T_p (above 1: slower than a pendulum's swing) · ``froude`` speed / sqrt(g ℓ) ·
+    ``first_reversal_phase`` the phase of the swing leg's first change of direction (1 if it never
+    reverses; the number of reversals is the metric ``swing_reversals``) · ``pause_fraction`` the
+    fraction of the step in which |θ̇| is below 10 % of its peak (the leg nearly stops) ·
+    ``accel_peak_phase`` the phase where |θ̈| peaks · ``torque_peak_phase`` the phase where the
+    torque norm ‖u‖ peaks (emphasis).
+shape
+    ``swing_range`` max θ - min θ (rad) · ``lift`` swing-foot peak height / ℓ ·
+    ``ground_fraction`` the fraction of the step the swing foot is within ``NEAR_GROUND`` ℓ of the
+    ground or below it · ``excursion`` swing excursion past the landing point / ℓ · ``step_ratio`` step
+    length / ℓ · ``hip_variation`` (max - min hip height) / ℓ.
+Laban Effort proxies
+    Weight ``strength`` = ½ (max|u| / (m g ℓ) + max λ_N / (m g)) (strong high, light low) ·
+    Time ``suddenness`` = max|θ̈| T² / swing_range (π²/2 for a half-cosine swing; sudden high) ·
+    Flow ``smoothness`` = the log dimensionless jerk of θ, -ln(T⁵ / swing_range² ∫ θ⃛² dt)
+    (-ln(π⁶/8) ≈ -4.79 for a half-cosine; free flow high, bound low) · Space ``directness`` =
+    |foot(T) - foot(0)| / the swing foot's path length (1 for a straight path; direct high).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.interpolate import make_interp_spline
+
+from gaitopt import metrics
+
+if TYPE_CHECKING:  # pragma: no cover
+    from gaitopt.gait import Gait
+    from gaitopt.robot import Robot
+
+#: The descriptors' names, in a stable order (the gait library stores one column per name).
+DESCRIPTORS: tuple[str, ...] = (
+    "tempo",
+    "froude",
+    "first_reversal_phase",
+    "pause_fraction",
+    "accel_peak_phase",
+    "torque_peak_phase",
+    "swing_range",
+    "lift",
+    "ground_fraction",
+    "excursion",
+    "step_ratio",
+    "hip_variation",
+    "strength",
+    "suddenness",
+    "smoothness",
+    "directness",
+)
+#: Metrics that style rules read next to the descriptors (one definition, in gaitopt.metrics).
+STYLE_METRICS: tuple[str, ...] = ("swing_reversals",)
+#: "Within a few cm of the ground": this fraction of the leg length (5 cm for a 1 m leg).
+NEAR_GROUND = 0.05
+#: |θ̇| below this fraction of its peak is a pause.
+PAUSE = 0.1
+
+
+class DescriptorError(ValueError):
+    """A gait whose robot lacks what a descriptor needs; the message names it."""
+
+
+def scales(robot: Robot) -> dict[str, float]:
+    """The normalising scales of ``robot``: leg length ℓ (m), g (m/s²), weight m g (N)."""
+    import pinocchio as pin
+
+    from gaitopt.solver import leg_length
+
+    g = float(np.linalg.norm(robot.model.gravity.linear))
+    length = leg_length(robot)
+    if not length > 0:
+        raise DescriptorError(
+            f"robot {robot.name!r}: its hip frame and swing foot coincide (leg length 0); "
+            "descriptors are normalised by the leg length"
+        )
+    return {"leg_length": length, "g": g, "weight": pin.computeTotalMass(robot.model) * g}
+
+
+def check_frames(robot: Robot) -> None:
+    """Fail clearly if the model lacks the frames the descriptors read."""
+    d = robot.description
+    for role, frame in (("swing foot", d.feet[1]), ("hip", d.hip_frame)):
+        if not robot.model.existFrame(frame):
+            raise DescriptorError(
+                f"robot {robot.name!r} has no frame {frame!r} (its {role}); style descriptors "
+                "need the feet and hip frames named in its robot.toml"
+            )
+
+
+def gait_descriptors(gait: Gait, robot: Robot, dense: int = metrics.DENSE) -> dict[str, float]:
+    """All descriptors of ``gait`` (see the module docstring), keyed by name."""
+    check_frames(robot)
+    s = scales(robot)
+    ell, g = s["leg_length"], s["g"]
+    d = robot.description
+    times = np.asarray(gait.times, dtype=float)
+    T = float(times[-1] - times[0])
+    if not T > 0:
+        raise DescriptorError(f"gait of {robot.name!r} has a step time of {T} s")
+    phase = (times - times[0]) / T
+
+    t = metrics.dense_times(times, dense)
+    q = metrics.resample_q(robot, times, gait.q, t, gait.v)
+    dense_pos = metrics.frame_positions(robot, q, [d.hip_frame, d.feet[1]])
+    hip, foot = dense_pos[:, 0], dense_pos[:, 1]
+    theta_dense = _angle(hip, foot)
+
+    pos, vel = metrics.frame_velocities(robot, gait.q, gait.v, [d.hip_frame, d.feet[1]])
+    rate = metrics.swing_angle_rate(pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1])
+    theta = _angle(pos[:, 0], pos[:, 1])
+    spline = make_interp_spline(times, theta, k=min(5, len(times) - 1))
+    accel, jerk = spline.derivative(2)(t), spline.derivative(3)(t)
+    span = float(np.ptp(theta_dense))
+    dense_rate = spline.derivative(1)(t)
+    peak_rate = float(np.abs(dense_rate).max())
+
+    u = np.asarray(gait.u, dtype=float).reshape(len(times), -1)
+    lam = np.asarray(gait.lam, dtype=float).reshape(len(times), -1)
+    normal = lam[:, list(robot.contact_axes).index(2)]
+    step = np.linalg.norm(np.diff(foot, axis=0), axis=1).sum()
+    out = {
+        "tempo": T / (2.0 * np.sqrt(ell / g)),
+        "froude": gait.spec.step_length / T / np.sqrt(g * ell),
+        "first_reversal_phase": _first_reversal(phase, rate),
+        "pause_fraction": metrics.time_below(t, np.abs(dense_rate) - PAUSE * peak_rate) / T,
+        "accel_peak_phase": float((t[np.argmax(np.abs(accel))] - times[0]) / T),
+        "torque_peak_phase": float(phase[np.argmax(np.linalg.norm(u, axis=1))]) if u.size else 0,
+        "swing_range": span,
+        "lift": float(foot[:, 2].max()) / ell,
+        "ground_fraction": metrics.time_below(t, foot[:, 2] - NEAR_GROUND * ell) / T,
+        "excursion": max(0.0, float((foot[:, 0] - foot[-1, 0]).max())) / ell,
+        "step_ratio": gait.spec.step_length / ell,
+        "hip_variation": float(np.ptp(hip[:, 2])) / ell,
+        "strength": 0.5
+        * (
+            (float(np.abs(u).max()) if u.size else 0.0) / (s["weight"] * ell)
+            + float(normal.max()) / s["weight"]
+        ),
+        "suddenness": float(np.abs(accel).max()) * T**2 / span if span > 0 else np.nan,
+        "smoothness": _ldlj(t, jerk, T, span),
+        "directness": float(np.linalg.norm(foot[-1] - foot[0]) / step) if step > 0 else 1.0,
+    }
+    return {name: float(out[name]) for name in DESCRIPTORS}
+
+
+def _angle(hip: np.ndarray, foot: np.ndarray) -> np.ndarray:
+    """The virtual swing leg's angle from the vertical (sagittal plane)."""
+    return np.arctan2(hip[:, 0] - foot[:, 0], hip[:, 2] - foot[:, 2])
+
+
+def _first_reversal(phase: np.ndarray, rate: np.ndarray) -> float:
+    """Phase of the first sign change of ``rate`` (ignoring near-zero rates as metrics does)."""
+    scale = np.abs(rate).max() if rate.size else 0.0
+    if not scale > 0:
+        return 1.0
+    keep = np.abs(rate) > metrics.REVERSAL_TOLERANCE * scale
+    signs, where = np.sign(rate[keep]), phase[keep]
+    change = np.flatnonzero(signs[1:] != signs[:-1])
+    if not change.size:
+        return 1.0
+    i = change[0]  # the zero lies between the kept samples i and i + 1
+    r0, r1 = rate[keep][i], rate[keep][i + 1]
+    return float(where[i] + (where[i + 1] - where[i]) * r0 / (r0 - r1))
+
+
+def _ldlj(t: np.ndarray, jerk: np.ndarray, T: float, span: float) -> float:
+    """Log dimensionless jerk -ln(T⁵ / span² ∫ jerk² dt) (Hogan and Sternad's LDLJ)."""
+    if not span > 0:
+        return np.nan
+    integral = float(np.trapezoid(jerk**2, t))
+    if not integral > 0:
+        return np.inf
+    return -float(np.log(T**5 / span**2 * integral))

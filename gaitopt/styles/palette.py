@@ -1,0 +1,233 @@
+"""Palette selection: the k mutually most distinct verified gaits of a library, each named.
+
+The study picked its six gaits from ~360 by "extensive observation"; here the choice is a max-min
+problem over a distance between gaits. The distance of gaits i and j is
+
+    D_ij = D_desc_ij / median(D_desc) + D_traj_ij / median(D_traj)
+
+- ``D_desc``: Euclidean distance of the descriptors (:mod:`gaitopt.styles.descriptors`), each
+  standardised over the candidates (z-scores; a descriptor constant over them is left out), so no
+  unit dominates;
+- ``D_traj``: RMS distance of time-normalised trajectories: the swing and stance legs' virtual
+  angles and the swing foot's (x, z) relative to the stance foot over the leg length, each sampled
+  at ``PHASES`` equal phases of the step — what the eye compares when two gaits play side by side;
+- each part is divided by its median off-diagonal value so both count alike.
+
+Selection maximises the smallest pairwise distance of the chosen set (k-dispersion) by greedy
+farthest-point traversal — start from the farthest pair, then repeatedly add the gait farthest
+from those chosen (Gonzalez; within a factor 2 of optimal) — followed by single swaps that raise the
+smallest distance until none does. Each chosen gait is named by its best-scoring label.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gaitopt.styles import rules
+from gaitopt.styles.descriptors import DESCRIPTORS
+from gaitopt.styles.ranking import StyleError, entry_robot, features, verified_entries
+
+#: Phases of the step at which trajectories are compared.
+PHASES = 50
+
+
+@dataclass
+class Palette:
+    """The chosen gaits (library entries), their names, and how far apart they are."""
+
+    entries: list
+    labels: list[rules.Score]
+    min_pairwise_distance: float
+    distances: np.ndarray = field(repr=False)
+    figure: str | None = None
+    gallery: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The palette as the CLI's ``--json`` prints it (and the viewer study reads)."""
+        return {
+            "gaits": [
+                {
+                    "id": e.id,
+                    "label": s.label,
+                    "score": s.score,
+                    "step_length": e.spec.step_length,
+                    "cost": e.spec.cost_name,
+                }
+                for e, s in zip(self.entries, self.labels, strict=True)
+            ],
+            "min_pairwise_distance": self.min_pairwise_distance,
+            "figure": self.figure,
+            "gallery": self.gallery,
+        }
+
+
+# --- distances -----------------------------------------------------------------------------
+def descriptor_matrix(rows: list[dict[str, float]]) -> np.ndarray:
+    """Standardised descriptors (N × d'); descriptors constant or undefined over the rows dropped."""
+    x = np.array([[r.get(n, np.nan) for n in DESCRIPTORS] for r in rows], dtype=float)
+    x[~np.isfinite(x)] = np.nan
+    keep = [j for j in range(x.shape[1]) if np.isfinite(x[:, j]).all() and np.ptp(x[:, j]) > 0]
+    x = x[:, keep]
+    return (x - x.mean(axis=0)) / x.std(axis=0) if keep else np.zeros((len(rows), 1))
+
+
+def trajectory_features(gait, robot, phases: int = PHASES) -> np.ndarray:
+    """The time-normalised trajectory of a gait (see the module docstring), as one vector."""
+    from gaitopt import metrics
+    from gaitopt.styles.descriptors import scales
+
+    d = robot.description
+    t = gait.times[0] + np.linspace(0.0, 1.0, phases) * (gait.times[-1] - gait.times[0])
+    q = metrics.resample_q(robot, gait.times, gait.q, t, gait.v)
+    pos = metrics.frame_positions(robot, q, [d.hip_frame, d.feet[0], d.feet[1]])
+    hip, stance, swing = pos[:, 0], pos[:, 1], pos[:, 2]
+    ell = scales(robot)["leg_length"]
+
+    def angle(a, b):
+        return np.arctan2(a[:, 0] - b[:, 0], a[:, 2] - b[:, 2])
+
+    foot = (swing - stance)[:, [0, 2]] / ell
+    return np.concatenate([angle(hip, swing), angle(hip, stance), foot.ravel()])
+
+
+def pairwise(x: np.ndarray, rms: bool = False) -> np.ndarray:
+    """Euclidean (or RMS over the columns) distances between the rows of ``x``."""
+    from scipy.spatial.distance import pdist, squareform
+
+    d = squareform(pdist(x))
+    return d / np.sqrt(x.shape[1]) if rms else d
+
+
+def combined_distance(desc: np.ndarray, traj: np.ndarray) -> np.ndarray:
+    """D_desc / median + D_traj / median (see the module docstring)."""
+    out = np.zeros((len(desc), len(desc)))
+    for part in (pairwise(desc), pairwise(traj, rms=True)):
+        off = part[~np.eye(len(part), dtype=bool)]
+        scale = np.median(off) if off.size and np.median(off) > 0 else 1.0
+        out += part / scale
+    return out
+
+
+# --- selection -----------------------------------------------------------------------------
+def min_distance(d: np.ndarray, chosen: list[int]) -> float:
+    """The smallest pairwise distance within ``chosen`` (inf for fewer than two)."""
+    if len(chosen) < 2:
+        return float("inf")
+    sub = d[np.ix_(chosen, chosen)]
+    return float(sub[~np.eye(len(chosen), dtype=bool)].min())
+
+
+def farthest_point(d: np.ndarray, k: int) -> list[int]:
+    """k indices with a large smallest pairwise distance (see the module docstring)."""
+    n = len(d)
+    check_k(k, n)
+    if k == 1:
+        return [int(np.argmax(d.sum(axis=1)))]
+    i, j = np.unravel_index(np.argmax(d), d.shape)
+    chosen = [int(i), int(j)]
+    while len(chosen) < k:
+        gap = d[:, chosen].min(axis=1)
+        gap[chosen] = -np.inf
+        chosen.append(int(np.argmax(gap)))
+    return _swap(d, chosen)
+
+
+def _swap(d: np.ndarray, chosen: list[int]) -> list[int]:
+    """Single swaps (one chosen for one not chosen) while one raises the smallest distance."""
+    best = min_distance(d, chosen)
+    improved = True
+    while improved:
+        improved = False
+        for pos in range(len(chosen)):
+            for cand in set(range(len(d))) - set(chosen):
+                trial = chosen[:pos] + [cand] + chosen[pos + 1 :]
+                value = min_distance(d, trial)
+                if value > best + 1e-12:
+                    chosen, best, improved = trial, value, True
+                    break
+            if improved:
+                break
+    return chosen
+
+
+def check_k(k: int, n: int) -> None:
+    if not 1 <= int(k) <= n:
+        raise StyleError(f"a palette needs 1 <= k <= {n} (the number of verified gaits), got k={k}")
+
+
+def select(library, k: int = 6) -> Palette:
+    """The palette of ``k`` gaits of ``library`` (verified gaits only)."""
+    entries = verified_entries(library)
+    check_k(k, len(entries))
+    robots: dict = {}
+    rows = [features(e, robots) for e in entries]
+    traj = np.array([trajectory_features(e.gait(), entry_robot(e, robots)) for e in entries])
+    d = combined_distance(descriptor_matrix(rows), traj)
+    chosen = farthest_point(d, k)
+    return Palette(
+        entries=[entries[i] for i in chosen],
+        labels=[rules.best(rows[i]) for i in chosen],
+        min_pairwise_distance=min_distance(d, chosen) if k > 1 else 0.0,
+        distances=d[np.ix_(chosen, chosen)],
+    )
+
+
+# --- outputs -------------------------------------------------------------------------------
+def title(entry, s: rules.Score) -> str:
+    return f"{s.label} ({s.score:.2f})\nTL {entry.spec.step_length:.2f} m, {entry.spec.cost_name}"
+
+
+def write_figure(palette: Palette, path, n: int = 8, columns: int = 3) -> str:
+    """The study's figure: every chosen gait's snapshot overlay in one PNG or SVG, titled."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from viz.snapshots import snapshot_figure
+
+    k = len(palette.entries)
+    cols = min(columns, k)
+    rows = -(-k // cols)
+    fig = Figure(figsize=(4.2 * cols, 3.4 * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    robots: dict = {}
+    for i, (entry, s) in enumerate(zip(palette.entries, palette.labels, strict=True)):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        snapshot_figure(entry.gait(), entry_robot(entry, robots), n=n, ax=ax)
+        ax.set_title(title(entry, s), fontsize=9)
+    fig.savefig(path, dpi=120)
+    palette.figure = str(path)
+    return str(path)
+
+
+def write_gallery(palette: Palette, directory) -> str:
+    """An offline HTML gallery: one self-contained animation per gait, side by side."""
+    import html
+    from pathlib import Path
+
+    import viz
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    robots: dict = {}
+    cells = []
+    for i, (entry, s) in enumerate(zip(palette.entries, palette.labels, strict=True)):
+        name = f"gait-{i + 1}-{s.label}-{entry.id}.html"
+        viz.export_html(entry.gait(), entry_robot(entry, robots), directory / name)
+        caption = html.escape(title(entry, s).replace("\n", " · "))
+        cells.append(
+            f'<figure><iframe src="{name}" title="{caption}"></iframe>'
+            f"<figcaption>{caption}</figcaption></figure>"
+        )
+    page = directory / "index.html"
+    page.write_text(
+        "<!doctype html><meta charset=utf-8><title>gaitopt palette</title><style>"
+        "body{font-family:sans-serif;margin:1em}main{display:flex;flex-wrap:wrap;gap:1em}"
+        "figure{margin:0}iframe{width:360px;height:300px;border:1px solid #ccc}"
+        "</style><h1>Palette</h1><main>" + "".join(cells) + "</main>",
+        encoding="utf-8",
+    )
+    palette.gallery = str(page)
+    return str(page)

@@ -1,0 +1,105 @@
+"""A library's verified gaits, ranked per style label.
+
+Why verified only: the descriptors of an unverified gait describe its collocation mesh (a coarse
+mesh's chattering swing leg "reverses" dozens of times), not a motion of the robot. A library made
+before descriptors existed has empty descriptor columns; they are computed here from the stored
+trajectories (not written back: reading a library never changes it).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+from gaitopt.styles import rules
+from gaitopt.styles.descriptors import DESCRIPTORS, STYLE_METRICS, DescriptorError
+
+
+class StyleError(ValueError):
+    """A style request a library cannot answer; the message says what to do."""
+
+
+def open_library(path: str | os.PathLike):
+    """The library at ``path`` (a clear error for a missing or foreign file)."""
+    from gaitopt.library import Library
+
+    return Library(path)
+
+
+def verified_entries(library) -> list:
+    """The library's verified gaits; :class:`StyleError` if it has none."""
+    entries = library.query(success=True, verified=True)
+    if not entries:
+        raise StyleError(
+            f"no verified gaits in {library.path}: re-run the sweep (refinement is on by default)"
+        )
+    return entries
+
+
+def features(entry, robots: dict | None = None) -> dict[str, float]:
+    """The descriptors and style metrics of a library entry (computed if the library lacks them)."""
+    out = {name: entry.metrics.get(name, math.nan) for name in STYLE_METRICS}
+    stored = entry.descriptors
+    if stored and not any(math.isnan(stored.get(n, math.nan)) for n in DESCRIPTORS):
+        return {**out, **stored}
+    from gaitopt.styles.descriptors import gait_descriptors
+
+    return {**out, **gait_descriptors(entry.gait(), entry_robot(entry, robots))}
+
+
+def entry_robot(entry, robots: dict | None = None):
+    """The robot of an entry (cached in ``robots``); a clear error if it cannot be loaded."""
+    from gaitopt.robot import RobotError, load_robot
+
+    robots = {} if robots is None else robots
+    key = (entry.spec.robot, tuple(sorted(entry.spec.robot_parameters.items())))
+    if key not in robots:
+        try:
+            robots[key] = load_robot(entry.spec.robot, **entry.spec.robot_parameters)
+        except RobotError as exc:
+            raise DescriptorError(
+                f"gait {entry.id} is of robot {entry.spec.robot!r}, which cannot be loaded "
+                f"here: {exc}"
+            ) from None
+    return robots[key]
+
+
+def gait_features(gait, robot) -> dict[str, float]:
+    """Descriptors and style metrics of a gait in memory (e.g. a fresh solve)."""
+    from gaitopt.metrics import gait_metrics
+    from gaitopt.styles.descriptors import gait_descriptors
+
+    m = gait_metrics(gait, robot)
+    return {**{n: m[n] for n in STYLE_METRICS}, **gait_descriptors(gait, robot)}
+
+
+def style_scores(gait, robot) -> dict[str, float]:
+    """Every label's score for a gait in memory: ``{label: score}``."""
+    return {name: s.score for name, s in rules.scores(gait_features(gait, robot)).items()}
+
+
+def rank(library, labels: list[str] | None = None, top: int | None = None) -> dict[str, list]:
+    """Per label, the verified gaits by score (best first): ``{label: [{"id", "score", "reason",
+    "step_length", "cost"}, ...]}``; ``top`` keeps the best few."""
+    names = [rules.label(n).name for n in labels] if labels else list(rules.RULES)
+    entries = verified_entries(library)
+    robots: dict = {}
+    feats = [(e, features(e, robots)) for e in entries]
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name in names:
+        rows = []
+        for e, f in feats:
+            s = rules.score(name, f)
+            rows.append(
+                {
+                    "id": e.id,
+                    "score": s.score,
+                    "reason": s.reason,
+                    "step_length": e.spec.step_length,
+                    "cost": e.spec.cost_name,
+                }
+            )
+        rows.sort(key=lambda r: (-r["score"], r["id"]))
+        out[name] = rows[:top] if top else rows
+    return out

@@ -1,0 +1,228 @@
+"""Gaits made to a style: cost terms from the descriptors and Laban Effort qualities.
+
+The study only searched its four costs for styles; here a style is asked for. Each term is a running
+cost registered on a :class:`~gaitopt.problem.GaitProblem` with its public extension API
+(``add_cost``), so its weight is a per-solve parameter like the study's costs, and a sweep can
+vary it. Terms are normalised like the descriptors (leg length ℓ, weight m g, gravity g), so one
+weight means about the same on every robot. A term with a minus sign rewards what its opposite
+penalises; the problem's torque, velocity and step-time bounds keep it finite.
+
+Effort qualities (``--effort light,sustained=2,free``):
+
+- Weight: ``light`` ∫‖u‖²/(m g ℓ)² dt (soft torques), ``strong`` its negative;
+- Time: ``sustained`` ∫‖a‖² (ℓ/g)² dt (small accelerations), ``sudden`` its negative;
+- Flow: ``free`` ∫‖a_foot‖²/g² dt (the swing foot's own acceleration: an ongoing, unchecked
+  path), ``bound`` its negative;
+- Space: ``direct`` ∫ ż_foot²/(g ℓ) dt (no detours up or down), ``indirect`` its negative.
+
+Style terms used by the recipes: ``style-lift`` ∫(z_foot/ℓ)² dt (keep the swing foot near the
+ground), ``style-leisure`` ∫ -1 dt = -T (slow), ``style-quick`` ∫ 1 dt = T (fast), ``style-reach``
+∫ -(x_foot - x_hip)/ℓ dt (swing the foot far forward, past where it lands), ``style-swing``
+∫ -θ̇² ℓ/g dt (keep the swing leg moving: several swings).
+
+A label's recipe (:data:`RECIPES`) is a cost mix over these terms and the study's ``effort``;
+``gaitopt solve --style LABEL`` solves with it and reports the gait's style scores.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import casadi as ca
+
+from gaitopt.styles import rules
+
+if TYPE_CHECKING:  # pragma: no cover
+    from gaitopt.costs import Point
+    from gaitopt.problem import GaitProblem
+
+#: Effort qualities by factor: each pair's second is the first's negative.
+FACTORS = {
+    "weight": ("light", "strong"),
+    "time": ("sustained", "sudden"),
+    "flow": ("free", "bound"),
+    "space": ("direct", "indirect"),
+}
+EFFORTS = {q: f"laban-{q}" for pair in FACTORS.values() for q in pair}
+
+#: Cost mixes that make a gait look like a label (weights found on the compass, TL 0.3-0.6,
+#: 20 LGR intervals; the lift weight is large because ∫(z/ℓ)² dt is small next to ∫‖u‖² dt).
+RECIPES: dict[str, dict[str, float]] = {
+    "drag": {"effort": 1.0, "style-lift": 50000.0},
+    "lope": {"effort": 1.0, "style-swing": 20.0},
+    "saunter": {"effort": 1.0, "style-reach": 300.0, "style-leisure": 20.0},
+    "shuffle": {"effort": 1.0, "style-lift": 10000.0},
+    "skim": {"effort": 1.0, "style-lift": 10000.0, "style-quick": 100.0},
+    "stagger": {"effort": 1.0, "style-lift": 5000.0, "style-leisure": 100.0},
+}
+
+
+def _terms(robot) -> dict[str, Callable[[Point], ca.SX]]:
+    """Every style and Effort term for ``robot``, normalised by its scales."""
+    from gaitopt.styles.descriptors import scales
+
+    s = scales(robot)
+    ell, g, weight = s["leg_length"], s["g"], s["weight"]
+
+    def foot_acceleration(p: Point) -> ca.SX:
+        k = p.kinematics
+        return k.contact_jacobian(k.swing, p.q) @ p.a + k.contact_drift(k.swing, p.q, p.v)
+
+    def foot_height_rate(p: Point) -> ca.SX:
+        return p.kinematics.velocity(p.kinematics.swing, p.q, p.v)[2]
+
+    positive = {
+        "laban-light": lambda p: ca.sumsqr(p.u) / (weight * ell) ** 2,
+        "laban-sustained": lambda p: ca.sumsqr(p.a) * (ell / g) ** 2,
+        "laban-free": lambda p: ca.sumsqr(foot_acceleration(p)) / g**2,
+        "laban-direct": lambda p: foot_height_rate(p) ** 2 / (g * ell),
+    }
+    out: dict[str, Callable] = {}
+    for factor in FACTORS.values():
+        fn = positive[EFFORTS[factor[0]]]
+        out[EFFORTS[factor[0]]] = fn
+        out[EFFORTS[factor[1]]] = lambda p, fn=fn: -fn(p)
+
+    def lift(p: Point) -> ca.SX:
+        return (p.kinematics.position(p.kinematics.swing, p.q)[2] / ell) ** 2
+
+    def reach(p: Point) -> ca.SX:
+        k = p.kinematics
+        return -(k.position(k.swing, p.q)[0] - k.position(k.hip, p.q)[0]) / ell
+
+    def swing(p: Point) -> ca.SX:
+        return -(p.kinematics.swing_leg(p.q, p.v)[1] ** 2) * (ell / g)
+
+    out.update(
+        {
+            "style-lift": lift,
+            "style-leisure": lambda p: ca.SX(-1.0),
+            "style-quick": lambda p: ca.SX(1.0),
+            "style-reach": reach,
+            "style-swing": swing,
+        }
+    )
+    return out
+
+
+TERMS: tuple[str, ...] = (
+    *EFFORTS.values(),
+    "style-lift",
+    "style-leisure",
+    "style-quick",
+    "style-reach",
+    "style-swing",
+)
+
+
+def add_terms(problem: GaitProblem) -> GaitProblem:
+    """Register every style and Effort term on an unbuilt problem (those it lacks); returns it."""
+    for name, fn in _terms(problem.robot).items():
+        if name not in problem.costs:
+            problem.add_cost(name, fn)
+    return problem
+
+
+def uses_terms(cost: str | dict[str, float]) -> bool:
+    """Whether a cost choice names any style or Effort term."""
+    names = [cost] if isinstance(cost, str) else [k for k, w in cost.items() if w]
+    return any(n in TERMS for n in names)
+
+
+def parse_effort(text: str | None) -> dict[str, float]:
+    """``"light,sustained=2,free"`` → ``{"laban-light": 1, "laban-sustained": 2, ...}``."""
+    out: dict[str, float] = {}
+    chosen: dict[str, str] = {}
+    for item in filter(None, (t.strip() for t in (text or "").split(","))):
+        name, sep, value = item.partition("=")
+        name = name.strip().lower()
+        if name not in EFFORTS:
+            raise ValueError(
+                f"unknown Effort quality {name!r}; choose from {', '.join(EFFORTS)} "
+                "(optionally with a weight, e.g. light=2)"
+            )
+        try:
+            weight = float(value) if sep else 1.0
+        except ValueError:
+            raise ValueError(f"Effort weight of {name!r} must be a number, got {value!r}") from None
+        if not weight > 0:
+            raise ValueError(f"Effort weight of {name!r} must be > 0, got {weight}")
+        factor = next(f for f, pair in FACTORS.items() if name in pair)
+        if factor in chosen and chosen[factor] != name:
+            raise ValueError(f"Effort {factor}: choose {chosen[factor]} or {name}, not both")
+        chosen[factor] = name
+        out[EFFORTS[name]] = weight
+    return out
+
+
+def recipe(style: str) -> dict[str, float]:
+    """The cost mix of a label (a clear error for a label without one)."""
+    name = rules.label(style).name
+    if name not in RECIPES:
+        raise ValueError(
+            f"style label {name!r} has no synthesis recipe; recipes exist for "
+            f"{', '.join(RECIPES)} (add one to gaitopt.styles.synthesis.RECIPES, or use --effort)"
+        )
+    return dict(RECIPES[name])
+
+
+def style_cost(
+    style: str | None = None,
+    effort: str | dict[str, float] | None = None,
+    base: str | dict[str, float] = "effort",
+) -> dict[str, float]:
+    """The cost mix for a style and/or Effort qualities: the label's recipe (or ``base``) plus the
+    Effort terms."""
+    cost = recipe(style) if style else ({base: 1.0} if isinstance(base, str) else dict(base))
+    extra = parse_effort(effort) if isinstance(effort, str | type(None)) else dict(effort)
+    for name, weight in extra.items():
+        cost[name] = cost.get(name, 0.0) + weight
+    return cost
+
+
+def solver_for(problem: GaitProblem) -> Callable[[int], object]:
+    """A ``refine`` helper: a solver of ``problem``'s kind at another resolution, with the style
+    terms registered (``refine`` would otherwise build problems without them)."""
+    from gaitopt.problem import GaitProblem
+    from gaitopt.solver import GaitSolver
+
+    cache: dict[int, GaitSolver] = {}
+
+    def make(intervals: int) -> GaitSolver:
+        if intervals not in cache:
+            finer = GaitProblem(
+                problem.robot,
+                problem.scheme,
+                intervals,
+                getattr(problem.transcription, "degree", 4),
+                impact_validity=problem.impact_validity,
+                swing_clearance=problem.swing_clearance,
+            )
+            cache[intervals] = GaitSolver(add_terms(finer))
+        return cache[intervals]
+
+    return make
+
+
+def solve_style(
+    robot="compass",
+    step_length: float = 0.5,
+    style: str | None = None,
+    effort: str | dict[str, float] | None = None,
+    *,
+    scheme: str = "lgr",
+    intervals: int | None = 20,
+    degree: int = 4,
+    refine_to: float | None = None,
+    **bounds,
+):
+    """One gait made to a style (see the module docstring); verified like any gait."""
+    from gaitopt.problem import GaitProblem
+    from gaitopt.solver import GaitSolver, refine
+
+    problem = add_terms(GaitProblem(robot, scheme, intervals, degree))
+    gait = GaitSolver(problem).solve(step_length, style_cost(style, effort), **bounds)
+    if refine_to is not None:
+        gait = refine(gait, problem.robot, refine_to, solver_for=solver_for(problem))
+    return gait
