@@ -16,11 +16,15 @@ problem over a distance between gaits. The distance of gaits i and j is
 Selection maximises the smallest pairwise distance of the chosen set (k-dispersion) by greedy
 farthest-point traversal — start from the farthest pair, then repeatedly add the gait farthest
 from those chosen (Gonzalez; within a factor 2 of optimal) — followed by single swaps that raise the
-smallest distance until none does. Each chosen gait is named by its best-scoring label.
+sorted pairwise distances (smallest first) until none does; for small libraries (at most
+``EXACT`` k-subsets) every subset is tried instead, which is exactly optimal. Each chosen gait is
+named by its best-scoring label.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,6 +36,8 @@ from gaitopt.styles.ranking import StyleError, entry_robot, features, verified_e
 
 #: Phases of the step at which trajectories are compared.
 PHASES = 50
+#: Up to this many k-subsets, the selection enumerates them all (exactly optimal).
+EXACT = 20000
 
 
 @dataclass
@@ -120,12 +126,15 @@ def min_distance(d: np.ndarray, chosen: list[int]) -> float:
     return float(sub[~np.eye(len(chosen), dtype=bool)].min())
 
 
-def farthest_point(d: np.ndarray, k: int) -> list[int]:
-    """k indices with a large smallest pairwise distance (see the module docstring)."""
+def farthest_point(d: np.ndarray, k: int, exact: bool | None = None) -> list[int]:
+    """k indices with a large smallest pairwise distance (see the module docstring); ``exact``
+    (default: when there are at most :data:`EXACT` k-subsets) enumerates them all instead."""
     n = len(d)
     check_k(k, n)
     if k == 1:
         return [int(np.argmax(d.sum(axis=1)))]
+    if exact or (exact is None and math.comb(n, k) <= EXACT):
+        return list(max(itertools.combinations(range(n), k), key=lambda c: _sorted(d, list(c))))
     i, j = np.unravel_index(np.argmax(d), d.shape)
     chosen = [int(i), int(j)]
     while len(chosen) < k:
@@ -136,21 +145,31 @@ def farthest_point(d: np.ndarray, k: int) -> list[int]:
 
 
 def _swap(d: np.ndarray, chosen: list[int]) -> list[int]:
-    """Single swaps (one chosen for one not chosen) while one raises the smallest distance."""
-    best = min_distance(d, chosen)
+    """Single swaps (one chosen for one not chosen) while one improves the chosen set's sorted
+    pairwise distances lexicographically: the smallest distance first, then (on a tie) the next,
+    so a swap that removes one of two equally close pairs counts as progress."""
+
+    def value(c: list[int]) -> tuple[float, ...]:
+        return _sorted(d, c)
+
+    best = value(chosen)
     improved = True
     while improved:
         improved = False
-        for pos in range(len(chosen)):
-            for cand in set(range(len(d))) - set(chosen):
-                trial = chosen[:pos] + [cand] + chosen[pos + 1 :]
-                value = min_distance(d, trial)
-                if value > best + 1e-12:
-                    chosen, best, improved = trial, value, True
-                    break
-            if improved:
+        for pos, cand in itertools.product(range(len(chosen)), range(len(d))):
+            if cand in chosen:
+                continue
+            trial = chosen[:pos] + [cand] + chosen[pos + 1 :]
+            if (v := value(trial)) > best:
+                chosen, best, improved = trial, v, True
                 break
     return chosen
+
+
+def _sorted(d: np.ndarray, c: list[int]) -> tuple[float, ...]:
+    """The pairwise distances within ``c``, smallest first (rounded: ties compare equal)."""
+    sub = d[np.ix_(c, c)]
+    return tuple(np.round(np.sort(sub[np.triu_indices(len(c), 1)]), 12))
 
 
 def check_k(k: int, n: int) -> None:
