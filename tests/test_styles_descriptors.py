@@ -41,8 +41,8 @@ def test_cosine_swing_phrasing_and_effort_in_closed_form(compass, k):
     d = gait_descriptors(cosine_swing(k), compass)
     # The compass's virtual swing leg is its swing leg: θ = α cos(kπs) over a range 2α.
     assert d["swing_range"] == pytest.approx(2 * ALPHA, rel=1e-9)
-    # max|θ̈| T² / range = α (kπ)² / (2α).
-    assert d["suddenness"] == pytest.approx((k * np.pi) ** 2 / 2, rel=1e-4)
+    # RMS(θ̈) T_p² / range = α (kπ / T)² / √2 · T_p² / (2α), T_p = 2 sqrt(ℓ / g).
+    assert d["suddenness"] == pytest.approx((k * np.pi / T) ** 2 * 4 / G / 2**1.5, rel=1e-4)
     # LDLJ: T⁵/range² ∫ (α (kπ/T)³ sin)² dt = (kπ)⁶ / 8.
     assert d["smoothness"] == pytest.approx(-math.log((k * np.pi) ** 6 / 8), abs=1e-4)
     # |sin(kπs)| < 0.1 on a fraction 2 asin(0.1) / π of the step, whatever k.

@@ -29,7 +29,9 @@ shape
     length / ℓ · ``hip_variation`` (max - min hip height) / ℓ.
 Laban Effort proxies
     Weight ``strength`` = ½ (max|u| / (m g ℓ) + max λ_N / (m g)) (strong high, light low) ·
-    Time ``suddenness`` = max|θ̈| T² / swing_range (π²/2 for a half-cosine swing; sudden high) ·
+    Time ``suddenness`` = RMS(θ̈) T_p² / swing_range over the step (π²/(2√2 tempo²) for a
+    half-cosine swing; the pendulum time, not the step's, so that a slow step with gentle
+    accelerations is sustained; sudden high) ·
     Flow ``smoothness`` = the log dimensionless jerk of θ, -ln(T⁵ / swing_range² ∫ θ⃛² dt)
     (-ln(π⁶/8) ≈ -4.79 for a half-cosine; free flow high, bound low) · Space ``directness`` =
     |foot(T) - foot(0)| / the swing foot's path length (1 for a straight path; direct high).
@@ -155,7 +157,7 @@ def gait_descriptors(gait: Gait, robot: Robot, dense: int = metrics.DENSE) -> di
             (float(np.abs(u).max()) if u.size else 0.0) / (s["weight"] * ell)
             + float(normal.max()) / s["weight"]
         ),
-        "suddenness": float(np.abs(accel).max()) * T**2 / span if span > 0 else np.nan,
+        "suddenness": _rms(t, accel) * 4 * ell / g / span if span > 0 else np.nan,
         "smoothness": _ldlj(t, jerk, T, span),
         "directness": float(np.linalg.norm(foot[-1] - foot[0]) / step) if step > 0 else 1.0,
     }
@@ -180,6 +182,10 @@ def _first_reversal(phase: np.ndarray, rate: np.ndarray) -> float:
     i = change[0]  # the zero lies between the kept samples i and i + 1
     r0, r1 = rate[keep][i], rate[keep][i + 1]
     return float(where[i] + (where[i + 1] - where[i]) * r0 / (r0 - r1))
+
+
+def _rms(t: np.ndarray, x: np.ndarray) -> float:
+    return float(np.sqrt(np.trapezoid(x**2, t) / (t[-1] - t[0])))
 
 
 def _ldlj(t: np.ndarray, jerk: np.ndarray, T: float, span: float) -> float:

@@ -7,10 +7,12 @@ vary it. Terms are normalised like the descriptors (leg length ℓ, weight m g, 
 weight means about the same on every robot. A term with a minus sign rewards what its opposite
 penalises; the problem's torque, velocity and step-time bounds keep it finite.
 
-Effort qualities (``--effort light,sustained=2,free``):
+Effort qualities (``--effort light,sustained=2,free``), each times its gain (:data:`GAINS`):
 
-- Weight: ``light`` ∫‖u‖²/(m g ℓ)² dt (soft torques), ``strong`` its negative;
-- Time: ``sustained`` ∫‖a‖² (ℓ/g)² dt (small accelerations), ``sudden`` its negative;
+- Weight: ``light`` ∫((λ_N - m g)/(m g))² dt (the ground carries the body evenly, no heavy
+  push or landing: the study's effort cost already keeps torques soft), ``strong`` its negative;
+- Time: ``sustained`` ∫(θ̈ ℓ/g)² dt (small swing-leg angular accelerations), ``sudden`` its
+  negative;
 - Flow: ``free`` ∫‖a_foot‖²/g² dt (the swing foot's own acceleration: an ongoing, unchecked
   path), ``bound`` its negative;
 - Space: ``direct`` ∫ ż_foot²/(g ℓ) dt (no detours up or down), ``indirect`` its negative.
@@ -46,6 +48,10 @@ FACTORS = {
 }
 EFFORTS = {q: f"laban-{q}" for pair in FACTORS.values() for q in pair}
 
+#: Gains of the Effort terms: each is about as large as the study's effort cost (~10) at the
+#: reference gait (compass, TL 0.5 m, effort), so an Effort weight of 1 matters about as much.
+GAINS = {"laban-light": 100.0, "laban-sustained": 2.5, "laban-free": 3.0, "laban-direct": 70.0}
+
 #: Cost mixes that make a gait look like a label (weights found on the compass, TL 0.3-0.6,
 #: 20 LGR intervals; the lift weight is large because ∫(z/ℓ)² dt is small next to ∫‖u‖² dt).
 RECIPES: dict[str, dict[str, float]] = {
@@ -72,17 +78,22 @@ def _terms(robot) -> dict[str, Callable[[Point], ca.SX]]:
     def foot_height_rate(p: Point) -> ca.SX:
         return p.kinematics.velocity(p.kinematics.swing, p.q, p.v)[2]
 
+    def swing_acceleration(p: Point) -> ca.SX:
+        rate = p.kinematics.swing_leg(p.q, p.v)[1]
+        return ca.jtimes(rate, p.q, p.v) + ca.jtimes(rate, p.v, p.a)
+
     positive = {
-        "laban-light": lambda p: ca.sumsqr(p.u) / (weight * ell) ** 2,
-        "laban-sustained": lambda p: ca.sumsqr(p.a) * (ell / g) ** 2,
+        "laban-light": lambda p: ((p.lam[-1] - weight) / weight) ** 2,
+        "laban-sustained": lambda p: (swing_acceleration(p) * ell / g) ** 2,
         "laban-free": lambda p: ca.sumsqr(foot_acceleration(p)) / g**2,
         "laban-direct": lambda p: foot_height_rate(p) ** 2 / (g * ell),
     }
     out: dict[str, Callable] = {}
     for factor in FACTORS.values():
-        fn = positive[EFFORTS[factor[0]]]
-        out[EFFORTS[factor[0]]] = fn
-        out[EFFORTS[factor[1]]] = lambda p, fn=fn: -fn(p)
+        name = EFFORTS[factor[0]]
+        fn = positive[name]
+        out[name] = lambda p, fn=fn, gain=GAINS[name]: gain * fn(p)
+        out[EFFORTS[factor[1]]] = lambda p, fn=fn, gain=GAINS[name]: -gain * fn(p)
 
     def lift(p: Point) -> ca.SX:
         return (p.kinematics.position(p.kinematics.swing, p.q)[2] / ell) ** 2
