@@ -55,7 +55,8 @@ class Grid:
 
     robot: str = "compass"
     step_length: tuple[float, ...] = STUDY_STEP_LENGTHS
-    cost: tuple[str, ...] = STUDY_COSTS
+    #: Cost names or mixes ({name: weight}, e.g. with gaitopt.styles' Effort terms).
+    cost: tuple[str | dict[str, float], ...] = STUDY_COSTS
     friction: tuple[float | None, ...] = (None,)
     torque_limit: tuple[float | None, ...] = (None,)
     step_time: tuple[tuple[float, float] | None, ...] = (None,)
@@ -126,8 +127,10 @@ def _solver(line: Line, intervals: int | None = None):
     from gaitopt.problem import GaitProblem
     from gaitopt.robot import load_robot
     from gaitopt.solver import GaitSolver
+    from gaitopt.styles.synthesis import add_terms, uses_terms
 
-    key = (line.group, intervals)
+    styled = uses_terms(line.solve["cost"])  # style/Effort terms are registered only if used
+    key = (line.group, intervals, styled)
     if key not in _SOLVERS:
         scheme, default_intervals, degree, impact_validity = line.structure
         if intervals is None:
@@ -137,7 +140,7 @@ def _solver(line: Line, intervals: int | None = None):
         problem = GaitProblem(
             robot, scheme, intervals or default_intervals, degree, impact_validity=impact_validity
         )
-        _SOLVERS[key] = GaitSolver(problem)
+        _SOLVERS[key] = GaitSolver(add_terms(problem) if styled else problem)
     return _SOLVERS[key]
 
 
@@ -436,7 +439,7 @@ def _report(store, grid: Grid, skipped: int, seconds: float, path) -> SweepRepor
     n_success = 0
     n_gaits = 0
     for line in grid.lines():
-        name = line.solve["cost"]
+        name = _spec_of(line, line.step_lengths[0]).cost_name  # a cost mix is a dict
         for s in line.step_lengths:
             entries = store.query(point=point_key(_spec_of(line, s)))
             n_gaits += len(entries)
@@ -500,6 +503,23 @@ def position_overrides(items: list[str]) -> dict[str, tuple[float, float]]:
     return out
 
 
+def cost_choice(text: str) -> str | dict[str, float]:
+    """A cost name, or a mix ``"effort+laban-light*2"`` (``name*weight`` terms joined by ``+``,
+    as :attr:`GaitSpec.cost_name` prints them) as {name: weight}."""
+    if "+" not in text and "*" not in text:
+        return text.strip()
+    out = {}
+    for term in text.split("+"):
+        name, sep, weight = term.partition("*")
+        try:
+            out[name.strip()] = float(weight) if sep else 1.0
+        except ValueError:
+            raise ValueError(
+                f"cost mix {text!r}: weight of {name.strip()!r} is not a number"
+            ) from None
+    return out
+
+
 def grid_from_args(args) -> Grid:
     robot_parameters = {}
     for item in args.param:
@@ -508,7 +528,7 @@ def grid_from_args(args) -> Grid:
     return Grid(
         robot=args.robot,
         step_length=_floats(args.step_length),
-        cost=tuple(args.cost.split(",")),
+        cost=tuple(cost_choice(c) for c in args.cost.split(",")),
         friction=_floats(args.friction) if args.friction else (None,),
         torque_limit=_floats(args.torque_limit) if args.torque_limit else (None,),
         step_time=tuple(_pair(t) for t in args.step_time) if args.step_time else (None,),
@@ -604,7 +624,11 @@ def register_cli(sub) -> None:
     p = sub.add_parser("sweep", help="solve a grid of gaits into a library (resumable)")
     p.add_argument("--robot", default="compass")
     p.add_argument("--step-length", default="0.1:0.9:0.01", help="START:STOP:STEP or a,b,c")
-    p.add_argument("--cost", default=",".join(STUDY_COSTS), help="comma-separated cost names")
+    p.add_argument(
+        "--cost",
+        default=",".join(STUDY_COSTS),
+        help="comma-separated cost names or mixes, e.g. effort,effort+laban-sustained*2",
+    )
     p.add_argument("--friction", default=None, help="values to sweep (range or list)")
     p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")
     p.add_argument("--velocity-limit", default=None, help="joint velocity limits to sweep")

@@ -7,6 +7,7 @@ One problem (compass, LGR 20 × 4, style terms registered) is built for the modu
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -186,3 +187,18 @@ def test_a_library_without_verified_gaits_says_so(capsys, tmp_path, gaits, solve
         assert code == 2
         assert f"no verified gaits in {path}: re-run the sweep" in err
     assert not out_dir.exists()  # no empty figure
+
+
+def test_sweeps_take_effort_weights_as_a_grid_axis(tmp_path):
+    from gaitopt.sweep import Grid, cost_choice, sweep
+
+    mix = cost_choice("effort+laban-sustained*2")
+    assert mix == {"effort": 1.0, "laban-sustained": 2.0}
+    grid = Grid(cost=("effort", mix), step_length=(0.3, 0.32), intervals=20)
+    report = sweep(grid, tmp_path / "lib.sqlite", executor="serial")
+    assert report.n_success == 4
+    assert report.n_success_by_cost == {"effort": 2, "effort*1+laban-sustained*2": 2}
+    with Library(tmp_path / "lib.sqlite") as lib:
+        styled = lib.query(cost="effort*1+laban-sustained*2", success=True)
+    assert styled and all(e.spec.cost == mix for e in styled)
+    assert all(math.isfinite(e.descriptors["suddenness"]) for e in styled)
