@@ -466,6 +466,18 @@ class Studio:
             }
         )
 
+    def library_stylemap(self, body: Any) -> dict[str, Any]:
+        """The library's style map (:func:`gaitopt.styles.stylemap.style_map`): its verified
+        gaits in the plane of their descriptors' first two principal components, with scores."""
+        from gaitopt.styles.stylemap import style_map
+
+        path, library = self._open_library(body)
+        with library:
+            try:
+                return jsonable({"path": path, **style_map(library)})
+            except ValueError as exc:  # no verified gaits, or a robot without the frames
+                raise ApiError(400, str(exc)) from None
+
     def library_gait(self, body: Any) -> dict[str, Any]:
         """Load one library gait into the session (to animate, plot, compare); its payload."""
         path, library = self._open_library(body)

@@ -17,6 +17,8 @@ POST     /api/library/open                   ``{path}`` → size and ranges of a
 POST     /api/library/query                  ``{path, filters: {name: [lo, hi]}, robot, cost,
                                              scheme, success, order_by, limit}`` → entries
 POST     /api/library/gait                   ``{path, id}`` → that gait, loaded into the session
+POST     /api/library/stylemap               ``{path}`` → its verified gaits' style map: points
+                                             (x, y, best label, scores), explained variance
 =======  ==================================  ====================================================
 
 Why these guards on a local tool: the server binds 127.0.0.1 by default, and on a loopback address
@@ -216,6 +218,7 @@ class StudioHandler(BaseHTTPRequestHandler):
             "/api/library/open": studio.library_open,
             "/api/library/query": studio.library_query,
             "/api/library/gait": studio.library_gait,
+            "/api/library/stylemap": studio.library_stylemap,
         }[path]
         return self._json(200, handler(body))
 
@@ -228,7 +231,13 @@ class StudioHandler(BaseHTTPRequestHandler):
         self._send(200, path.read_bytes(), CONTENT_TYPES[path.suffix])
 
 
-POST_ROUTES = ("/api/solve", "/api/library/open", "/api/library/query", "/api/library/gait")
+POST_ROUTES = (
+    "/api/solve",
+    "/api/library/open",
+    "/api/library/query",
+    "/api/library/gait",
+    "/api/library/stylemap",
+)
 
 
 def make_server(host: str = "127.0.0.1", port: int = 0, library: str | None = None) -> StudioServer:

@@ -581,6 +581,7 @@ async function openLibrary(path) {
   $("#compare").hidden = true;
   $("#lib-body").hidden = false;
   await queryLibrary();
+  await loadStyleMap();
 }
 
 function libraryFilters() {
@@ -639,6 +640,57 @@ function renderLibraryTable() {
     return tr;
   });
   $("#lib-table").replaceChildren(el("thead", {}, head), el("tbody", {}, ...rows));
+}
+
+// --- style map -------------------------------------------------------------------------------
+const LABEL_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"];
+
+async function loadStyleMap() {
+  const box = $("#stylemap");
+  state.lib.map = null;
+  try {
+    state.lib.map = await api("POST", "/api/library/stylemap", { path: state.lib.path });
+  } catch (err) {
+    $("#stylemap-info").textContent = "";
+    box.replaceChildren(el("p", { class: "placeholder", text: err.message }));
+    return;
+  }
+  const select = $("#stylemap-colour");
+  select.replaceChildren(
+    el("option", { value: "", text: "best label" }),
+    ...state.lib.map.labels.map((name) => el("option", { value: name, text: `${name} score` }))
+  );
+  renderStyleMap();
+}
+
+function renderStyleMap() {
+  const map = state.lib.map;
+  if (!map) return;
+  const by = $("#stylemap-colour").value;
+  const W = 560, H = 360, pad = 28;
+  const xs = map.points.map((p) => p.x), ys = map.points.map((p) => p.y);
+  const span = (v) => [Math.min(...v), Math.max(...v) + 1e-9];
+  const [x0, x1] = span(xs), [y0, y1] = span(ys);
+  const px = (x) => pad + ((x - x0) / (x1 - x0)) * (W - 2 * pad);
+  const py = (y) => H - pad - ((y - y0) / (y1 - y0)) * (H - 2 * pad);
+  const root = svg("svg", { viewBox: `0 0 ${W} ${H}`, width: "100%", role: "img", "aria-label": "style map" });
+  for (const p of map.points) {
+    const colour = by
+      ? `hsl(${(1 - p.scores[by]) * 240}, 70%, 45%)`
+      : LABEL_COLOURS[map.labels.indexOf(p.best) % LABEL_COLOURS.length];
+    const dot = svg("circle", { cx: px(p.x), cy: py(p.y), r: 6, fill: colour, "data-id": p.id, class: "map-point" });
+    const t = svg("title");
+    t.textContent = `gait #${p.id}: ${p.best} (${fixed(p.scores[p.best], 2)}), TL ${fixed(p.step_length, 2)} m, ${p.cost}`;
+    dot.append(t);
+    dot.addEventListener("click", () => showLibraryGait(p.id));
+    root.append(dot);
+  }
+  const legend = by
+    ? [el("span", { class: "muted", text: `colour: ${by} score, blue 0 → red 1` })]
+    : map.labels.map((name, i) => el("span", { class: "legend", style: `color:${LABEL_COLOURS[i % LABEL_COLOURS.length]}`, text: `● ${name} ` }));
+  const [r1, r2] = map.explained.map((r) => Math.round(100 * r));
+  $("#stylemap-info").textContent = `${map.points.length} verified gaits; PC1 ${r1} %, PC2 ${r2} % of variance`;
+  $("#stylemap").replaceChildren(root, el("div", {}, ...legend));
 }
 
 async function loadLibraryGait(id) {
@@ -749,6 +801,7 @@ function wire() {
     ev.preventDefault();
     queryLibrary();
   });
+  $("#stylemap-colour").addEventListener("change", renderStyleMap);
   $("#lib-reset").addEventListener("click", () => {
     for (const input of $$("#lib-ranges input")) input.value = "";
     $("#lib-robot").value = "";
