@@ -11,7 +11,7 @@ The pieces, in the order data flows through them:
 - :mod:`gaitopt.solver` — IPOPT on that problem, warm starts;
 - :mod:`gaitopt.gait` — the result and its file format; :mod:`gaitopt.verify` checks it;
 - :mod:`gaitopt.library` and :mod:`gaitopt.sweep` — many gaits, stored; :mod:`gaitopt.metrics`
-  describes them; ``viz`` (a sibling package) shows them.
+  describes them, :mod:`gaitopt.styles` names their styles; ``viz`` (a sibling package) shows them.
 """
 
 from gaitopt.gait import Gait, GaitSpec
