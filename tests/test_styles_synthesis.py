@@ -202,3 +202,19 @@ def test_sweeps_take_effort_weights_as_a_grid_axis(tmp_path):
         styled = lib.query(cost="effort*1+laban-sustained*2", success=True)
     assert styled and all(e.spec.cost == mix for e in styled)
     assert all(math.isfinite(e.descriptors["suddenness"]) for e in styled)
+
+
+def test_refining_a_style_gait_keeps_its_style_terms(solver):
+    """``gaitopt.refine`` builds finer problems; solver_for gives them the style terms."""
+    from gaitopt.solver import refine
+
+    coarse_problem = synthesis.add_terms(GaitProblem("compass", "lgr", intervals=10))
+    cost = synthesis.recipe("shuffle")
+    coarse = GaitSolver(coarse_problem).solve(0.3, cost)
+    refined = refine(
+        coarse, coarse_problem.robot, 1e-9, max_intervals=20,
+        solver_for=synthesis.solver_for(coarse_problem),
+    )  # fmt: skip
+    assert refined.spec.intervals == 20 and refined.spec.cost == cost
+    direct = solver.solve(0.3, cost)  # the module's 20-interval problem with the terms
+    assert refined.cost == pytest.approx(direct.cost, rel=1e-6)
