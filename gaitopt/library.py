@@ -430,14 +430,14 @@ class Library:
             return {name: None for name in METRICS}
 
     def _descriptors(self, gait: Gait, robot: Robot | None) -> dict[str, float | None]:
-        """The gait's style descriptors; empty for a failed solve too broken to measure."""
+        """The gait's style descriptors; empty where they cannot be computed (a broken failed
+        solve, a robot they do not fit). Unlike metrics this never fails an add: descriptors
+        are recomputed from the trajectories where missing, and a sweep must not lose work."""
         from gaitopt.styles.descriptors import gait_descriptors
 
         try:
             return gait_descriptors(gait, robot or self._robot(gait.spec))
         except Exception:
-            if gait.success:
-                raise
             return {name: None for name in DESCRIPTORS}
 
     def _robot(self, spec: GaitSpec) -> Robot:

@@ -108,6 +108,8 @@ def cmd_palette(args: argparse.Namespace) -> int:
     from gaitopt.styles.ranking import open_library
 
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file; give a directory for the figure and gallery")
     suffix = "." + args.format
     with open_library(args.library) as library:
         palette = select(library, args.k)

@@ -129,7 +129,8 @@ def gait_descriptors(gait: Gait, robot: Robot, dense: int = metrics.DENSE) -> di
     pos, vel = metrics.frame_velocities(robot, gait.q, gait.v, [d.hip_frame, d.feet[1]])
     rate = metrics.swing_angle_rate(pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1])
     theta = _angle(pos[:, 0], pos[:, 1])
-    spline = make_interp_spline(times, theta, k=min(5, len(times) - 1))
+    distinct = np.concatenate([[True], np.diff(times) > 0])  # a repeated time is one sample
+    spline = make_interp_spline(times[distinct], theta[distinct], k=min(5, int(distinct.sum()) - 1))
     accel, jerk = spline.derivative(2)(t), spline.derivative(3)(t)
     span = float(np.ptp(theta_dense))
     dense_rate = spline.derivative(1)(t)
