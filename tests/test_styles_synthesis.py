@@ -1,7 +1,8 @@
 """Gaits made to a style, and the styles/palette commands on a small library of verified gaits.
 
 One problem (compass, LGR 20 × 4, style terms registered) is built for the module; effort gaits at
-20 intervals verify at these step lengths, and so do the recipes' gaits tested here.
+20 intervals verify at these step lengths, and so do the recipes' gaits tested here (the slow
+styles, stagger and saunter, at 40).
 """
 
 from __future__ import annotations
@@ -49,6 +50,22 @@ def test_a_style_solve_fits_its_label_better_than_the_effort_gait(gaits, solver,
     theirs = score(name, gait_features(base, robot)).score
     assert mine > theirs + 0.1, (mine, theirs)
     assert style_scores(styled, robot)[name] == pytest.approx(mine)
+
+
+@pytest.fixture(scope="module")
+def fine_solver():
+    """Slow styles (several swings, a long leisurely step) verify at 40 intervals."""
+    return GaitSolver(synthesis.add_terms(GaitProblem("compass", "lgr", intervals=40)))
+
+
+@pytest.mark.parametrize("name", ["stagger", "saunter"])
+def test_slow_styles_are_made_too(fine_solver, name):
+    robot = fine_solver.problem.robot
+    base = fine_solver.solve(0.4, "effort")
+    styled = fine_solver.solve(0.4, synthesis.recipe(name))
+    assert styled.verified and base.verified, styled.verification.get("verified_reasons")
+    mine = score(name, gait_features(styled, robot)).score
+    assert mine > score(name, gait_features(base, robot)).score + 0.5
 
 
 def test_effort_qualities_parse_and_bad_ones_are_named():
