@@ -673,7 +673,13 @@ function renderStyleMap() {
   const [x0, x1] = span(xs), [y0, y1] = span(ys);
   const px = (x) => pad + ((x - x0) / (x1 - x0)) * (W - 2 * pad);
   const py = (y) => H - pad - ((y - y0) / (y1 - y0)) * (H - 2 * pad);
-  const root = svg("svg", { viewBox: `0 0 ${W} ${H}`, width: "100%", role: "img", "aria-label": "style map" });
+  const root = svg("svg", { viewBox: `0 0 ${W} ${H}`, width: "100%", style: "max-width: 640px; display: block", role: "img", "aria-label": "style map" });
+  root.append(svg("rect", { x: pad / 2, y: pad / 2, width: W - pad, height: H - pad, fill: "none", stroke: "#ccc" }));
+  for (const [text, attrs] of [["PC 1", { x: W / 2, y: H - 4, "text-anchor": "middle" }], ["PC 2", { x: 4, y: H / 2, "writing-mode": "tb" }]]) {
+    const label = svg("text", { ...attrs, "font-size": 11, fill: "#666" });
+    label.textContent = text;
+    root.append(label);
+  }
   for (const p of map.points) {
     const colour = by
       ? `hsl(${(1 - p.scores[by]) * 240}, 70%, 45%)`
