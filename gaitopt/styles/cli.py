@@ -60,12 +60,15 @@ def summary(gait, robot) -> dict[str, Any]:
         from gaitopt.styles.ranking import style_scores
 
         out["styles"] = style_scores(gait, robot) if gait.success else {}
-    except ValueError:
+    except Exception as exc:  # a finished solve is reported whatever its descriptors do
         out["styles"] = {}
+        out["styles_error"] = f"{type(exc).__name__}: {exc}"
     return out
 
 
 def print_styles(s: dict[str, Any]) -> None:
+    if s.get("styles_error"):
+        print(f"  styles            not scored ({s['styles_error']})")
     styles = s.get("styles") or {}
     if styles:
         text = ", ".join(f"{k} {v:.2f}" for k, v in sorted(styles.items(), key=lambda kv: -kv[1]))
