@@ -132,3 +132,28 @@ def test_library_stores_descriptors_and_an_old_library_gets_them(tmp_path, compa
         f = features(old)
     assert {k: f[k] for k in DESCRIPTORS} == pytest.approx(expected)
     assert f["swing_reversals"] == 2
+
+
+def test_a_scaled_robot_walking_the_same_angles_has_the_same_shape():
+    """Normalised by leg length: a compass twice as long, same leg angles and step time, has the
+    same shape and flow descriptors; its tempo is 1/√2 of the short one's (pendulum time ∝ √ℓ)."""
+    from synthetic_gaits import compass_gait as scaled_gait
+
+    short, tall = (
+        gait_descriptors(scaled_gait(leg_length=r), load_robot("compass", leg_length=r))
+        for r in (1.0, 2.0)
+    )
+    same = (
+        "swing_range",
+        "lift",
+        "ground_fraction",
+        "excursion",
+        "step_ratio",
+        "hip_variation",
+        "smoothness",
+        "directness",
+        "first_reversal_phase",
+        "pause_fraction",
+    )
+    assert {k: tall[k] for k in same} == pytest.approx({k: short[k] for k in same}, abs=1e-9)
+    assert tall["tempo"] == pytest.approx(short["tempo"] / math.sqrt(2))
