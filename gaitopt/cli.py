@@ -111,12 +111,14 @@ def _smoothed(summary: dict) -> str:
 def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.problem import GaitProblem
     from gaitopt.solver import GaitSolver, as_tolerance
+    from gaitopt.styles import cli as styles_cli
 
     tolerance = as_tolerance(args.tolerance)
     robot = load_robot(args.robot, **_parameters(args.param))
     problem = GaitProblem(
         robot, args.scheme, args.intervals, args.degree, impact_validity=args.impact_validity
     )
+    args.cost = styles_cli.solve_cost(problem, args)  # --style / --effort: style cost terms
     solver = GaitSolver(problem)
     bounds = {}
     if args.step_time:
@@ -135,14 +137,16 @@ def cmd_solve(args: argparse.Namespace) -> int:
     )
     gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess, tolerance=tolerance)
     if gait.success and not args.no_refine:
-        gait = solver.refine(gait, tolerance)
+        gait = solver.refine(gait, tolerance)  # finer meshes keep the problem's style terms
     if args.out:
         gait.save(args.out)
     _views(gait, robot, args)
+    summary = styles_cli.summary(gait, robot)  # gait.summary() with "styles": {label: score}
     if args.json:
-        print(json.dumps(jsonable(gait.summary(), nonfinite=str)))  # strict JSON: no inf
+        print(json.dumps(jsonable(summary, nonfinite=str)))  # strict JSON: no inf
     else:
         print_summary(gait)
+        styles_cli.print_styles(summary)
         if args.out:
             print(f"  saved             {args.out}")
     ok = gait.success and (args.no_refine or gait.verified)
@@ -179,6 +183,8 @@ def cmd_robots(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from gaitopt.styles import cli as styles_cli
+
     parser = argparse.ArgumentParser(
         prog="gaitopt", description="Walking gaits by trajectory optimization."
     )
@@ -207,6 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--html", type=Path, help="write a self-contained animation (HTML)")
     solve.add_argument("--png", type=Path, help="write the snapshot figure (PNG or SVG)")
     solve.add_argument("--json", action="store_true", help="print one JSON object")
+    styles_cli.add_solve_arguments(solve)
     solve.set_defaults(func=cmd_solve)
 
     show = sub.add_parser("show", help="animate a saved gait in the browser")
@@ -225,12 +232,14 @@ def build_parser() -> argparse.ArgumentParser:
 def _register_optional(sub) -> None:
     """Sub-commands that live in their own modules (each imports its heavy parts lazily)."""
     from gaitopt.study.cli import register_cli as register_study
+    from gaitopt.styles.cli import register_cli as register_styles
     from gaitopt.sweep import register_cli as register_sweep
     from viz.studio import register_cli as register_studio
 
     register_sweep(sub)
     register_studio(sub)
     register_study(sub)
+    register_styles(sub)
 
 
 def main(argv: list[str] | None = None) -> int:
