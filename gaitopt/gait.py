@@ -156,6 +156,11 @@ class Gait:
             "intervals": int(self.spec.intervals),
             "degree": int(self.spec.degree),
             "smoothing": (ver.get("refinement") or {}).get("smoothing"),
+            # every solve of this gait, its mesh refinement included
+            "total_iterations": (ver.get("refinement") or {}).get("iterations", self.iterations),
+            "total_solve_seconds": (ver.get("refinement") or {}).get(
+                "solve_seconds", self.solve_seconds
+            ),
             "dropped_branches": ver.get("dropped_branches"),
         }
 

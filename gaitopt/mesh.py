@@ -234,6 +234,7 @@ class _Run:
         self.tolerance, self.budget, self.engine = tolerance, budget, engine
         self.smoothing = 0.0
         self.rounds = 0
+        self.iterations, self.seconds = int(gait.iterations), float(gait.solve_seconds)
         self.start = time.perf_counter()
         self.log = Refinement()
         self.log.meshes.append(_mesh_entry(gait, 0.0))
@@ -251,7 +252,7 @@ class _Run:
         spec = replace(self.gait.spec, intervals=mesh.intervals, degree=mesh.degree)
         solver = self.solver_for(mesh.intervals, mesh.degree)
         self.rounds += 1
-        return solver.solve_spec(
+        trial = solver.solve_spec(
             spec,
             guess=self.gait,
             mesh=mesh.fractions,
@@ -260,6 +261,9 @@ class _Run:
             engine=self.engine,
             tolerance=self.tolerance,
         )
+        self.iterations += int(trial.iterations)
+        self.seconds += float(trial.solve_seconds)
+        return trial
 
     def _here(self) -> Mesh:
         spec = self.gait.spec
@@ -307,6 +311,9 @@ class _Run:
             self.log.stopped = "verified"
         report = self.log.to_dict()
         report["smoothing"] = self.smoothing
+        report["iterations"] = self.iterations  # IPOPT iterations of every solve, first included
+        report["solve_seconds"] = self.seconds
+        report["wall_seconds"] = time.perf_counter() - self.start  # solves and verifications
         self.gait.verification["refinement"] = report
         return self.gait
 

@@ -182,7 +182,9 @@ def test_second_solve_of_a_solver_is_warm_started(client):
     second = client.solve(step_length=0.52, cost="effort")
     assert (first["start"], second["start"]) == ("cold", "warm")
     assert second["summary"]["success"]
-    assert second["summary"]["iterations"] < first["summary"]["iterations"]
+    # every solve counted, refinement included (both refine the same way)
+    assert second["summary"]["total_iterations"] < first["summary"]["total_iterations"]
+    assert first["summary"]["verified"] and second["summary"]["verified"]
     # Another scheme is another solver: its first solve is cold again.
     other = client.solve(step_length=0.52, cost="effort", scheme="hermite-simpson")
     assert other["start"] == "cold"
@@ -559,8 +561,11 @@ def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
     assert len(force.find_elements("css selector", "path[data-role=friction_bound]")) == 2
     assert force.find_elements("css selector", "path[data-series^='F_z']")
     torque = panels[0]
-    # The compass's torques stay far below ±50 N m: the limit is named, off scale.
-    assert "limit ±50 N m" in torque.text
+    # The ±50 N m limit is drawn when the torques come near it, else named as off scale.
+    peak = max(abs(u) for row in gait["trajectories"]["u"] for u in row)
+    on_scale = 1.5 * peak >= 50.0
+    assert ("±50 N m limit" in torque.text) == on_scale
+    assert ("limit ±50 N m, off scale" in torque.text) == (not on_scale)
     assert len(panels[2].find_elements("css selector", "circle[data-role=v_plus]")) == 2
     from selenium.webdriver.common.action_chains import ActionChains
 

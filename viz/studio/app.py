@@ -300,7 +300,9 @@ class Studio:
                         gait = slot.solver.solve_spec(spec)
                         start = "warm, then cold"
                 if gait.success:
-                    slot.last = gait
+                    slot.last = gait  # the next solve warm-starts from this mesh's gait
+                    with _IPOPT_LOCK:
+                        gait = slot.solver.refine(gait)  # verified to the default tolerance
             stored = self._store(gait, slot.robot, {"kind": "solve", "job": job.id, "start": start})
             job.start, job.gait_id, job.summary = start, stored.id, jsonable(gait.summary())
             job.state = "done"
@@ -410,6 +412,7 @@ class Studio:
                 "path": path,
                 "count": len(entries),
                 "successful": sum(e.success for e in entries),
+                "verified": sum(bool(e.summary.get("verified")) for e in entries),
                 "robots": sorted({e.spec.robot for e in entries}),
                 "costs": sorted({e.spec.cost_name for e in entries}),
                 "schemes": sorted({e.spec.scheme for e in entries}),
@@ -420,7 +423,7 @@ class Studio:
 
     def library_query(self, body: Any) -> dict[str, Any]:
         """Entries matching ``filters`` (``{name: [lo, hi]}`` ranges, null = open end, or a
-        value), plus ``robot``, ``cost``, ``scheme`` and ``success`` shortcuts."""
+        value), plus ``robot``, ``cost``, ``scheme``, ``success`` and ``verified`` shortcuts."""
         path, library = self._open_library(body)
         with library:
             return self._query(path, library, body)
@@ -444,7 +447,7 @@ class Studio:
                     filters[name] = tuple(value)
             else:
                 filters[name] = value
-        for name in ("robot", "cost", "scheme", "success"):
+        for name in ("robot", "cost", "scheme", "success", "verified"):
             if body.get(name) not in (None, ""):
                 filters[name] = body[name]
         order_by = body.get("order_by", "id")
@@ -538,6 +541,9 @@ def _entry_json(entry) -> dict[str, Any]:
         "status": s.get("status"),
         "objective": s.get("cost"),
         "iterations": s.get("iterations"),
+        "verified": s.get("verified"),
+        "tolerance": s.get("tolerance"),
+        "max_state_error": s.get("max_state_error"),
         "metrics": entry.metrics,
     }
 

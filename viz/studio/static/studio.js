@@ -194,6 +194,15 @@ function badge(summary) {
   return el("span", { class: `badge ${summary.success ? "ok" : "bad"}`, title: summary.status, text });
 }
 
+function verifiedBadge(summary) {
+  if (summary.verified === null || summary.verified === undefined) {
+    return el("span", { class: "badge", title: "this gait was never held to a tolerance", text: "NOT VERIFIED AT A TOLERANCE" });
+  }
+  const why = (summary.verified_reasons || []).join("; ");
+  const text = summary.verified ? `VERIFIED ${fmt(summary.tolerance, 1)}` : `NOT VERIFIED ${fmt(summary.tolerance, 1)}`;
+  return el("span", { class: `badge verified ${summary.verified ? "ok" : "bad"}`, title: why || `max state error ${fmt(summary.max_state_error, 3)}`, text });
+}
+
 function setCurrent(gait) {
   state.current = gait;
   const s = gait.summary;
@@ -251,6 +260,8 @@ const RESULT_ROWS = [
   ["periodicity_error", "Periodicity error", (g) => g.summary.periodicity_error, (v) => fmt(v, 3)],
   ["max_violation", "Max violation", (g) => g.summary.max_violation, (v) => fmt(v, 3)],
   ["impact_valid", "Impact valid", (g) => g.summary.impact_valid],
+  ["verified", "Verified", (g) => g.summary, (s) => verifiedText(s)],
+  ["mesh", "Mesh", (g) => g.summary, (s) => `${s.intervals} intervals, degree ${s.degree}${s.smoothing ? `, smoothing ${fmt(s.smoothing, 1)}` : ""}`],
   ["Metrics", null],
   ["peak_torque", "Peak torque", (g) => g.metrics && g.metrics.peak_torque, (v) => `${fmt(v, 4)} N m`],
   ["rms_torque", "RMS torque", (g) => g.metrics && g.metrics.rms_torque, (v) => `${fmt(v, 4)} N m`],
@@ -281,7 +292,7 @@ function renderResultCard(gait) {
     );
   }
   for (const g of groups) $("tbody", g).append(...g.rows);
-  const children = [el("h2", {}, "Result ", badge(gait.summary))];
+  const children = [el("h2", {}, "Result ", badge(gait.summary), " ", verifiedBadge(gait.summary))];
   if (!gait.summary.success) children.push(banner(gait));
   children.push(el("div", { class: "kv-grid", id: "result-table" }, ...groups));
   $("#result-card").replaceChildren(...children);
@@ -543,7 +554,14 @@ const LIB_COLUMNS = [
   ["cost_of_transport", "CoT", (e) => e.metrics.cost_of_transport, (v) => fmt(v, 3)],
   ["peak_torque", "peak τ [N m]", (e) => e.metrics.peak_torque, (v) => fmt(v, 4)],
   ["status", "status", (e) => (e.success ? "ok" : e.status), String, "text"],
+  ["verified", "verified", (e) => e, verifiedText, "text"],
 ];
+
+// "yes" / "no" at the tolerance the gait was held to; older libraries: not held to one.
+function verifiedText(e) {
+  if (e.verified === null || e.verified === undefined) return "not at a tolerance";
+  return `${e.verified ? "yes" : "NO"} (${fmt(e.tolerance, 1)})`;
+}
 const FIELD_LABELS = {
   step_length: "step length [m]", objective: "objective", iterations: "iterations", step_time: "step time [s]",
   speed: "speed [m/s]", cadence: "cadence [/min]", swing_peak_height: "swing peak [m]",
@@ -564,7 +582,7 @@ async function openLibrary(path) {
   }
   state.lib = { path: info.path, info, entries: [], A: null, B: null };
   $("#lib-path").value = info.path;
-  $("#lib-info").textContent = `${info.count} gaits (${info.successful} successful)`;
+  $("#lib-info").textContent = `${info.count} gaits (${info.successful} successful, ${info.verified} verified)`;
   const any = (values) => [el("option", { value: "", text: "any" }), ...values.map((v) => el("option", { value: v, text: v }))];
   $("#lib-robot").replaceChildren(...any(info.robots));
   $("#lib-cost").replaceChildren(...any(info.costs));
@@ -595,6 +613,7 @@ function libraryFilters() {
   if ($("#lib-robot").value) body.robot = $("#lib-robot").value;
   if ($("#lib-cost").value) body.cost = $("#lib-cost").value;
   if ($("#lib-success").checked) body.success = true;
+  if ($("#lib-verified").checked) body.verified = true;
   return body;
 }
 
