@@ -2,22 +2,27 @@
 
 Bad input (unknown robot, cost or scheme, a step the legs cannot reach, a missing file) is reported
 in one line naming the problem and the valid choices, with exit status 2, before anything is
-solved. A solve that fails is still a result: it is printed (and saved with ``--out``) and the exit
-status is 1.
+solved and before any output is attempted (output directories must exist). A solve that fails is
+still a result: it is printed (and saved with ``--out``) and the exit status is 1. Ctrl-C ends a
+command with status 130 (a sweep first says what it kept). Every option has one syntax in every
+command (e.g. ``--step-time MIN,MAX``); the checks live in :mod:`gaitopt.inputs`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sqlite3
 import sys
 from pathlib import Path
 
+from gaitopt import inputs
 from gaitopt.gait import Gait, jsonable
-from gaitopt.robot import RobotError, load_robot
+from gaitopt.inputs import arg
+from gaitopt.robot import load_robot
 from gaitopt.transcription import SCHEMES
 
-EXIT_FAILED, EXIT_USAGE = 1, 2
+EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 #: A verified state error above this earns a hint to refine the mesh.
 COARSE = 1e-2
 
@@ -26,13 +31,8 @@ def _parameters(items: list[str]) -> dict[str, float]:
     """``["leg_length=1.2", ...]`` as a dict, with a clear error for a malformed item."""
     out = {}
     for item in items:
-        name, sep, value = item.partition("=")
-        try:
-            if not sep:
-                raise ValueError
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise RobotError(f"--param expects NAME=NUMBER, got {item!r}") from None
+        name, value = inputs.assignment(item, "--param")
+        out[name] = inputs.number(value, f"--param {name}")
     return out
 
 
@@ -42,8 +42,18 @@ def _add_problem_arguments(p: argparse.ArgumentParser) -> None:
         "--param", action="append", default=[], metavar="NAME=VALUE", help="robot parameter"
     )
     p.add_argument("--scheme", default="lgr", choices=list(SCHEMES))
-    p.add_argument("--intervals", type=int, default=None, help="collocation intervals")
-    p.add_argument("--degree", type=int, default=4, help="LGR polynomial degree")
+    p.add_argument(
+        "--intervals",
+        type=arg(inputs.integer, "--intervals", inputs.INTERVALS),
+        default=None,
+        help="collocation intervals",
+    )
+    p.add_argument(
+        "--degree",
+        type=arg(inputs.integer, "--degree", inputs.DEGREES),
+        default=4,
+        help="LGR polynomial degree (1-9)",
+    )
     p.add_argument(
         "--impact-validity",
         action="store_true",
@@ -84,6 +94,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.problem import GaitProblem
     from gaitopt.solver import GaitSolver, refine
 
+    # Every output is checked before the solve: no work is done that cannot be kept.
+    out = inputs.output_file(args.out, "--out", ".npz") if args.out else None
+    for option, path in (("--html", args.html), ("--png", args.png)):
+        if path:
+            inputs.output_file(path, option)
     robot = load_robot(args.robot, **_parameters(args.param))
     problem = GaitProblem(
         robot, args.scheme, args.intervals, args.degree, impact_validity=args.impact_validity
@@ -91,7 +106,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     solver = GaitSolver(problem)
     bounds = {}
     if args.step_time:
-        bounds["step_time"] = tuple(args.step_time)
+        bounds["step_time"] = args.step_time
     # Validate the whole request before any work is done.
     from gaitopt.sweep import position_overrides
 
@@ -107,15 +122,16 @@ def cmd_solve(args: argparse.Namespace) -> int:
     gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess)
     if args.refine:
         gait = refine(gait, robot, tolerance=args.refine)
-    if args.out:
-        gait.save(args.out)
+    if out:
+        out = gait.save(out)
     _views(gait, robot, args)
     if args.json:
         print(json.dumps(jsonable(gait.summary(), nonfinite=str)))  # strict JSON: no inf
     else:
         print_summary(gait)
-        if args.out:
-            print(f"  saved             {args.out}")
+        for label, path in (("saved", out), ("animation", args.html), ("figure", args.png)):
+            if path:
+                print(f"  {label:<17} {path}")
     return 0 if gait.success else EXIT_FAILED
 
 
@@ -131,9 +147,11 @@ def _views(gait: Gait, robot, args: argparse.Namespace) -> None:
 
 
 def cmd_show(args: argparse.Namespace) -> int:
+    if args.html:
+        inputs.output_file(args.html, "--html")
+    gait = Gait.load(args.file)
     import viz
 
-    gait = Gait.load(args.file)
     # Serving blocks until Ctrl-C: the meshcat server ends with this process.
     viz.show(gait, html=args.html, open_browser=not args.no_browser, block=not args.html)
     return 0
@@ -149,21 +167,31 @@ def cmd_robots(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="gaitopt", description="Walking gaits by trajectory optimization."
-    )
+    parser = inputs.Parser(prog="gaitopt", description="Walking gaits by trajectory optimization.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     solve = sub.add_parser("solve", help="solve, verify and save one gait")
     _add_problem_arguments(solve)
-    solve.add_argument("--step-length", type=float, default=0.5, help="TL in metres")
+    solve.add_argument(
+        "--step-length", type=arg(inputs.positive, "--step-length"), default=0.5, help="TL (m)"
+    )
     solve.add_argument(
         "--cost", default="effort", help="swing-angle, swing-velocity, constant or effort"
     )
-    solve.add_argument("--friction", type=float, default=None)
-    solve.add_argument("--torque-limit", type=float, default=None)
-    solve.add_argument("--step-time", type=float, nargs=2, metavar=("MIN", "MAX"))
-    solve.add_argument("--velocity-limit", type=float, default=None, help="joint velocity limit")
+    solve.add_argument("--friction", type=arg(inputs.positive, "--friction"), default=None)
+    solve.add_argument("--torque-limit", type=arg(inputs.positive, "--torque-limit"), default=None)
+    solve.add_argument(
+        "--step-time",
+        type=arg(inputs.step_time, "--step-time"),
+        metavar="MIN,MAX",
+        help="step-time bounds (s), as in sweep",
+    )
+    solve.add_argument(
+        "--velocity-limit",
+        type=arg(inputs.positive, "--velocity-limit"),
+        default=None,
+        help="joint velocity limit",
+    )
     solve.add_argument(
         "--position-bound",
         action="append",
@@ -171,9 +199,15 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=MIN,MAX",
         help="override a coordinate's position bounds (repeat for several)",
     )
-    solve.add_argument("--step-time-guess", type=float, default=None)
     solve.add_argument(
-        "--refine", type=float, default=None, metavar="TOL", help="refine the mesh to TOL"
+        "--step-time-guess", type=arg(inputs.positive, "--step-time-guess"), default=None
+    )
+    solve.add_argument(
+        "--refine",
+        type=arg(inputs.tolerance, "--refine"),
+        default=None,
+        metavar="TOL",
+        help="refine the mesh to TOL",
     )
     solve.add_argument("--out", type=Path, help="save the gait (.npz)")
     solve.add_argument("--html", type=Path, help="write a self-contained animation (HTML)")
@@ -196,22 +230,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _register_optional(sub) -> None:
     """Sub-commands that live in their own modules (each imports its heavy parts lazily)."""
+    from gaitopt.library_cli import register_cli as register_library
     from gaitopt.sweep import register_cli as register_sweep
     from viz.studio import register_cli as register_studio
 
     register_sweep(sub)
     register_studio(sub)
+    register_library(sub)
 
 
 def main(argv: list[str] | None = None) -> int:
-    from gaitopt.solver import GaitError
-
+    """Run one command; bad input is one line on stderr and exit status 2 (see the docstring)."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (RobotError, GaitError, FileNotFoundError, ValueError) as exc:
-        print(f"gaitopt {args.command}: error: {exc}", file=sys.stderr)
+    except (ValueError, OSError, sqlite3.DatabaseError) as exc:  # RobotError, InputError, ...
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"gaitopt {args.command}: error: {message}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"\ngaitopt {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import sqlite3
 import tempfile
 import time
@@ -210,6 +211,10 @@ class Library:
             except sqlite3.OperationalError as exc:
                 if "locked" not in str(exc) or time.monotonic() + delay > deadline:
                     raise LibraryError(f"cannot open gait library {self.path}: {exc}") from exc
+            except sqlite3.DatabaseError as exc:  # damaged: `gaitopt library check|repair`
+                raise LibraryError(
+                    f"gait library {self.path} is damaged ({exc}); see `gaitopt library check`"
+                ) from None
                 time.sleep(delay)
                 delay = min(2 * delay, 0.5)
 
@@ -528,13 +533,155 @@ class Library:
             target.close()
         return path
 
-    def check(self) -> list[str]:
-        """SQLite's full integrity check; an empty list means the file is sound."""
-        rows = [r[0] for r in self._connection().execute("PRAGMA integrity_check")]
-        return [] if rows == ["ok"] else rows
+    def check(self, deep: bool = True) -> list[str]:
+        """The problems found in the file (never raises for damage); an empty list means sound.
+
+        SQLite's full integrity check, then (``deep``) every gait's spec, summary and
+        trajectories read back as :meth:`load_gait` would. :func:`repair` salvages what is
+        readable into a new file."""
+        return check_connection(self._connection(), self.path, deep)
+
+    def check_writable(self) -> None:
+        """Raise :class:`LibraryError` now if a gait could not be stored (read-only file or
+        directory, a full disk): a sweep calls it before solving, so no solve is lost."""
+        try:
+            with self._transaction() as conn:
+                conn.execute(
+                    "INSERT OR REPLACE INTO gaitopt_library (key, value) VALUES (?, ?)",
+                    ("last_written", str(time.time())),
+                )
+        except sqlite3.Error as exc:
+            raise LibraryError(
+                f"gait library {self.path} is not writable ({exc}); fix its permissions or "
+                "choose another file"
+            ) from None
+        free = shutil.disk_usage(self.path.resolve().parent).free
+        if free < MIN_FREE_BYTES:
+            raise LibraryError(
+                f"gait library {self.path}: only {free / 1e6:.1f} MB free on its disk; "
+                f"a sweep needs at least {MIN_FREE_BYTES / 1e6:.0f} MB"
+            )
 
 
 _SUMMARY_RESULTS = ("max_state_error", "periodicity_error", "max_violation", "impact_valid")
+#: Free disk space a library write needs before a sweep starts.
+MIN_FREE_BYTES = 20_000_000
+
+
+# --- checking and salvaging damaged files ----------------------------------------------------
+def check_connection(conn: sqlite3.Connection, path: Path, deep: bool = True) -> list[str]:
+    """The problems of the library behind ``conn`` (see :meth:`Library.check`)."""
+    problems: list[str] = []
+    try:
+        rows = [r[0] for r in conn.execute("PRAGMA integrity_check")]
+        if rows != ["ok"]:
+            problems += [f"integrity: {r}" for r in rows]
+    except sqlite3.DatabaseError as exc:
+        problems.append(f"integrity check failed: {exc}")
+    if not deep:
+        return problems
+    ids, unreadable = _readable_ids(conn)
+    problems += unreadable
+    for gait_id in ids:
+        try:
+            _read_row(conn, gait_id)
+        except Exception as exc:
+            problems.append(f"gait {gait_id}: {exc}")
+    return problems
+
+
+def check_file(path: str | os.PathLike, deep: bool = True) -> list[str]:
+    """The problems of a library file, opened read-only; a file too damaged to open is one
+    problem, not an exception (only a missing path raises)."""
+    path = Path(path)
+    if not path.is_file():
+        raise LibraryError(f"no gait library at {path}")
+    try:
+        conn = _read_only(path)
+    except sqlite3.Error as exc:
+        return [f"cannot open {path}: {exc}"]
+    try:
+        with open(path, "rb") as fh:
+            if fh.read(len(SQLITE_HEADER)) != SQLITE_HEADER:
+                return [f"{path} is not an SQLite database (bad header)"]
+        return check_connection(conn, path, deep)
+    finally:
+        conn.close()
+
+
+def repair(path: str | os.PathLike, out: str | os.PathLike) -> tuple[int, list[str]]:
+    """Copy every readable gait of the (damaged) library ``path`` into a new library ``out``;
+    returns (gaits copied, problems of the gaits left behind). ``path`` is never written."""
+    path, out = Path(path), Path(out)
+    if out.exists():
+        raise LibraryError(f"{out} exists; repair writes a new file, give another name")
+    if not path.is_file():
+        raise LibraryError(f"no gait library at {path}")
+    try:
+        conn = _read_only(path)
+    except sqlite3.Error as exc:
+        raise LibraryError(f"cannot open {path} at all ({exc}); nothing to salvage") from None
+    copied, problems = 0, []
+    try:
+        ids, problems = _readable_ids(conn)
+        with Library(out, create=True) as target:
+            have = {row[1] for row in target._connection().execute("PRAGMA table_info(gaits)")}
+            for gait_id in ids:
+                try:
+                    row = _read_row(conn, gait_id)
+                except Exception as exc:
+                    problems.append(f"gait {gait_id}: {exc}")
+                    continue
+                row = {k: v for k, v in row.items() if k in have and k != "id"}
+                with target._transaction() as tconn:
+                    tconn.execute(
+                        f"INSERT OR IGNORE INTO gaits ({', '.join(row)}) "
+                        f"VALUES ({', '.join('?' * len(row))})",
+                        tuple(row.values()),
+                    )
+                copied += 1
+    finally:
+        conn.close()
+    return copied, problems
+
+
+def _read_only(path: Path) -> sqlite3.Connection:
+    return sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+
+
+def _readable_ids(conn: sqlite3.Connection) -> tuple[list[int], list[str]]:
+    """The gait ids that can be listed, and the problems listing them; when the table's b-tree is
+    damaged, ids are probed one range at a time so the readable ones are still found."""
+    try:
+        return [int(i) for (i,) in conn.execute("SELECT id FROM gaits ORDER BY id")], []
+    except sqlite3.DatabaseError as exc:
+        problems = [f"cannot list the gaits: {exc}"]
+    try:
+        top = int(conn.execute("SELECT seq FROM sqlite_sequence WHERE name='gaits'").fetchone()[0])
+    except (sqlite3.DatabaseError, TypeError):
+        top = 100_000
+    ids = []
+    for gait_id in range(1, top + 1):
+        try:
+            if conn.execute("SELECT 1 FROM gaits WHERE id = ?", (gait_id,)).fetchone():
+                ids.append(gait_id)
+        except sqlite3.DatabaseError:
+            problems.append(f"gait {gait_id}: unreadable row")
+    return ids, problems
+
+
+def _read_row(conn: sqlite3.Connection, gait_id: int) -> dict[str, Any]:
+    """One gait's row, every part checked (JSON, trajectories as a gait file)."""
+    cursor = conn.execute("SELECT * FROM gaits WHERE id = ?", (gait_id,))
+    names = [d[0] for d in cursor.description]
+    values = cursor.fetchone()
+    if values is None:
+        raise LibraryError("row vanished")
+    row = dict(zip(names, values, strict=True))
+    GaitSpec.from_dict(json.loads(row["spec"]))
+    json.loads(row["summary"])
+    gait_from_bytes(bytes(row["trajectories"]))
+    return row
 
 
 def _check_file(path: Path, create: bool) -> None:
@@ -544,13 +691,13 @@ def _check_file(path: Path, create: bool) -> None:
     if not path.exists():
         if not create:
             raise LibraryError(f"no gait library at {path} (pass create=True to make one)")
+        if not path.parent.is_dir():
+            raise LibraryError(f"cannot open gait library {path}: no directory {path.parent}")
         return
     with open(path, "rb") as fh:
         head = fh.read(len(SQLITE_HEADER))
-    if head and head != SQLITE_HEADER:
-        raise LibraryError(
-            f"{path} is not a gait library: not an SQLite database (it starts with {head!r})"
-        )
+    if head and head != SQLITE_HEADER:  # never echo the file's bytes: they may be secret
+        raise LibraryError(f"{path} is not a gait library: not an SQLite database")
 
 
 def _sql_scalar(value: Any) -> Any:

@@ -133,6 +133,98 @@ def validate_urdf(xml: str, source: str = "URDF") -> None:
         raise RobotError(f"malformed {source}: {exc}") from exc
 
 
+#: URDF geometry sizes that must be positive (a negative length renders and solves, but is nonsense).
+_GEOMETRY_SIZES = {
+    "cylinder": ("radius", "length"),
+    "sphere": ("radius",),
+    "capsule": ("radius", "length"),
+}
+
+
+def check_physics(xml: str, source: str = "URDF") -> None:
+    """Raise :class:`RobotError` naming the link for a body no physics can move: a mass <= 0, an
+    inertia that is not positive semi-definite (or breaks the triangle inequality of its principal
+    moments), or a geometry of non-positive size.
+
+    Why before any solve: a negative mass makes the dynamics unbounded (the verification's
+    integration then never ends) and a zero mass makes the mass matrix singular; the solver's own
+    errors name neither the link nor the cause. A point mass (zero inertia) is fine.
+    """
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(xml)
+    for link in root.iter("link"):
+        name = link.get("name")
+        inertial = link.find("inertial")
+        if inertial is not None:
+            _check_inertial(inertial, f"{source}: link {name!r}")
+        for element in (*link.iter("visual"), *link.iter("collision")):
+            geometry = element.find("geometry")
+            for shape in () if geometry is None else list(geometry):
+                for attr in _GEOMETRY_SIZES.get(shape.tag, ()):
+                    value = _float_attr(shape, attr, f"{source}: link {name!r} {shape.tag}")
+                    if value is not None and not value > 0:
+                        raise RobotError(
+                            f"{source}: link {name!r} has a {shape.tag} {attr} of {value:g}; "
+                            "sizes must be > 0 (check the robot's parameters)"
+                        )
+                if shape.tag == "box":
+                    sizes = (shape.get("size") or "").split()
+                    if any(not float(x) > 0 for x in sizes if _is_number(x)):
+                        raise RobotError(
+                            f"{source}: link {name!r} has a box of size {' '.join(sizes)}; "
+                            "sizes must be > 0"
+                        )
+
+
+def _check_inertial(inertial, where: str) -> None:
+    mass_element = inertial.find("mass")
+    mass = None if mass_element is None else _float_attr(mass_element, "value", f"{where} mass")
+    if mass is not None and not mass > 0:
+        raise RobotError(
+            f"{where} has mass {mass:g} kg; masses must be > 0 (a massless link has no <inertial>)"
+        )
+    element = inertial.find("inertia")
+    if element is None:
+        return
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    values = {k: _float_attr(element, k, f"{where} inertia") or 0.0 for k in keys}
+    matrix = np.array(
+        [
+            [values["ixx"], values["ixy"], values["ixz"]],
+            [values["ixy"], values["iyy"], values["iyz"]],
+            [values["ixz"], values["iyz"], values["izz"]],
+        ]
+    )
+    moments = np.linalg.eigvalsh(matrix)
+    scale = max(1.0, float(np.abs(moments).max()))
+    tol = 1e-9 * scale
+    if moments.min() < -tol or 2 * moments.max() > moments.sum() + tol:
+        raise RobotError(
+            f"{where} has an inertia that no rigid body has (principal moments "
+            f"{', '.join(f'{m:.4g}' for m in moments)}); it must be positive semi-definite with "
+            "each moment at most the sum of the other two"
+        )
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _float_attr(element, attr: str, where: str) -> float | None:
+    text = element.get(attr)
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise RobotError(f"{where}: {attr}={text!r} is not a number") from None
+
+
 def load_model(
     urdf: str | Path, root_joint: str = "fixed", parameters: dict[str, Any] | None = None
 ) -> pin.Model:
@@ -250,6 +342,12 @@ class Robot:
         validate_urdf(self.urdf_xml, str(description.urdf))
         self.model = model_from_xml(self.urdf_xml, description.root_joint)
         self._check()
+        try:
+            check_physics(self.urdf_xml, str(description.urdf))
+        except RobotError as exc:
+            given = ", ".join(f"{k}={v:g}" for k, v in (parameters or {}).items())
+            raise RobotError(f"{exc}{f' (given {given})' if given else ''}") from None
+        self._check_legs()
 
     @property
     def name(self) -> str:
@@ -370,6 +468,20 @@ class Robot:
             self.index(name)
         if d.root_joint != "fixed" and "base_x" not in self.coordinate_names:
             raise RobotError(f"robot {d.name!r}: a walking robot needs a root joint with base_x")
+
+    def _check_legs(self) -> None:
+        """A foot at the hip (a zero-length leg) cannot take a step: refuse it before any solve."""
+        d = self.description
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, pin.neutral(self.model))
+        hip = data.oMf[self.model.getFrameId(d.hip_frame)].translation
+        for foot in d.feet:
+            length = float(np.linalg.norm(data.oMf[self.model.getFrameId(foot)].translation - hip))
+            if not length > 1e-6:
+                raise RobotError(
+                    f"robot {d.name!r}: foot {foot!r} is at the hip frame {d.hip_frame!r} "
+                    f"(leg length {length:g} m); a walking robot needs legs of positive length"
+                )
 
     @cached_property
     def dynamics(self):

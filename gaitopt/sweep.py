@@ -25,6 +25,9 @@ from __future__ import annotations
 
 import itertools
 import os
+import signal
+import sqlite3
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Iterable, Iterator
@@ -37,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitopt import inputs
 from gaitopt.gait import Gait, GaitSpec
 
 STUDY_STEP_LENGTHS = tuple(np.round(np.arange(0.10, 0.9001, 0.01), 2))
@@ -221,10 +225,26 @@ class _Serial:
     def close(self) -> None:
         pass
 
+    def abort(self) -> None:
+        pass
+
+
+def _worker_init(parent: int) -> None:
+    """Workers end with the sweep (any signal, kill -9 too) and leave Ctrl-C to it: the main
+    process stops them and reports what was kept."""
+    from gaitopt.lifetime import die_with_parent
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
 
 class _Local:
     def __init__(self, workers: int | None) -> None:
-        self.pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count())
+        self.pool = ProcessPoolExecutor(
+            max_workers=workers or os.cpu_count(),
+            initializer=_worker_init,
+            initargs=(os.getpid(),),
+        )
 
     def submit(self, fn, *args) -> Future:
         return self.pool.submit(fn, *args)
@@ -238,6 +258,15 @@ class _Local:
     def close(self) -> None:
         self.pool.shutdown()
 
+    def abort(self) -> None:
+        """Drop queued work and stop the workers now (Ctrl-C)."""
+        processes = list((self.pool._processes or {}).values())  # no public way to stop them
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        for process in processes:
+            process.join(5)
+
 
 class _Dask:
     """A Dask ``distributed`` cluster: tasks go to its workers, results come back here."""
@@ -246,7 +275,14 @@ class _Dask:
         from distributed import Client, LocalCluster
 
         if scheduler:
-            self.cluster, self.client = None, Client(scheduler)
+            self.cluster = None
+            try:
+                self.client = Client(scheduler, timeout=DASK_CONNECT_SECONDS)
+            except (OSError, TimeoutError) as exc:
+                raise ValueError(
+                    f"--scheduler {scheduler}: no Dask scheduler answered within "
+                    f"{DASK_CONNECT_SECONDS:g} s ({type(exc).__name__}); check the address"
+                ) from None
         else:
             self.cluster = LocalCluster(
                 n_workers=workers or os.cpu_count(), threads_per_worker=1, processes=True
@@ -271,6 +307,13 @@ class _Dask:
         if self.cluster is not None:
             self.cluster.close()
 
+    def abort(self) -> None:
+        self.close()
+
+
+#: Seconds to wait for a Dask scheduler given with ``scheduler=``.
+DASK_CONNECT_SECONDS = 10.0
+
 
 def make_executor(kind: str = "local", workers: int | None = None, scheduler: str | None = None):
     if kind == "serial":
@@ -292,6 +335,10 @@ class SweepReport:
     n_skipped: int
     wall_seconds: float
     library: str
+    #: Gaits solved but not stored (a storage error), with the first error; 0 and None normally.
+    n_unstored: int = 0
+    store_error: str | None = None
+    interrupted: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -331,23 +378,43 @@ def sweep(
     from gaitopt.library import Library
 
     start = time.perf_counter()
+    validate_grid(grid)
+    executor = inputs.choice(executor, "executor", ("local", "serial", "dask"))
+    if workers is not None:
+        workers = inputs.integer(workers, "workers", inputs.WORKERS)
     lines = list(grid.lines())
     for line in lines:  # every request is checked before a file is touched or a solve is run
         for step_length in line.step_lengths:
             _spec_of(line, step_length)
     store = Library(library, create=True)
+    store.check_writable()  # a library that cannot be written fails now, not after the solves
     starts = starts or default_starts(grid)
     todo = [line for line in lines if not _line_done(store, line)]
     skipped = len(grid) - len(todo) * len(grid.step_length)
     parts = [part for line in todo for part in _segments(line, segment)]
     pool = make_executor(executor, workers, scheduler)
     bar = _progress(sum(len(p.step_lengths) for p in parts), progress)
+    unstored: list[str] = []
     try:
-        _pipeline(pool, store, parts, starts, bar, refine_to)
+        _pipeline(pool, store, parts, starts, bar, refine_to, unstored)
+    except KeyboardInterrupt:
+        pool.abort()
+        bar.close()
+        report = _report(store, grid, skipped, time.perf_counter() - start, library, unstored)
+        report.interrupted = True
+        raise SweepInterrupted(report) from None
     finally:
         pool.close()
         bar.close()
-    return _report(store, grid, skipped, time.perf_counter() - start, library)
+    return _report(store, grid, skipped, time.perf_counter() - start, library, unstored)
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep: every gait stored so far is kept; ``report`` says how many."""
+
+    def __init__(self, report: SweepReport) -> None:
+        super().__init__("sweep interrupted")
+        self.report = report
 
 
 def _line_done(store, line: Line) -> bool:
@@ -359,8 +426,13 @@ def _spec_of(line: Line, step_length: float) -> GaitSpec:
     return _solver(line).spec(step_length, **_solve_kwargs(line))
 
 
-def _pipeline(pool, store, parts: list[Line], starts, bar, refine_to: float | None) -> None:
-    """Passes → (per segment, when all its passes are back) finish → store."""
+def _pipeline(
+    pool, store, parts: list[Line], starts, bar, refine_to: float | None, unstored: list[str]
+) -> None:
+    """Passes → (per segment, when all its passes are back) finish → store.
+
+    A gait that cannot be stored (disk full, a damaged file) is counted in ``unstored`` with its
+    error and the sweep goes on: one storage error never costs the other gaits."""
     runs: dict[int, list[list[Gait]]] = defaultdict(list)
     jobs = {}
     for i, part in enumerate(parts):
@@ -379,7 +451,10 @@ def _pipeline(pool, store, parts: list[Line], starts, bar, refine_to: float | No
                 for step_length, gaits in future.result().items():
                     point = _spec_of(parts[i], step_length)
                     for branch, gait in enumerate(gaits):
-                        store.add(gait, branch=branch, point=point)
+                        try:
+                            store.add(gait, branch=branch, point=point)
+                        except (sqlite3.Error, OSError, ValueError) as exc:
+                            unstored.append(f"{type(exc).__name__}: {exc}")
                     bar.update(1)
 
 
@@ -432,7 +507,9 @@ def _by_point(runs: list[list[Gait]]) -> dict[float, list[Gait]]:
     return points
 
 
-def _report(store, grid: Grid, skipped: int, seconds: float, path) -> SweepReport:
+def _report(
+    store, grid: Grid, skipped: int, seconds: float, path, unstored: list[str] | None = None
+) -> SweepReport:
     from gaitopt.library import point_key
 
     by_cost: dict[str, int] = {}
@@ -454,6 +531,8 @@ def _report(store, grid: Grid, skipped: int, seconds: float, path) -> SweepRepor
         n_skipped=skipped,
         wall_seconds=seconds,
         library=str(Path(path)),
+        n_unstored=len(unstored or ()),
+        store_error=(unstored or [None])[0],
     )
 
 
@@ -474,48 +553,64 @@ def _progress(total: int, enabled: bool):
 
 
 # --- command line ------------------------------------------------------------------------------
-def _floats(text: str) -> tuple[float, ...]:
+def _floats(text: str, name: str = "value") -> tuple[float, ...]:
     """``"0.1:0.9:0.01"`` (start:stop:step, inclusive) or ``"0.3,0.5"``."""
-    if ":" in text:
-        start, stop, step = (float(x) for x in text.split(":"))
-        if step <= 0 or stop < start:
-            raise ValueError(f"range {text!r} must be START:STOP:STEP with STEP > 0, STOP >= START")
-        n = int(round((stop - start) / step)) + 1
-        return tuple(np.round(start + step * np.arange(n), 10))
-    return tuple(float(x) for x in text.split(","))
+    return inputs.number_list(text, name)
 
 
-def _pair(text: str) -> tuple[float, float]:
-    lo, sep, hi = text.partition(",")
-    if not sep:
-        raise ValueError(f"expected MIN,MAX, got {text!r}")
-    return (float(lo), float(hi))
+def _pair(text: str, name: str = "MIN,MAX") -> tuple[float, float]:
+    return inputs.pair(text, name)
 
 
 def position_overrides(items: list[str]) -> dict[str, tuple[float, float]]:
     """``["hip_b=-1,1", ...]`` as {name: (lo, hi)}."""
     out = {}
     for item in items:
-        name, sep, pair = item.partition("=")
-        if not sep:
-            raise ValueError(f"--position-bound expects NAME=MIN,MAX, got {item!r}")
-        out[name.strip()] = _pair(pair)
+        name, pair = inputs.assignment(item, "--position-bound")
+        out[name] = inputs.pair(pair, f"--position-bound {name}")
     return out
+
+
+def validate_grid(grid: Grid) -> None:
+    """Every axis of ``grid`` in range, before a file is touched (raises ``InputError``)."""
+    from gaitopt.transcription import SCHEMES
+
+    inputs.choice(grid.scheme, "scheme", SCHEMES)
+    if grid.intervals is not None:
+        inputs.integer(grid.intervals, "intervals", inputs.INTERVALS)
+    inputs.integer(grid.degree, "degree", inputs.DEGREES)
+    if not grid.step_length:
+        raise inputs.InputError("step_length: a sweep needs at least one step length")
+    for name in ("friction", "torque_limit", "velocity_limit"):
+        for value in getattr(grid, name):
+            if value is not None:
+                inputs.positive(value, name)
+    for window in grid.step_time:
+        if window is not None:
+            inputs.step_time(window, "step_time")
 
 
 def grid_from_args(args) -> Grid:
     robot_parameters = {}
     for item in args.param:
-        name, _, values = item.partition("=")
-        robot_parameters[name.strip()] = _floats(values)
+        name, values = inputs.assignment(item, "--param")
+        robot_parameters[name] = _floats(values, f"--param {name}")
     return Grid(
         robot=args.robot,
-        step_length=_floats(args.step_length),
-        cost=tuple(args.cost.split(",")),
-        friction=_floats(args.friction) if args.friction else (None,),
-        torque_limit=_floats(args.torque_limit) if args.torque_limit else (None,),
-        step_time=tuple(_pair(t) for t in args.step_time) if args.step_time else (None,),
-        velocity_limit=_floats(args.velocity_limit) if args.velocity_limit else (None,),
+        step_length=inputs.positive_list(args.step_length, "--step-length"),
+        cost=tuple(c.strip() for c in args.cost.split(",")),
+        friction=inputs.positive_list(args.friction, "--friction") if args.friction else (None,),
+        torque_limit=(
+            inputs.positive_list(args.torque_limit, "--torque-limit")
+            if args.torque_limit
+            else (None,)
+        ),
+        step_time=tuple(args.step_time) if args.step_time else (None,),
+        velocity_limit=(
+            inputs.positive_list(args.velocity_limit, "--velocity-limit")
+            if args.velocity_limit
+            else (None,)
+        ),
         position_bounds=(position_overrides(args.position_bound) or None,),
         robot_parameters=robot_parameters,
         scheme=args.scheme,
@@ -580,16 +675,27 @@ def heat_map(library: str | os.PathLike, path: str | os.PathLike, metric: str = 
 def cmd_sweep(args) -> int:
     import json
 
+    if args.heat_map:
+        inputs.output_file(args.heat_map, "--heat-map")
     grid = grid_from_args(args)
-    report = sweep(
-        grid,
-        args.library,
-        executor=args.executor,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        refine_to=args.refine,
-        progress=not args.json,
-    )
+    try:
+        report = sweep(
+            grid,
+            args.library,
+            executor=args.executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            refine_to=args.refine,
+            progress=not args.json,
+        )
+    except SweepInterrupted as stop:
+        r = stop.report
+        print(
+            f"\ngaitopt sweep: interrupted; kept {r.n_gaits} gaits ({r.n_success}/{r.n_total} "
+            f"points solved) in {r.library}; run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
     if args.heat_map:
         heat_map(args.library, args.heat_map)
     if args.json:
@@ -600,10 +706,20 @@ def cmd_sweep(args) -> int:
             f"{report.n_success}/{report.n_total} points solved, {report.n_gaits} gaits, "
             f"{report.wall_seconds:.1f} s -> {report.library}"
         )
+    if report.n_unstored:
+        print(
+            f"gaitopt sweep: error: {report.n_unstored} solved gaits could not be stored "
+            f"({report.store_error}); the other gaits are kept",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
 def register_cli(sub) -> None:
+    from gaitopt.transcription import SCHEMES
+
+    arg = inputs.arg
     p = sub.add_parser("sweep", help="solve a grid of gaits into a library (resumable)")
     p.add_argument("--robot", default="compass")
     p.add_argument("--step-length", default="0.1:0.9:0.01", help="START:STOP:STEP or a,b,c")
@@ -622,23 +738,32 @@ def register_cli(sub) -> None:
         "--step-time",
         action="append",
         default=[],
+        type=arg(inputs.step_time, "--step-time"),
         metavar="MIN,MAX",
         help="step-time bounds to sweep (repeat for several)",
     )
     p.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUES", help="robot parameter"
     )
-    p.add_argument("--scheme", default="lgr")
-    p.add_argument("--intervals", type=int, default=None)
-    p.add_argument("--degree", type=int, default=4)
+    p.add_argument("--scheme", default="lgr", choices=list(SCHEMES))
+    p.add_argument(
+        "--intervals", type=arg(inputs.integer, "--intervals", inputs.INTERVALS), default=None
+    )
+    p.add_argument("--degree", type=arg(inputs.integer, "--degree", inputs.DEGREES), default=4)
     p.add_argument("--impact-validity", action="store_true")
     p.add_argument("--library", default="gaits.sqlite", help="library file (created or resumed)")
     p.add_argument("--executor", default="local", choices=["local", "serial", "dask"])
-    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--workers", type=arg(inputs.integer, "--workers", inputs.WORKERS), default=None)
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
     )
-    p.add_argument("--refine", type=float, default=None, metavar="TOL", help="refine meshes to TOL")
+    p.add_argument(
+        "--refine",
+        type=arg(inputs.tolerance, "--refine"),
+        default=None,
+        metavar="TOL",
+        help="refine meshes to TOL",
+    )
     p.add_argument("--heat-map", default=None, help="write a TL x cost map (PNG)")
     p.add_argument("--json", action="store_true", help="end with one JSON object")
     p.set_defaults(func=cmd_sweep)

@@ -16,6 +16,8 @@ optimizer used) and an adaptive integrator at tight tolerances:
 
 from __future__ import annotations
 
+import os
+import time
 from typing import Any
 
 import numpy as np
@@ -104,6 +106,20 @@ class _Polynomial:
         for c in self.coeffs[1:]:
             out = out * s + c
         return out
+
+
+#: Wall-clock seconds one verification may integrate (``GAITOPT_VERIFY_SECONDS`` overrides it).
+#: Why: a model whose dynamics blow up (e.g. a negative mass) drives DOP853 to ever smaller steps;
+#: past the budget the report says "simulation failed" instead of the process hanging.
+VERIFY_SECONDS = 120.0
+
+
+class _OverBudget(RuntimeError):
+    pass
+
+
+def _deadline() -> float:
+    return time.monotonic() + float(os.environ.get("GAITOPT_VERIFY_SECONDS", VERIFY_SECONDS))
 
 
 def verify_gait(
@@ -202,11 +218,14 @@ def _simulate_pinocchio(gait, robot, tr, contact, rtol, atol, samples):
     Returns times (N, G), states (N, G, nx) and controls (N, G, nu) on :func:`local_grid`."""
     nq, stance = robot.nq, robot.description.feet[0]
     times, states, controls = [], [], []
+    deadline = _deadline()
     for k in range(tr.intervals):
         s = tr.interval_slice(k)
         control = _control(gait, tr, k)
 
         def rhs(t, x, control=control):
+            if time.monotonic() > deadline:
+                raise _OverBudget("over the verification time budget (GAITOPT_VERIFY_SECONDS)")
             a, _ = contact.forward(x[:nq], x[nq:], control(t), stance)
             return np.concatenate([x[nq:], a])
 

@@ -202,7 +202,7 @@ BAD_REQUESTS = [
     ("POST", "/api/solve", {"step_length": "far"}, None, 400, "step_length must be a number"),
     ("POST", "/api/solve", b'{"step_length": NaN}', None, 400, "finite"),
     ("POST", "/api/solve", {"cost": "effort"}, None, 400, "missing field 'step_length'"),
-    ("POST", "/api/solve", {"step_length": 0.4, "torque_limit": -1}, None, 400, "torque_limit must be positive"),
+    ("POST", "/api/solve", {"step_length": 0.4, "torque_limit": -1}, None, 400, "torque_limit must be > 0"),
     ("POST", "/api/solve", {"step_length": 0.4, "steplength": 1}, None, 400, "unknown field(s) steplength"),
     ("GET", "/api/jobs/j999", None, None, 404, "no solve job 'j999'"),
     ("GET", "/api/gaits/g999", None, None, 404, "no gait 'g999'"),
@@ -211,7 +211,7 @@ BAD_REQUESTS = [
     ("GET", "/static/../app.py", None, None, 404, "no static file"),
     ("GET", "/api/solve", None, None, 405, "takes POST"),
     ("POST", "/api/options", {}, None, 405, "takes GET"),
-    ("POST", "/api/library/open", {"path": "/no/such/gaits.sqlite"}, None, 404, "no gait library file at /no/such/gaits.sqlite"),
+    ("POST", "/api/library/open", {"path": "/no/such/gaits.sqlite"}, None, 403, "inside the studio's library directories"),
     ("POST", "/api/library/open", {}, None, 400, "no library file"),
 ]  # fmt: skip
 

@@ -27,11 +27,24 @@ __all__ = ["DEFAULT_PORT", "add_arguments", "make_server", "register_cli", "run"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="127.0.0.1", help="address to listen on (127.0.0.1)")
+    from gaitopt import inputs
+
     parser.add_argument(
-        "--port", type=int, default=DEFAULT_PORT, help=f"port ({DEFAULT_PORT}; 0 = any free port)"
+        "--port",
+        type=inputs.arg(inputs.integer, "--port", inputs.PORTS),
+        default=DEFAULT_PORT,
+        help=f"port ({DEFAULT_PORT}; 0 = any free port)",
     )
     parser.add_argument(
         "--library", type=Path, help="a gait library file to open in the library tab"
+    )
+    parser.add_argument(
+        "--library-dir",
+        type=Path,
+        action="append",
+        default=[],
+        help="a directory whose libraries the page may open (repeatable; default: the --library "
+        "file's directory, else the working directory)",
     )
     parser.add_argument("--no-browser", action="store_true", help="only print the URL")
 
@@ -46,11 +59,19 @@ def register_cli(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
-def make_server(host: str = "127.0.0.1", port: int = 0, library: str | Path | None = None):
-    """A bound studio server (:class:`viz.studio.server.StudioServer`); ``.start()``, ``.url``."""
+def make_server(
+    host: str = "127.0.0.1",
+    port: int = 0,
+    library: str | Path | None = None,
+    library_dirs: list[str | Path] | None = None,
+):
+    """A bound studio server (:class:`viz.studio.server.StudioServer`); ``.start()``, ``.url``.
+
+    Library requests may only read files inside ``library_dirs`` (default: ``library``'s own
+    directory, else the working directory)."""
     from .server import make_server as _make
 
-    return _make(host, port, str(library) if library else None)
+    return _make(host, port, str(library) if library else None, library_dirs)
 
 
 def serve(
@@ -58,12 +79,16 @@ def serve(
     port: int = DEFAULT_PORT,
     library: str | Path | None = None,
     open_browser: bool = True,
+    library_dirs: list[str | Path] | None = None,
 ) -> int:
     """Serve the studio until Ctrl-C."""
     if library is not None:
         _check_library(Path(library))
+    for directory in library_dirs or ():
+        if not Path(directory).is_dir():
+            raise FileNotFoundError(f"--library-dir {directory}: no such directory")
     try:
-        server = make_server(host, port, library)
+        server = make_server(host, port, library, library_dirs)
     except OSError as exc:
         raise ValueError(
             f"cannot listen on {host}:{port} ({exc.strerror or exc}); try --port 0 for a free port"
@@ -93,7 +118,13 @@ def serve(
 
 def run(args: argparse.Namespace) -> int:
     """The ``studio`` sub-command."""
-    return serve(args.host, args.port, args.library, open_browser=not args.no_browser)
+    return serve(
+        args.host,
+        args.port,
+        args.library,
+        open_browser=not args.no_browser,
+        library_dirs=args.library_dir,
+    )
 
 
 def _check_library(path: Path) -> None:

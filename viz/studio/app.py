@@ -22,6 +22,7 @@ import contextlib
 import io
 import itertools
 import math
+import sqlite3
 import tempfile
 import threading
 import time
@@ -32,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gaitopt import inputs
 from gaitopt.costs import BUILTIN_COSTS
 from gaitopt.gait import Gait
 from gaitopt.gait import jsonable as gait_jsonable
@@ -73,25 +75,34 @@ def _choices(values) -> str:
 
 
 def _number(body: dict, name: str, *, required: bool, positive: bool = False) -> float | None:
+    """A JSON number checked by :mod:`gaitopt.inputs` (text is not a number here)."""
     value = body.get(name)
     if value is None:
         if required:
             raise ApiError(400, f"missing field {name!r} (a number)")
         return None
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ApiError(400, f"{name} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ApiError(400, f"{name} must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise ApiError(400, f"{name} must be positive, got {value:g}")
-    return value
+    if isinstance(value, str):
+        raise ApiError(400, f"{name} must be a number, got {_short(value)}")
+    try:
+        return (inputs.positive if positive else inputs.number)(value, name)
+    except inputs.InputError as exc:
+        raise ApiError(400, _short_message(str(exc))) from None
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    """A request value quoted for a message, cut short (a request may be a megabyte)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _short_message(message: str, limit: int = 300) -> str:
+    return message if len(message) <= limit else message[: limit - 3] + "..."
 
 
 def _string(body: dict, name: str, default: str | None = None) -> str:
     value = body.get(name, default)
     if not isinstance(value, str) or not value:
-        raise ApiError(400, f"{name} must be a non-empty string, got {value!r}")
+        raise ApiError(400, f"{name} must be a non-empty string, got {_short(value)}")
     return value
 
 
@@ -162,8 +173,19 @@ class StoredGait:
 class Studio:
     """Everything the studio's API does (see the module docstring)."""
 
-    def __init__(self, library: str | Path | None = None, workers: int = 2) -> None:
-        self.library = str(library) if library else None
+    def __init__(
+        self,
+        library: str | Path | None = None,
+        workers: int = 2,
+        library_dirs: list[str | Path] | None = None,
+    ) -> None:
+        self.library = str(Path(library).resolve()) if library else None
+        #: The only directories library requests may read (their subdirectories included): those
+        #: given, the ``library`` file's own, or else the working directory.
+        roots = [Path(d).resolve() for d in library_dirs or ()]
+        if self.library:
+            roots.append(Path(self.library).parent)
+        self.library_dirs = roots or [Path.cwd().resolve()]
         self._lock = threading.Lock()
         self._render_lock = threading.Lock()
         self._robots: dict[str, Robot] = {}
@@ -242,8 +264,6 @@ class Studio:
 
     def submit(self, body: Any) -> Job:
         """Validate a solve request and queue it; the :class:`Job` (finished if ``wait``)."""
-        from gaitopt.solver import GaitError
-
         if not isinstance(body, dict):
             raise ApiError(400, f"a solve request is a JSON object, got {type(body).__name__}")
         unknown = sorted(set(body) - set(SOLVE_FIELDS))
@@ -263,12 +283,12 @@ class Studio:
         if wait is not False and (
             isinstance(wait, bool) or not isinstance(wait, int | float) or not wait >= 0
         ):
-            raise ApiError(400, f"wait must be true, false or seconds >= 0, got {wait!r}")
+            raise ApiError(400, f"wait must be true, false or seconds >= 0, got {_short(wait)}")
         slot = self._slot(robot, scheme)
         try:
             spec = slot.solver.spec(step_length, cost, friction=friction, torque_limit=torque_limit)
-        except GaitError as exc:
-            raise ApiError(400, str(exc)) from None
+        except ValueError as exc:  # GaitError, InputError
+            raise ApiError(400, _short_message(str(exc))) from None
         request = {
             "robot": robot,
             "scheme": scheme,
@@ -284,7 +304,7 @@ class Studio:
                 self._jobs.popitem(last=False)
         self._executor.submit(self._run, job, slot, spec)
         if wait:
-            job.done.wait(min(float(wait), MAX_WAIT))
+            job.done.wait(float(min(wait, MAX_WAIT)))
         return job
 
     def _run(self, job: Job, slot: SolverSlot, spec) -> None:
@@ -383,14 +403,35 @@ class Studio:
         path = body.get("path") or self.library
         if not path or not isinstance(path, str):
             raise ApiError(400, "no library file: give 'path' (or start the studio with --library)")
-        path = str(Path(path).expanduser())
+        path = self._allowed(path)
         if not Path(path).is_file():
             raise ApiError(404, f"no gait library file at {path}")
         try:
             # One connection per request: sqlite3 connections belong to their thread.
             return path, module.Library(path)
-        except (module.LibraryError, OSError) as exc:
-            raise ApiError(400, str(exc)) from None
+        except (module.LibraryError, OSError, sqlite3.Error) as exc:
+            raise ApiError(400, _short_message(" ".join(str(exc).split()))) from None
+
+    def _allowed(self, path: str) -> str:
+        """``path`` resolved, if it lies in a library directory; else 403 — the same answer for
+        a file that exists and one that does not, so no request learns what is outside."""
+        if "\x00" in path or len(path) > 4096:
+            raise ApiError(400, "path must be a file path (no NUL characters, < 4096 characters)")
+        target = Path(path).expanduser()
+        if not target.is_absolute():
+            target = self.library_dirs[0] / target
+        try:
+            resolved = target.resolve()
+        except (OSError, RuntimeError):
+            resolved = None
+        if resolved is None or not any(resolved.is_relative_to(d) for d in self.library_dirs):
+            dirs = ", ".join(str(d) for d in self.library_dirs)
+            raise ApiError(
+                403,
+                f"library files must be inside the studio's library directories ({dirs}); "
+                "restart it with --library-dir DIR to allow another",
+            )
+        return str(resolved)
 
     def library_open(self, body: Any) -> dict[str, Any]:
         """A library's size and, per filterable field, the range its gaits span."""
@@ -426,11 +467,10 @@ class Studio:
             return self._query(path, library, body)
 
     def _query(self, path: str, library, body: dict) -> dict[str, Any]:
-        module = _library_module()
         filters: dict[str, Any] = {}
         raw = body.get("filters") or {}
         if not isinstance(raw, dict):
-            raise ApiError(400, f"filters must be an object {{name: [lo, hi]}}, got {raw!r}")
+            raise ApiError(400, f"filters must be an object {{name: [lo, hi]}}, got {_short(raw)}")
         for name, value in raw.items():
             if isinstance(value, list):
                 if len(value) != 2 or not all(
@@ -438,7 +478,8 @@ class Studio:
                     for v in value
                 ):
                     raise ApiError(
-                        400, f"filter {name}: a range is [lo, hi] (numbers or null), got {value!r}"
+                        400,
+                        f"filter {name}: a range is [lo, hi] (numbers or null), got {_short(value)}",
                     )
                 if value != [None, None]:
                     filters[name] = tuple(value)
@@ -450,13 +491,13 @@ class Studio:
         order_by = body.get("order_by", "id")
         limit = body.get("limit", 500)
         if not isinstance(limit, int) or isinstance(limit, bool) or limit < 1:
-            raise ApiError(400, f"limit must be a positive integer, got {limit!r}")
+            raise ApiError(400, f"limit must be a positive integer, got {_short(limit)}")
         if not isinstance(order_by, str):
-            raise ApiError(400, f"order_by must be a field name, got {order_by!r}")
+            raise ApiError(400, f"order_by must be a field name, got {_short(order_by)}")
         try:
             entries = library.query(order_by=order_by, **filters)
-        except module.LibraryError as exc:
-            raise ApiError(400, str(exc)) from None
+        except (ValueError, OverflowError, TypeError, sqlite3.Error) as exc:
+            raise ApiError(400, _short_message(str(exc))) from None
         return jsonable(
             {
                 "path": path,
@@ -472,7 +513,11 @@ class Studio:
         with library:
             gait_id = body.get("id")
             if isinstance(gait_id, bool) or not isinstance(gait_id, int):
-                raise ApiError(400, f"id must be a library gait id (an integer), got {gait_id!r}")
+                raise ApiError(
+                    400, f"id must be a library gait id (an integer), got {_short(gait_id)}"
+                )
+            if not 1 <= gait_id < 2**63:  # SQLite's integers
+                raise ApiError(404, f"no gait with id {_short(gait_id)} in {path}")
             key = (path, gait_id)
             with self._lock:
                 known = self._library_ids.get(key)

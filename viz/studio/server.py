@@ -35,6 +35,7 @@ import re
 import sys
 import threading
 import traceback
+from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
@@ -70,8 +71,14 @@ class StudioServer(ThreadingHTTPServer):
 
     daemon_threads = True
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0, library: str | None = None):
-        self.studio = Studio(library)
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        library: str | None = None,
+        library_dirs: list[str | Path] | None = None,
+    ):
+        self.studio = Studio(library, library_dirs=library_dirs)
         self.host = host
         self.quiet = False
         super().__init__((host, port), StudioHandler)
@@ -161,10 +168,10 @@ class StudioHandler(BaseHTTPRequestHandler):
             self._error(exc.status, exc.message)
         except (BrokenPipeError, ConnectionResetError):
             pass  # the page went away mid-answer
-        except Exception as exc:  # a bug: say so, keep serving
+        except Exception as exc:  # a bug: say so (without echoing the request), keep serving
             traceback.print_exc()
             with contextlib.suppress(OSError):
-                self._error(500, f"internal error: {type(exc).__name__}: {exc}")
+                self._error(500, f"internal error: {type(exc).__name__}")
 
     def do_GET(self) -> None:  # noqa: N802 - http.server's naming
         self._handle("GET")
@@ -177,6 +184,24 @@ class StudioHandler(BaseHTTPRequestHandler):
 
     def do_PUT(self) -> None:  # noqa: N802
         self._error(405, f"{self.command} is not supported; use GET or POST")
+
+    def do_OPTIONS(self) -> None:  # noqa: N802
+        """No CORS: the methods, and nothing that lets another origin in."""
+        self.send_response(204)
+        self.send_header("Allow", "GET, HEAD, POST")
+        self.send_header("Content-Length", "0")
+        self.end_headers()
+
+    def send_error(self, code: int, message: str | None = None, explain: str | None = None):
+        """http.server's own errors (unknown method, malformed request line, huge headers) as the
+        API's JSON errors instead of an HTML page."""
+        self.close_connection = True
+        try:
+            phrase = HTTPStatus(code).phrase
+        except ValueError:
+            phrase = "error"
+        with contextlib.suppress(OSError):
+            self._error(code, message or phrase)
 
     do_DELETE = do_PATCH = do_PUT  # noqa: N815
 
@@ -231,6 +256,11 @@ class StudioHandler(BaseHTTPRequestHandler):
 POST_ROUTES = ("/api/solve", "/api/library/open", "/api/library/query", "/api/library/gait")
 
 
-def make_server(host: str = "127.0.0.1", port: int = 0, library: str | None = None) -> StudioServer:
+def make_server(
+    host: str = "127.0.0.1",
+    port: int = 0,
+    library: str | None = None,
+    library_dirs: list[str | Path] | None = None,
+) -> StudioServer:
     """A bound (not yet serving) studio server; port 0 picks a free port (see ``.url``)."""
-    return StudioServer(host, port, library)
+    return StudioServer(host, port, library, library_dirs)

@@ -1,0 +1,200 @@
+"""One validation layer for every user-facing input: the CLI, the Python API and the studio's JSON.
+
+Why one layer: the same parameter (a torque limit, a step-time window, a library path) arrives as
+command-line text, a Python number or a JSON value, and must be refused the same way — with one line
+that names the option (or file and key), what is wrong, and what would be accepted — *before* any
+solve runs or any file is written, so no work is done that cannot be kept.
+
+Each check raises :class:`InputError` (a ``ValueError``), whose message starts with the name it was
+given (``--torque-limit``, ``torque_limit``, ``robot.toml: bounds.torque``). :func:`arg` turns a
+check into an ``argparse`` type, so a bad option is refused by the parser with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: LGR collocation degrees CasADi provides (``collocation_points`` asserts 0 < d < 10).
+DEGREES = range(1, 10)
+#: Collocation intervals: at least one; the upper end only keeps a typo from eating all memory.
+INTERVALS = range(1, 5001)
+#: Parallel workers of a sweep.
+WORKERS = range(1, 1025)
+#: Points of one sweep range (a typo such as STEP 1e-9 must not allocate a billion points).
+MAX_RANGE_POINTS = 100_000
+PORTS = range(0, 65536)
+
+
+class InputError(ValueError):
+    """A user input outside what gaitopt accepts; the message names it and the valid values."""
+
+
+# --- scalars -----------------------------------------------------------------------------------
+def number(value: Any, name: str) -> float:
+    """A finite real number (text is parsed; booleans are not numbers)."""
+    if isinstance(value, str):
+        try:
+            value = float(value.strip())
+        except ValueError:
+            raise InputError(f"{name} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InputError(f"{name} must be a number, got {value!r}")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise InputError(f"{name} must be a finite number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise InputError(f"{name} must be a finite number, got {value!r}")
+    return out
+
+
+def positive(value: Any, name: str) -> float:
+    """A finite number > 0 (limits, friction coefficients, masses, lengths)."""
+    out = number(value, name)
+    if not out > 0:
+        raise InputError(f"{name} must be > 0, got {out:g}")
+    return out
+
+
+def tolerance(value: Any, name: str = "tolerance") -> float:
+    """A refinement or verification tolerance: a finite number > 0."""
+    return positive(value, name)
+
+
+def integer(value: Any, name: str, valid: range) -> int:
+    """An integer within ``valid`` (e.g. :data:`DEGREES`); text is parsed."""
+    if isinstance(value, str):
+        try:
+            value = int(value.strip())
+        except ValueError:
+            raise InputError(f"{name} must be an integer, got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InputError(f"{name} must be an integer, got {value!r}")
+    if int(value) not in valid:
+        raise InputError(
+            f"{name} must be an integer from {valid.start} to {valid.stop - 1}, got {value}"
+        )
+    return int(value)
+
+
+def choice(value: Any, name: str, choices: Iterable[str]) -> str:
+    """One of ``choices``."""
+    choices = list(choices)
+    if not isinstance(value, str) or value not in choices:
+        raise InputError(f"unknown {name} {value!r}; choose one of {', '.join(choices)}")
+    return value
+
+
+def step_time(value: Any, name: str = "step_time") -> tuple[float, float]:
+    """A step-time window (MIN, MAX) with 0 < MIN <= MAX; text is ``"MIN,MAX"``."""
+    lo, hi = pair(value, name)
+    if not 0 < lo <= hi:
+        raise InputError(f"{name} must satisfy 0 < MIN <= MAX, got {lo:g},{hi:g}")
+    return lo, hi
+
+
+def pair(value: Any, name: str) -> tuple[float, float]:
+    """Two finite numbers (MIN, MAX) with MIN <= MAX; text is ``"MIN,MAX"``."""
+    if isinstance(value, str):
+        parts = value.split(",")
+        if len(parts) != 2:
+            raise InputError(f"{name} expects MIN,MAX (two numbers and a comma), got {value!r}")
+        value = parts
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise InputError(f"{name} expects MIN,MAX, got {value!r}")
+    lo, hi = number(value[0], f"{name} MIN"), number(value[1], f"{name} MAX")
+    if lo > hi:
+        raise InputError(f"{name} expects MIN <= MAX, got {lo:g},{hi:g}")
+    return lo, hi
+
+
+def assignment(item: str, name: str) -> tuple[str, str]:
+    """``"NAME=VALUE"`` split, with the option named on a malformed item."""
+    key, sep, value = item.partition("=")
+    if not sep or not key.strip() or not value.strip():
+        raise InputError(f"{name} expects NAME=VALUE, got {item!r}")
+    return key.strip(), value.strip()
+
+
+def number_list(text: str, name: str) -> tuple[float, ...]:
+    """``"START:STOP:STEP"`` (inclusive) or ``"a,b,c"``: the values a sweep axis takes."""
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise InputError(f"{name} expects START:STOP:STEP or a,b,c, got {text!r}")
+        start, stop, step = (number(p, name) for p in parts)
+        if step <= 0 or stop < start:
+            raise InputError(f"{name} range {text!r} needs STEP > 0 and STOP >= START")
+        n = int(round((stop - start) / step)) + 1
+        if n > MAX_RANGE_POINTS:
+            raise InputError(
+                f"{name} range {text!r} has {n} points; at most {MAX_RANGE_POINTS} per axis"
+            )
+        return tuple(float(x) for x in np.round(start + step * np.arange(n), 10))
+    items = [x for x in text.split(",")]
+    if not text.strip() or any(not x.strip() for x in items):
+        raise InputError(f"{name} expects START:STOP:STEP or a,b,c, got {text!r}")
+    return tuple(number(x, name) for x in items)
+
+
+def positive_list(text: str, name: str) -> tuple[float, ...]:
+    values = number_list(text, name)
+    for v in values:
+        positive(v, name)
+    return values
+
+
+# --- files -------------------------------------------------------------------------------------
+def output_file(path: str | os.PathLike, name: str, suffix: str | None = None) -> Path:
+    """The file an output option will write, checked now: its directory exists and is writable
+    and it is not a directory. ``suffix`` is appended if missing (as :meth:`Gait.save` does), so
+    the returned path is the one that will be written."""
+    path = Path(path)
+    if not str(path).strip():
+        raise InputError(f"{name} needs a file name")
+    if path.is_dir():
+        raise InputError(f"{name} {path} is a directory; give a file name, e.g. {path / 'gait'}")
+    if suffix and path.suffix != suffix:
+        path = path.with_name(path.name + suffix)
+    parent = path.parent
+    if not parent.is_dir():
+        raise InputError(f"{name} {path}: directory {parent} does not exist; create it first")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError(f"{name} {path}: not writable")
+    return path
+
+
+def input_file(path: str | os.PathLike, name: str) -> Path:
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{name}: no file at {path}")
+    return path
+
+
+# --- argparse --------------------------------------------------------------------------------
+def arg(check: Callable[..., Any], name: str, *extra: Any) -> Callable[[str], Any]:
+    """``check`` as an ``argparse`` type: a refused value is a one-line usage error (exit 2)."""
+
+    def parse(text: str) -> Any:
+        try:
+            return check(text, name, *extra)
+        except InputError as exc:  # argparse puts "argument NAME: " in front
+            message = str(exc).removeprefix(f"{name} ")
+            raise argparse.ArgumentTypeError(message) from None
+
+    parse.__name__ = name  # argparse names the type in some messages
+    return parse
+
+
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (no usage block): ``prog: error: ...``."""
+
+    def error(self, message: str):  # noqa: D102 - argparse's hook
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
