@@ -168,16 +168,20 @@ class Gait:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no gait file at {path}")
+        meta, arrays = _read_npz(path)
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            found = meta.get("format") if isinstance(meta, dict) else None
+            raise ValueError(f"{path}: gait format {found!r}, expected {FORMAT!r}")
+        missing = [k for k in _META_KEYS if k not in meta]
+        if missing:
+            raise ValueError(f"{path}: not a complete gait file (meta lacks {', '.join(missing)})")
         try:
-            with np.load(path, allow_pickle=False) as data:
-                meta = json.loads(str(data["meta"]))
-                arrays = {name: data[name] for name in ARRAYS}
-        except Exception as exc:
-            raise ValueError(f"{path} is not a gaitopt gait file ({exc})") from exc
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"{path}: gait format {meta.get('format')!r}, expected {FORMAT!r}")
+            spec = GaitSpec.from_dict(meta["spec"])
+        except (TypeError, KeyError, ValueError) as exc:
+            raise ValueError(f"{path}: unreadable spec in the gait file ({exc})") from None
+        _check_shapes(path, arrays, meta["coordinate_names"])
         return cls(
-            spec=GaitSpec.from_dict(meta["spec"]),
+            spec=spec,
             success=meta["success"],
             status=meta["status"],
             cost=meta["cost"],
@@ -187,6 +191,56 @@ class Gait:
             verification=meta.get("verification", {}),
             solver_stats=meta.get("solver_stats", {}),
             **arrays,
+        )
+
+
+_META_KEYS = (
+    "spec",
+    "success",
+    "status",
+    "cost",
+    "iterations",
+    "solve_seconds",
+    "coordinate_names",
+)
+
+
+def _read_npz(path: Path) -> tuple[Any, dict[str, np.ndarray]]:
+    """The meta JSON and arrays of a gait file; a ``ValueError`` naming the file otherwise (numpy's
+    own messages, e.g. about ``allow_pickle``, would mislead: gait files never hold pickles)."""
+    try:
+        data = np.load(path, allow_pickle=False)
+    except Exception:
+        raise ValueError(f"{path} is not a gaitopt gait file (not an .npz archive)") from None
+    with data:
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"{path} is not a gaitopt gait file (a .npy array, not an archive)")
+        missing = [name for name in ("meta", *ARRAYS) if name not in data.files]
+        if missing:
+            raise ValueError(f"{path} is not a gaitopt gait file (no {', '.join(missing)} arrays)")
+        try:
+            meta = json.loads(str(data["meta"]))
+            arrays = {name: np.asarray(data[name], dtype=float) for name in ARRAYS}
+        except Exception as exc:
+            raise ValueError(f"{path}: damaged gait file ({type(exc).__name__})") from None
+    return meta, arrays
+
+
+def _check_shapes(path: Path, arrays: dict[str, np.ndarray], names: list[str]) -> None:
+    """Arrays that agree with each other: P points of every trajectory, nv coordinates."""
+    times = arrays["times"]
+    points = len(times) if times.ndim == 1 else -1
+    if points < 2 or not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
+        raise ValueError(f"{path}: times must be at least two increasing finite values")
+    for name in ("q", "v", "a", "u", "lam"):
+        array = arrays[name]
+        if array.ndim != 2 or array.shape[0] != points:
+            raise ValueError(
+                f"{path}: {name} has shape {array.shape}, expected ({points}, ...) like times"
+            )
+    if arrays["v"].shape[1] != len(names):
+        raise ValueError(
+            f"{path}: v has {arrays['v'].shape[1]} coordinates but the file names {len(names)}"
         )
 
 

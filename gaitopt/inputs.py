@@ -151,6 +151,24 @@ def positive_list(text: str, name: str) -> tuple[float, ...]:
     return values
 
 
+# --- groups of inputs, as the Python API takes them -------------------------------------------
+def structure(scheme: Any, intervals: Any, degree: Any) -> None:
+    """A transcription request (:class:`gaitopt.problem.GaitProblem`'s structural arguments)."""
+    from gaitopt.transcription import SCHEMES
+
+    choice(scheme, "scheme", SCHEMES)
+    if intervals is not None:
+        integer(intervals, "intervals", INTERVALS)
+    integer(degree, "degree", DEGREES)
+
+
+def limits(**values: Any) -> None:
+    """Solve limits that must be positive when given (``friction=``, ``torque_limit=``, ...)."""
+    for name, value in values.items():
+        if value is not None:
+            positive(value, name)
+
+
 # --- files -------------------------------------------------------------------------------------
 def output_file(path: str | os.PathLike, name: str, suffix: str | None = None) -> Path:
     """The file an output option will write, checked now: its directory exists and is writable

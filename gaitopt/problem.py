@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from gaitopt import inputs
 from gaitopt.costs import BUILTIN_COSTS, Point, as_point_function
 from gaitopt.kinematics import Kinematics
 from gaitopt.robot import Robot, load_robot
@@ -124,6 +125,7 @@ class GaitProblem:
         min_normal_force: float = 1e-3,
         regularization: float = 0.0,
     ) -> None:
+        inputs.structure(scheme, intervals, degree)  # before any work, one message per input
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
         if self.robot.nq != self.robot.nv:
             raise ValueError(

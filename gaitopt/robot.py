@@ -88,7 +88,10 @@ def render_urdf(path: str | Path, parameters: dict[str, Any] | None = None) -> s
             raise RobotError(f"cannot expand xacro file {path}: {exc}") from exc
     if parameters:
         raise RobotError(f"{path} is a plain URDF; parameters {sorted(parameters)} need a .xacro")
-    return path.read_text()
+    try:
+        return path.read_text()
+    except UnicodeDecodeError:
+        raise RobotError(f"malformed URDF {path}: not a text file (not UTF-8)") from None
 
 
 def validate_urdf(xml: str, source: str = "URDF") -> None:
@@ -294,15 +297,10 @@ class RobotDescription:
             raise RobotError(f"{source} lacks required keys: {', '.join(missing)}")
         if len(data["feet"]) != 2:
             raise RobotError(f"{source}: 'feet' must name two frames, [stance, swing]")
-        b = dict(data.get("bounds", {}))
-        bounds = Bounds(
-            torque=float(b.get("torque", Bounds.torque)),
-            joint_velocity=float(b.get("joint_velocity", Bounds.joint_velocity)),
-            base_velocity=float(b.get("base_velocity", Bounds.base_velocity)),
-            step_time=tuple(b.get("step_time", Bounds().step_time)),
-            friction=float(b.get("friction", Bounds.friction)),
-            position={k: tuple(v) for k, v in b.get("position", {}).items()},
-        )
+        b = data.get("bounds", {})
+        if not isinstance(b, dict):
+            raise RobotError(f"{source}: [bounds] must be a table, got {b!r}")
+        bounds = _bounds(b, source)
         sym = data.get("symmetry", {})
         if data.get("contact", "planar") not in CONTACTS:
             raise RobotError(f"{source}: contact must be one of {', '.join(CONTACTS)}")
@@ -322,6 +320,36 @@ class RobotDescription:
             bounds=bounds,
             summary=data.get("summary", ""),
         )
+
+
+def _bounds(b: dict, source: str) -> Bounds:
+    """The ``[bounds]`` table, every value checked, errors naming the file and key."""
+    from gaitopt import inputs
+
+    def key(name: str, default: float) -> float:
+        try:
+            return inputs.positive(b.get(name, default), f"{source}: bounds.{name}")
+        except inputs.InputError as exc:
+            raise RobotError(str(exc)) from None
+
+    try:
+        step_time = inputs.step_time(
+            list(b.get("step_time", Bounds().step_time)), f"{source}: bounds.step_time"
+        )
+        position = {
+            k: inputs.pair(list(v), f"{source}: bounds.position.{k}")
+            for k, v in dict(b.get("position", {})).items()
+        }
+    except (inputs.InputError, TypeError, ValueError) as exc:
+        raise RobotError(str(exc)) from None
+    return Bounds(
+        torque=key("torque", Bounds.torque),
+        joint_velocity=key("joint_velocity", Bounds.joint_velocity),
+        base_velocity=key("base_velocity", Bounds.base_velocity),
+        step_time=step_time,
+        friction=key("friction", Bounds.friction),
+        position=position,
+    )
 
 
 class Robot:

@@ -19,6 +19,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from gaitopt import inputs
 from gaitopt.costs import cost_weights
 from gaitopt.gait import Gait, GaitSpec
 from gaitopt.guess import default_guess, resample_gait
@@ -126,6 +127,7 @@ class GaitSolver:
                 raise GaitError(f"position bounds of {name!r} must satisfy lower <= upper")
         if velocity_limit is not None and not velocity_limit > 0:
             raise GaitError(f"velocity_limit must be positive, got {velocity_limit}")
+        inputs.limits(friction=friction, torque_limit=torque_limit, step_length=step_length)
         tr = prob.transcription
         return GaitSpec(
             robot=robot.name,

@@ -17,6 +17,7 @@ from gaitopt.gait import Gait
 from gaitopt.robot import Robot, load_robot
 
 from .animation import RecordingWindow, animate, build_scene, close, export_html
+from .meshcat_server import loopback_visualizer
 from .plots import result_plots
 from .snapshots import snapshot_figure
 
@@ -58,7 +59,7 @@ def show(
         out = export_html(gait, robot, html, steps=steps, speed=speed)
         print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, plays offline)")
         return out
-    vis = meshcat.Visualizer()  # prints its URL; the server listens on 127.0.0.1
+    vis = loopback_visualizer()  # prints its URL; listens on 127.0.0.1, ends with us
     animate(gait, robot, vis, steps=steps, speed=speed)
     if open_browser:
         vis.open()

@@ -46,6 +46,7 @@ from ._common import (
     robot_scale,
     walk,
 )
+from .meshcat_server import loopback_visualizer
 
 ROOT = "gaitopt"
 #: Rotation taking meshcat's (three.js) cylinder axis, y, onto the URDF's, z.
@@ -246,7 +247,7 @@ def animate(
     ``loop`` repeats the walk forever; otherwise it plays once and holds the last pose.
     """
     if vis is None:
-        vis = meshcat.Visualizer()
+        vis = loopback_visualizer()
     animation = build_scene(vis, gait, robot, steps=steps, speed=speed, traces=traces, fps=fps)
     vis.set_animation(animation, play=True, repetitions=float("inf") if loop else 1)
     return vis
@@ -278,7 +279,7 @@ def export_html(gait: Gait, robot: Robot, path: str | Path, **kw: Any) -> Path:
     """
     path = Path(path)
     with contextlib.redirect_stdout(io.StringIO()):  # the temporary server's URL is of no use
-        vis = meshcat.Visualizer()
+        vis = loopback_visualizer()
     try:
         animate(gait, robot, vis, **kw)
         html = vis.static_html()
