@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ValueError, OSError, sqlite3.DatabaseError) as exc:  # RobotError, InputError, ...
-        message = " ".join(str(exc).split()) or type(exc).__name__
+        message = inputs.one_line(str(exc)) or type(exc).__name__
         print(f"gaitopt {args.command}: error: {message}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

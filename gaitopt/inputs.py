@@ -211,8 +211,15 @@ def arg(check: Callable[..., Any], name: str, *extra: Any) -> Callable[[str], An
     return parse
 
 
+def one_line(text: str) -> str:
+    """``text`` as one printable line: whitespace runs become one space, other control
+    characters their escapes (an argument must not break the message or drive the terminal)."""
+    text = " ".join(text.split())
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are one line (no usage block): ``prog: error: ...``."""
 
     def error(self, message: str):  # noqa: D102 - argparse's hook
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")

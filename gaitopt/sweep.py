@@ -386,7 +386,37 @@ def sweep(
     for line in lines:  # every request is checked before a file is touched or a solve is run
         for step_length in line.step_lengths:
             _spec_of(line, step_length)
-    store = Library(library, create=True)
+    with Library(library, create=True) as store:  # closed however the sweep ends
+        return _sweep_into(
+            store,
+            grid,
+            library,
+            lines,
+            start,
+            executor,
+            workers,
+            scheduler,
+            starts,
+            segment,
+            refine_to,
+            progress,
+        )
+
+
+def _sweep_into(
+    store,
+    grid,
+    library,
+    lines,
+    start,
+    executor,
+    workers,
+    scheduler,
+    starts,
+    segment,
+    refine_to,
+    progress,
+) -> SweepReport:
     store.check_writable()  # a library that cannot be written fails now, not after the solves
     starts = starts or default_starts(grid)
     todo = [line for line in lines if not _line_done(store, line)]

@@ -269,7 +269,9 @@ class Studio:
         unknown = sorted(set(body) - set(SOLVE_FIELDS))
         if unknown:
             raise ApiError(
-                400, f"unknown field(s) {_choices(unknown)}; a solve takes {_choices(SOLVE_FIELDS)}"
+                400,
+                f"unknown field(s) {_short_message(_choices(unknown), 120)}; a solve takes "
+                f"{_choices(SOLVE_FIELDS)}",
             )
         robot = _string(body, "robot", "compass")
         scheme = _string(body, "scheme", "lgr")

@@ -128,6 +128,12 @@ class StudioHandler(BaseHTTPRequestHandler):
         self._send(status, body, "application/json")
 
     def _error(self, status: int, message: str) -> None:
+        """One printable line, at most ~500 characters: a message may quote the request."""
+        from gaitopt.inputs import one_line
+
+        message = one_line(message)
+        if len(message) > 500:
+            message = message[:497] + "..."
         self._json(status, {"error": message, "status": status})
 
     def _body(self) -> Any:
