@@ -22,7 +22,11 @@ POST     /api/library/gait                   ``{path, id}`` → that gait, loade
 Why these guards on a local tool: the server binds 127.0.0.1 by default, and on a loopback address
 it answers only requests whose ``Host`` is a loopback name (a web page elsewhere cannot reach it
 through DNS rebinding); POSTs must be ``application/json``, which a cross-site form cannot send.
-No request can stop the server: every failure is answered (4xx for the request, 500 with the
+Library paths must lie inside the
+studio's library directories (403 otherwise, the same for a file that exists and one that does
+not), and no answer quotes a file's contents. ``OPTIONS`` answers 204 with ``Allow`` (no CORS);
+http.server's own errors (an unknown method, a malformed request) are JSON too. No request can stop
+the server: every failure is answered (4xx for the request, 500 with the
 message for a bug) and the next request is served as usual.
 """
 
