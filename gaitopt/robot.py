@@ -291,35 +291,98 @@ class RobotDescription:
 
     @classmethod
     def from_dict(cls, data: dict, base: Path = Path("."), source: str = "description"):
+        """A description from a parsed ``robot.toml``; every key's type and value is checked, and
+        an error names the file and the key."""
         required = ("name", "urdf", "root_joint", "feet", "hip_frame", "actuated")
         missing = [k for k in required if k not in data]
         if missing:
             raise RobotError(f"{source} lacks required keys: {', '.join(missing)}")
-        if len(data["feet"]) != 2:
+        get = _Keys(data, source)
+        feet = get.strings("feet")
+        if len(feet) != 2:
             raise RobotError(f"{source}: 'feet' must name two frames, [stance, swing]")
-        b = data.get("bounds", {})
-        if not isinstance(b, dict):
-            raise RobotError(f"{source}: [bounds] must be a table, got {b!r}")
-        bounds = _bounds(b, source)
-        sym = data.get("symmetry", {})
-        if data.get("contact", "planar") not in CONTACTS:
+        sym = get.table("symmetry")
+        swap = _Keys(sym, source, "symmetry.").pairs("swap")
+        negate = _Keys(sym, source, "symmetry.").strings("negate", ())
+        parameters = get.table("parameters")
+        contact = get.string("contact", "planar")
+        if contact not in CONTACTS:
             raise RobotError(f"{source}: contact must be one of {', '.join(CONTACTS)}")
+        root_joint = get.string("root_joint")
+        if root_joint not in ROOT_JOINTS:
+            raise RobotError(
+                f"{source}: root_joint {root_joint!r} is not one of {', '.join(ROOT_JOINTS)}"
+            )
         return cls(
-            name=data["name"],
-            urdf=(base / data["urdf"]).resolve(),
-            root_joint=data["root_joint"],
-            feet=tuple(data["feet"]),
-            hip_frame=data["hip_frame"],
-            actuated=tuple(data["actuated"]),
-            contact=data.get("contact", "planar"),
-            swing_clearance=bool(data.get("swing_clearance", False)),
-            clearance_height=float(data.get("clearance_height", 0.0)),
-            swap=tuple(tuple(p) for p in sym.get("swap", ())),
-            negate=tuple(sym.get("negate", ())),
-            parameters={k: float(v) for k, v in data.get("parameters", {}).items()},
-            bounds=bounds,
-            summary=data.get("summary", ""),
+            name=get.string("name"),
+            urdf=(base / get.string("urdf")).resolve(),
+            root_joint=root_joint,
+            feet=tuple(feet),
+            hip_frame=get.string("hip_frame"),
+            actuated=tuple(get.strings("actuated")),
+            contact=contact,
+            swing_clearance=get.boolean("swing_clearance", False),
+            clearance_height=get.number("clearance_height", 0.0),
+            swap=swap,
+            negate=tuple(negate),
+            parameters={k: _Keys(parameters, source, "parameters.").number(k) for k in parameters},
+            bounds=_bounds(get.table("bounds"), source),
+            summary=get.string("summary", "", empty=True),
         )
+
+
+class _Keys:
+    """Typed reads of one TOML table; a wrong type is a :class:`RobotError` naming file and key."""
+
+    def __init__(self, data: dict, source: str, prefix: str = "") -> None:
+        self.data, self.source, self.prefix = data, source, prefix
+
+    def _fail(self, key: str, expected: str, value: Any) -> RobotError:
+        text = repr(value)
+        text = text if len(text) < 60 else text[:57] + "..."
+        return RobotError(f"{self.source}: {self.prefix}{key} must be {expected}, got {text}")
+
+    def string(self, key: str, default: str | None = None, empty: bool = False) -> str:
+        value = self.data.get(key, default)
+        if not isinstance(value, str) or (not value and not empty):
+            raise self._fail(key, "a non-empty string" if not empty else "a string", value)
+        return value
+
+    def strings(self, key: str, default: tuple = ()) -> list[str]:
+        value = self.data.get(key, list(default))
+        if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+            raise self._fail(key, "a list of names", value)
+        return value
+
+    def pairs(self, key: str) -> tuple[tuple[str, str], ...]:
+        value = self.data.get(key, [])
+        ok = isinstance(value, list) and all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(n, str) for n in p)
+            for p in value
+        )
+        if not ok:
+            raise self._fail(key, 'a list of name pairs, e.g. [["hip_a", "hip_b"]]', value)
+        return tuple(tuple(p) for p in value)
+
+    def table(self, key: str) -> dict:
+        value = self.data.get(key, {})
+        if not isinstance(value, dict):
+            raise self._fail(key, "a table", value)
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        value = self.data.get(key, default)
+        if not isinstance(value, bool):
+            raise self._fail(key, "true or false", value)
+        return value
+
+    def number(self, key: str, default: float | None = None) -> float:
+        from gaitopt import inputs
+
+        try:
+            return inputs.number(self.data.get(key, default), f"{self.source}: {self.prefix}{key}")
+        except inputs.InputError as exc:
+            raise RobotError(str(exc)) from None
 
 
 def _bounds(b: dict, source: str) -> Bounds:
@@ -334,13 +397,13 @@ def _bounds(b: dict, source: str) -> Bounds:
 
     try:
         step_time = inputs.step_time(
-            list(b.get("step_time", Bounds().step_time)), f"{source}: bounds.step_time"
+            b.get("step_time", list(Bounds().step_time)), f"{source}: bounds.step_time"
         )
+        positions = _Keys(b, source, "bounds.").table("position")
         position = {
-            k: inputs.pair(list(v), f"{source}: bounds.position.{k}")
-            for k, v in dict(b.get("position", {})).items()
+            k: inputs.pair(v, f"{source}: bounds.position.{k}") for k, v in positions.items()
         }
-    except (inputs.InputError, TypeError, ValueError) as exc:
+    except inputs.InputError as exc:
         raise RobotError(str(exc)) from None
     return Bounds(
         torque=key("torque", Bounds.torque),

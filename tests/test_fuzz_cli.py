@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import tempfile
 import time
@@ -270,6 +271,98 @@ def test_any_argv_is_an_answer_not_a_traceback(argv, no_solve, monkeypatch):
 
 def _no_server(*args, **kwargs):
     raise ReachedSolve
+
+
+# --- robot files --------------------------------------------------------------------------------
+toml_values = st.recursive(
+    st.one_of(
+        st.booleans(),
+        st.integers(-(10**20), 10**20),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.text(max_size=12),
+        st.sampled_from(["foot_a", "foot_b", "hip", "hip_a", "hip_b", "sagittal", "planar"]),
+    ),
+    lambda children: st.lists(children, max_size=3),
+    max_leaves=6,
+)
+DESCRIPTION_KEYS = ["name", "urdf", "root_joint", "feet", "hip_frame", "actuated", "contact",
+                    "swing_clearance", "clearance_height", "summary", "symmetry.swap",
+                    "symmetry.negate", "parameters.leg_mass", "parameters.leg_length",
+                    "bounds.torque", "bounds.joint_velocity", "bounds.step_time",
+                    "bounds.friction", "bounds.position.hip_a", "bounds.position.knee",
+                    "bounds", "symmetry", "parameters"]  # fmt: skip
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return {"nan": "nan", "inf": "inf", "-inf": "-inf"}.get(repr(value), repr(value))
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string is a JSON string
+    return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+
+
+def _description(changes: dict[str, object], urdf: str) -> str:
+    """The compass's robot.toml with ``changes`` ("table.key" = value) applied."""
+    import tomllib
+
+    from gaitopt.robot import robots_dir
+
+    data = tomllib.loads((robots_dir() / "compass" / "robot.toml").read_text())
+    data["urdf"] = urdf
+    for dotted, value in changes.items():
+        *tables, key = dotted.split(".")
+        node = data
+        for t in tables:
+            if not isinstance(node.get(t), dict):
+                node[t] = {}
+            node = node[t]
+        node[key] = value
+    return _dump(data)
+
+
+def _dump(data: dict, prefix: str = "") -> str:
+    plain = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    tables = [
+        f"\n[{prefix}{k}]\n" + _dump(v, f"{prefix}{k}.")
+        for k, v in data.items()
+        if isinstance(v, dict)
+    ]
+    return "\n".join(plain) + "\n" + "".join(tables)
+
+
+@FUZZ
+@given(
+    changes=st.dictionaries(st.sampled_from(DESCRIPTION_KEYS), toml_values, max_size=3),
+    urdf=st.sampled_from(["compass", "garbage", "empty", "missing", "not-xml", "no-links"]),
+)
+def test_robot_files_are_refused_in_one_line_naming_file_or_key(changes, urdf, no_solve):
+    from gaitopt.robot import robots_dir
+
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        contents = {
+            "compass": (robots_dir() / "compass" / "compass.urdf.xacro").read_bytes(),
+            "garbage": bytes(range(256)) * 3,
+            "empty": b"",
+            "not-xml": b"<robot><link name='a'></robot",
+            "no-links": b"<robot name='r'></robot>",
+        }
+        name = "walker.urdf.xacro" if urdf == "compass" else "walker.urdf"
+        if urdf in contents:
+            (root / name).write_bytes(contents[urdf])
+        toml = root / "robot.toml"
+        toml.write_text(_description(changes, name))
+        code, stdout, stderr, seconds = run(["solve", "--robot", str(toml)])
+    COUNTS["robot files"] = COUNTS.get("robot files", 0) + 1
+    if code == "solve":
+        COUNTS["robot files accepted"] = COUNTS.get("robot files accepted", 0) + 1
+        assert urdf == "compass"
+        return
+    assert_clean_refusal(code, stdout, stderr, seconds, "solve")
 
 
 def test_report_fuzz_counts():
