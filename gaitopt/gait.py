@@ -175,6 +175,7 @@ class Gait:
         missing = [k for k in _META_KEYS if k not in meta]
         if missing:
             raise ValueError(f"{path}: not a complete gait file (meta lacks {', '.join(missing)})")
+        _check_meta(path, meta)
         try:
             spec = GaitSpec.from_dict(meta["spec"])
         except (TypeError, KeyError, ValueError) as exc:
@@ -203,6 +204,65 @@ _META_KEYS = (
     "solve_seconds",
     "coordinate_names",
 )
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _is_names_to(check: Callable[[Any], bool]) -> Callable[[Any], bool]:
+    return lambda d: (
+        isinstance(d, dict) and all(isinstance(k, str) and check(v) for k, v in d.items())
+    )
+
+
+def _is_pair(x: Any) -> bool:
+    return isinstance(x, list | tuple) and len(x) == 2 and all(_is_number(v) for v in x)
+
+
+#: What each field of a gait file's meta and spec must be (a file is data from anywhere).
+_META_TYPES: dict[str, Callable[[Any], bool]] = {
+    "success": lambda x: isinstance(x, bool),
+    "status": lambda x: isinstance(x, str),
+    "cost": _is_number,
+    "iterations": lambda x: isinstance(x, int) and not isinstance(x, bool),
+    "solve_seconds": _is_number,
+    "coordinate_names": lambda x: isinstance(x, list) and all(isinstance(n, str) for n in x),
+    "verification": lambda x: isinstance(x, dict),
+    "solver_stats": lambda x: isinstance(x, dict),
+}
+_SPEC_TYPES: dict[str, Callable[[Any], bool]] = {
+    "robot": lambda x: isinstance(x, str) and bool(x),
+    "robot_parameters": _is_names_to(_is_number),
+    "scheme": lambda x: isinstance(x, str),
+    "intervals": lambda x: isinstance(x, int) and not isinstance(x, bool) and x > 0,
+    "degree": lambda x: isinstance(x, int) and not isinstance(x, bool) and x >= 0,
+    "step_length": _is_number,
+    "cost": _is_names_to(_is_number),
+    "friction": _is_number,
+    "torque_limit": _is_number,
+    "step_time": _is_pair,
+    "impact_validity": lambda x: isinstance(x, bool),
+    "swing_clearance": lambda x: isinstance(x, bool),
+    "velocity_limit": lambda x: x is None or _is_number(x),
+    "position_bounds": _is_names_to(_is_pair),
+}
+
+
+def _check_meta(path: Path, meta: dict[str, Any]) -> None:
+    """Every field of the right type, so that a damaged file fails here, naming the field, and
+    not later in a view or a solver."""
+    spec = meta["spec"]
+    if not isinstance(spec, dict):
+        raise ValueError(f"{path}: the gait file's spec is not an object")
+    unknown = sorted(set(spec) - set(_SPEC_TYPES))
+    if unknown:
+        raise ValueError(f"{path}: unknown spec field(s) {', '.join(map(repr, unknown))[:200]}")
+    for where, fields, values in (("", _META_TYPES, meta), ("spec.", _SPEC_TYPES, spec)):
+        for name, check in fields.items():
+            if name in values and not check(values[name]):
+                text = repr(values[name])[:60]
+                raise ValueError(f"{path}: gait file field {where}{name} is invalid ({text})")
 
 
 def _read_npz(path: Path) -> tuple[Any, dict[str, np.ndarray]]:

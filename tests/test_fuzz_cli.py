@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -363,6 +364,61 @@ def test_robot_files_are_refused_in_one_line_naming_file_or_key(changes, urdf, n
         assert urdf == "compass"
         return
     assert_clean_refusal(code, stdout, stderr, seconds, "solve")
+
+
+# --- gait files ----------------------------------------------------------------------------------
+def _good_gait_file(root: Path) -> dict:
+    from library_fixtures import compass_gait
+
+    path = compass_gait().save(root / "good.npz")
+    with np.load(path) as data:
+        return dict(data)
+
+
+SPEC_CHANGES = st.dictionaries(
+    st.sampled_from(["robot", "robot_parameters", "scheme", "intervals", "degree", "step_length",
+                     "cost", "friction", "step_time", "position_bounds", "extra"]),
+    toml_values | st.dictionaries(st.sampled_from(["leg_mass", "x"]), toml_values, max_size=2),
+    max_size=2,
+)  # fmt: skip
+META_CHANGES = st.dictionaries(
+    st.sampled_from(["format", "success", "status", "cost", "coordinate_names", "spec"]),
+    toml_values,
+    max_size=2,
+)
+
+
+@FUZZ
+@given(
+    spec=SPEC_CHANGES,
+    meta=META_CHANGES,
+    drop=st.lists(st.sampled_from(["meta", "times", "q", "v", "u", "lam", "impulse"]), max_size=2),
+    cut=st.one_of(st.none(), st.sampled_from(["times", "q", "v", "u"])),
+)
+def test_gait_files_are_refused_in_one_line_or_shown(spec, meta, drop, cut, no_solve, monkeypatch):
+    """``gaitopt show`` on a damaged gait file: refused in one line, or shown (the view is a
+    stand-in that only records that it was reached, after the robot was loaded)."""
+    import viz
+
+    monkeypatch.setattr(viz, "export_html", _no_server)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        arrays = _good_gait_file(root)
+        m = json.loads(str(arrays["meta"]))
+        m["spec"].update(spec)
+        m.update(meta)
+        arrays["meta"] = np.array(json.dumps(m))
+        for name in drop:
+            arrays.pop(name, None)
+        if cut in arrays:
+            arrays[cut] = arrays[cut][:2]
+        np.savez(root / "bad.npz", **arrays)
+        code, stdout, stderr, seconds = run(["show", str(root / "bad.npz"), "--html", tmp + "/a"])
+    COUNTS["gait files"] = COUNTS.get("gait files", 0) + 1
+    if code == "solve":
+        COUNTS["gait files shown"] = COUNTS.get("gait files shown", 0) + 1
+        return
+    assert_clean_refusal(code, stdout, stderr, seconds, "show")
 
 
 def test_report_fuzz_counts():
