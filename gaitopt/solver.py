@@ -12,6 +12,7 @@ iterations.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import replace
 from typing import Any
@@ -26,7 +27,13 @@ from gaitopt.guess import default_guess, resample_gait
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import RobotError
 
+#: Wall-clock seconds one IPOPT solve may take (``GAITOPT_SOLVE_SECONDS`` or the
+#: ``ipopt.max_wall_time`` option override it): past it the gait fails with status
+#: ``Maximum_WallTime_Exceeded`` instead of running on.
+SOLVE_SECONDS = float(os.environ.get("GAITOPT_SOLVE_SECONDS", 600.0))
+
 IPOPT_DEFAULTS: dict[str, Any] = {
+    "ipopt.max_wall_time": SOLVE_SECONDS,
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
     "print_time": False,

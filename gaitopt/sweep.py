@@ -28,6 +28,7 @@ import os
 import signal
 import sqlite3
 import sys
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Iterable, Iterator
@@ -708,6 +709,9 @@ def cmd_sweep(args) -> int:
     if args.heat_map:
         inputs.output_file(args.heat_map, "--heat-map")
     grid = grid_from_args(args)
+    # `kill` (SIGTERM) ends a sweep as Ctrl-C does: workers stopped, a summary of what was kept.
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main else None
     try:
         report = sweep(
             grid,
@@ -726,6 +730,9 @@ def cmd_sweep(args) -> int:
             file=sys.stderr,
         )
         return 130
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
     if args.heat_map:
         heat_map(args.library, args.heat_map)
     if args.json:
@@ -744,6 +751,10 @@ def cmd_sweep(args) -> int:
         )
         return 1
     return 0
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
 
 
 def register_cli(sub) -> None:

@@ -415,11 +415,12 @@ def test_sweep_workers_die_with_a_killed_sweep(tmp_path):
     assert _wait_gone(workers) == []
 
 
-def test_ctrl_c_ends_a_sweep_with_a_summary_of_what_was_kept(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_or_kill_ends_a_sweep_with_a_summary_of_what_was_kept(tmp_path, signum):
     proc = _sweep(tmp_path)
     workers = _workers(proc)
     time.sleep(3)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted; kept" in err and "run the same command again to resume" in err
@@ -478,3 +479,13 @@ def _five_link_gait(robot):
         solve_seconds=0.0,
         coordinate_names=robot.coordinate_names,
     )
+
+
+def test_a_solve_has_a_time_budget():
+    """IPOPT stops at its wall-clock budget and the gait says so (a result, not a hang)."""
+    from gaitopt.problem import GaitProblem
+    from gaitopt.solver import IPOPT_DEFAULTS, GaitSolver
+
+    assert IPOPT_DEFAULTS["ipopt.max_wall_time"] > 0
+    gait = GaitSolver(GaitProblem("compass"), {"ipopt.max_wall_time": 1e-4}).solve(0.5)
+    assert not gait.success and gait.status == "Maximum_WallTime_Exceeded"
