@@ -388,56 +388,33 @@ def sweep(
         for step_length in line.step_lengths:
             _spec_of(line, step_length)
     with Library(library, create=True) as store:  # closed however the sweep ends
-        return _sweep_into(
-            store,
-            grid,
-            library,
-            lines,
-            start,
-            executor,
-            workers,
-            scheduler,
-            starts,
-            segment,
-            refine_to,
-            progress,
-        )
+        store.check_writable()  # a library that cannot be written fails now, not after solves
+        starts = starts or default_starts(grid)
+        todo = [line for line in lines if not _line_done(store, line)]
+        skipped = len(grid) - len(todo) * len(grid.step_length)
+        parts = [part for line in todo for part in _segments(line, segment)]
+        unstored: list[str] = []
+        try:
+            pool = make_executor(executor, workers, scheduler)
+            _run(pool, store, parts, starts, progress, refine_to, unstored)
+        except KeyboardInterrupt:
+            report = _report(store, grid, skipped, time.perf_counter() - start, library, unstored)
+            report.interrupted = True
+            raise SweepInterrupted(report) from None
+        return _report(store, grid, skipped, time.perf_counter() - start, library, unstored)
 
 
-def _sweep_into(
-    store,
-    grid,
-    library,
-    lines,
-    start,
-    executor,
-    workers,
-    scheduler,
-    starts,
-    segment,
-    refine_to,
-    progress,
-) -> SweepReport:
-    store.check_writable()  # a library that cannot be written fails now, not after the solves
-    starts = starts or default_starts(grid)
-    todo = [line for line in lines if not _line_done(store, line)]
-    skipped = len(grid) - len(todo) * len(grid.step_length)
-    parts = [part for line in todo for part in _segments(line, segment)]
-    pool = make_executor(executor, workers, scheduler)
+def _run(pool, store, parts, starts, progress: bool, refine_to, unstored: list[str]) -> None:
+    """The pipeline on ``pool``; on Ctrl-C the queued work is dropped and the workers stopped."""
     bar = _progress(sum(len(p.step_lengths) for p in parts), progress)
-    unstored: list[str] = []
     try:
         _pipeline(pool, store, parts, starts, bar, refine_to, unstored)
     except KeyboardInterrupt:
         pool.abort()
-        bar.close()
-        report = _report(store, grid, skipped, time.perf_counter() - start, library, unstored)
-        report.interrupted = True
-        raise SweepInterrupted(report) from None
+        raise
     finally:
         pool.close()
         bar.close()
-    return _report(store, grid, skipped, time.perf_counter() - start, library, unstored)
 
 
 class SweepInterrupted(KeyboardInterrupt):
