@@ -96,9 +96,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     # Every output is checked before the solve: no work is done that cannot be kept.
     out = inputs.output_file(args.out, "--out", ".npz") if args.out else None
-    for option, path in (("--html", args.html), ("--png", args.png)):
-        if path:
-            inputs.output_file(path, option)
+    if args.html:
+        inputs.output_file(args.html, "--html")
+    if args.png:
+        inputs.output_file(args.png, "--png", allowed=(".png", ".svg"))
     robot = load_robot(args.robot, **_parameters(args.param))
     problem = GaitProblem(
         robot, args.scheme, args.intervals, args.degree, impact_validity=args.impact_validity

@@ -170,13 +170,21 @@ def limits(**values: Any) -> None:
 
 
 # --- files -------------------------------------------------------------------------------------
-def output_file(path: str | os.PathLike, name: str, suffix: str | None = None) -> Path:
+def output_file(
+    path: str | os.PathLike,
+    name: str,
+    suffix: str | None = None,
+    allowed: Iterable[str] | None = None,
+) -> Path:
     """The file an output option will write, checked now: its directory exists and is writable
     and it is not a directory. ``suffix`` is appended if missing (as :meth:`Gait.save` does), so
-    the returned path is the one that will be written."""
+    the returned path is the one that will be written; ``allowed`` lists the suffixes a writer
+    understands (e.g. a figure's formats)."""
     path = Path(path)
     if not str(path).strip():
         raise InputError(f"{name} needs a file name")
+    if allowed is not None and path.suffix.lower() not in (allowed := sorted(allowed)):
+        raise InputError(f"{name} {path}: the file name must end in {', '.join(allowed)}")
     if path.is_dir():
         raise InputError(f"{name} {path} is a directory; give a file name, e.g. {path / 'gait'}")
     if suffix and path.suffix != suffix:

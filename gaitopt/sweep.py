@@ -684,7 +684,7 @@ def cmd_sweep(args) -> int:
     import json
 
     if args.heat_map:
-        inputs.output_file(args.heat_map, "--heat-map")
+        inputs.output_file(args.heat_map, "--heat-map", allowed=_figure_formats())
     grid = grid_from_args(args)
     # `kill` (SIGTERM) ends a sweep as Ctrl-C does: workers stopped, a summary of what was kept.
     main = threading.current_thread() is threading.main_thread()
@@ -728,6 +728,13 @@ def cmd_sweep(args) -> int:
         )
         return 1
     return 0
+
+
+def _figure_formats() -> list[str]:
+    """The file suffixes matplotlib can write (a heat map's name is checked before the sweep)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return [f".{ext}" for ext in FigureCanvasBase.get_supported_filetypes()]
 
 
 def _interrupt(signum, frame) -> None:

@@ -489,3 +489,10 @@ def test_a_solve_has_a_time_budget():
     assert IPOPT_DEFAULTS["ipopt.max_wall_time"] > 0
     gait = GaitSolver(GaitProblem("compass"), {"ipopt.max_wall_time": 1e-4}).solve(0.5)
     assert not gait.success and gait.status == "Maximum_WallTime_Exceeded"
+
+
+def test_figure_names_are_checked_before_the_work(tmp_path, no_solve):
+    refused(["solve", "--png", str(tmp_path / "f.jpeg")], "--png", ".png, .svg")
+    lib = str(tmp_path / "l.sqlite")
+    refused(["sweep", "--heat-map", str(tmp_path / "m.xyz"), "--library", lib], "--heat-map")
+    assert list(tmp_path.iterdir()) == []
