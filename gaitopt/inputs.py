@@ -197,13 +197,6 @@ def output_file(
     return path
 
 
-def input_file(path: str | os.PathLike, name: str) -> Path:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{name}: no file at {path}")
-    return path
-
-
 # --- argparse --------------------------------------------------------------------------------
 def arg(check: Callable[..., Any], name: str, *extra: Any) -> Callable[[str], Any]:
     """``check`` as an ``argparse`` type: a refused value is a one-line usage error (exit 2)."""
