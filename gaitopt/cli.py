@@ -2,35 +2,35 @@
 
 Bad input (unknown robot, cost or scheme, a step the legs cannot reach, a missing file) is reported
 in one line naming the problem and the valid choices, with exit status 2, before anything is
-solved. A solve that fails is still a result: it is printed (and saved with ``--out``) and the exit
-status is 1.
+solved and before any output is attempted (output directories must exist). A solve that fails is
+still a result: it is printed (and saved with ``--out``) and the exit status is 1. Ctrl-C ends a
+command with status 130 (a sweep first says what it kept). Every option has one syntax in every
+command (e.g. ``--step-time MIN,MAX``); the checks live in :mod:`gaitopt.inputs`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sqlite3
 import sys
 from pathlib import Path
 
+from gaitopt import inputs
 from gaitopt.gait import Gait, jsonable
-from gaitopt.robot import RobotError, load_robot
+from gaitopt.inputs import arg
+from gaitopt.robot import load_robot
 from gaitopt.transcription import SCHEMES
 
-EXIT_FAILED, EXIT_USAGE = 1, 2
+EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
 
 def _parameters(items: list[str]) -> dict[str, float]:
     """``["leg_length=1.2", ...]`` as a dict, with a clear error for a malformed item."""
     out = {}
     for item in items:
-        name, sep, value = item.partition("=")
-        try:
-            if not sep:
-                raise ValueError
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise RobotError(f"--param expects NAME=NUMBER, got {item!r}") from None
+        name, value = inputs.assignment(item, "--param")
+        out[name] = inputs.number(value, f"--param {name}")
     return out
 
 
@@ -40,8 +40,18 @@ def _add_problem_arguments(p: argparse.ArgumentParser) -> None:
         "--param", action="append", default=[], metavar="NAME=VALUE", help="robot parameter"
     )
     p.add_argument("--scheme", default="lgr", choices=list(SCHEMES))
-    p.add_argument("--intervals", type=int, default=None, help="collocation intervals")
-    p.add_argument("--degree", type=int, default=4, help="LGR polynomial degree")
+    p.add_argument(
+        "--intervals",
+        type=arg(inputs.integer, "--intervals", inputs.INTERVALS),
+        default=None,
+        help="collocation intervals",
+    )
+    p.add_argument(
+        "--degree",
+        type=arg(inputs.integer, "--degree", inputs.DEGREES),
+        default=4,
+        help="LGR polynomial degree (1-9)",
+    )
     p.add_argument(
         "--impact-validity",
         action="store_true",
@@ -53,7 +63,7 @@ def add_verification_arguments(p: argparse.ArgumentParser) -> None:
     """--tolerance and --no-refine, the same for every command that solves."""
     p.add_argument(
         "--tolerance",
-        type=float,
+        type=arg(inputs.tolerance, "--tolerance"),
         default=1e-3,
         metavar="TOL",
         help="verified max state error (q and v) a gait must meet; meshes are refined until it "
@@ -114,6 +124,12 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.styles import cli as styles_cli
 
     tolerance = as_tolerance(args.tolerance)
+    # Every output is checked before the solve: no work is done that cannot be kept.
+    out = inputs.output_file(args.out, "--out", ".npz") if args.out else None
+    if args.html:
+        inputs.output_file(args.html, "--html")
+    if args.png:
+        inputs.output_file(args.png, "--png", allowed=(".png", ".svg"))
     robot = load_robot(args.robot, **_parameters(args.param))
     problem = GaitProblem(
         robot, args.scheme, args.intervals, args.degree, impact_validity=args.impact_validity
@@ -122,7 +138,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     solver = GaitSolver(problem)
     bounds = {}
     if args.step_time:
-        bounds["step_time"] = tuple(args.step_time)
+        bounds["step_time"] = args.step_time
     # Validate the whole request before any work is done.
     from gaitopt.sweep import position_overrides
 
@@ -138,8 +154,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess, tolerance=tolerance)
     if gait.success and not args.no_refine:
         gait = solver.refine(gait, tolerance)  # finer meshes keep the problem's style terms
-    if args.out:
-        gait.save(args.out)
+    if out:
+        out = gait.save(out)
     _views(gait, robot, args)
     summary = styles_cli.summary(gait, robot)  # gait.summary() with "styles": {label: score}
     if args.json:
@@ -147,8 +163,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
     else:
         print_summary(gait)
         styles_cli.print_styles(summary)
-        if args.out:
-            print(f"  saved             {args.out}")
+        for label, path in (("saved", out), ("animation", args.html), ("figure", args.png)):
+            if path:
+                print(f"  {label:<17} {path}")
     ok = gait.success and (args.no_refine or gait.verified)
     return 0 if ok else EXIT_FAILED
 
@@ -165,9 +182,11 @@ def _views(gait: Gait, robot, args: argparse.Namespace) -> None:
 
 
 def cmd_show(args: argparse.Namespace) -> int:
+    if args.html:
+        inputs.output_file(args.html, "--html")
+    gait = Gait.load(args.file)
     import viz
 
-    gait = Gait.load(args.file)
     # Serving blocks until Ctrl-C: the meshcat server ends with this process.
     viz.show(gait, html=args.html, open_browser=not args.no_browser, block=not args.html)
     return 0
@@ -185,21 +204,31 @@ def cmd_robots(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from gaitopt.styles import cli as styles_cli
 
-    parser = argparse.ArgumentParser(
-        prog="gaitopt", description="Walking gaits by trajectory optimization."
-    )
+    parser = inputs.Parser(prog="gaitopt", description="Walking gaits by trajectory optimization.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     solve = sub.add_parser("solve", help="solve, verify and save one gait")
     _add_problem_arguments(solve)
-    solve.add_argument("--step-length", type=float, default=0.5, help="TL in metres")
+    solve.add_argument(
+        "--step-length", type=arg(inputs.positive, "--step-length"), default=0.5, help="TL (m)"
+    )
     solve.add_argument(
         "--cost", default="effort", help="swing-angle, swing-velocity, constant or effort"
     )
-    solve.add_argument("--friction", type=float, default=None)
-    solve.add_argument("--torque-limit", type=float, default=None)
-    solve.add_argument("--step-time", type=float, nargs=2, metavar=("MIN", "MAX"))
-    solve.add_argument("--velocity-limit", type=float, default=None, help="joint velocity limit")
+    solve.add_argument("--friction", type=arg(inputs.positive, "--friction"), default=None)
+    solve.add_argument("--torque-limit", type=arg(inputs.positive, "--torque-limit"), default=None)
+    solve.add_argument(
+        "--step-time",
+        type=arg(inputs.step_time, "--step-time"),
+        metavar="MIN,MAX",
+        help="step-time bounds (s), as in sweep",
+    )
+    solve.add_argument(
+        "--velocity-limit",
+        type=arg(inputs.positive, "--velocity-limit"),
+        default=None,
+        help="joint velocity limit",
+    )
     solve.add_argument(
         "--position-bound",
         action="append",
@@ -207,7 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=MIN,MAX",
         help="override a coordinate's position bounds (repeat for several)",
     )
-    solve.add_argument("--step-time-guess", type=float, default=None)
+    solve.add_argument(
+        "--step-time-guess", type=arg(inputs.positive, "--step-time-guess"), default=None
+    )
     add_verification_arguments(solve)
     solve.add_argument("--out", type=Path, help="save the gait (.npz)")
     solve.add_argument("--html", type=Path, help="write a self-contained animation (HTML)")
@@ -231,6 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _register_optional(sub) -> None:
     """Sub-commands that live in their own modules (each imports its heavy parts lazily)."""
+    from gaitopt.library_cli import register_cli as register_library
     from gaitopt.study.cli import register_cli as register_study
     from gaitopt.styles.cli import register_cli as register_styles
     from gaitopt.sweep import register_cli as register_sweep
@@ -238,19 +270,23 @@ def _register_optional(sub) -> None:
 
     register_sweep(sub)
     register_studio(sub)
+    register_library(sub)
     register_study(sub)
     register_styles(sub)
 
 
 def main(argv: list[str] | None = None) -> int:
-    from gaitopt.solver import GaitError
-
+    """Run one command; bad input is one line on stderr and exit status 2 (see the docstring)."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (RobotError, GaitError, FileNotFoundError, ValueError) as exc:
-        print(f"gaitopt {args.command}: error: {exc}", file=sys.stderr)
+    except (ValueError, OSError, sqlite3.DatabaseError) as exc:  # RobotError, InputError, ...
+        message = inputs.one_line(str(exc)) or type(exc).__name__
+        print(f"gaitopt {args.command}: error: {message}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"\ngaitopt {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

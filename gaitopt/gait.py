@@ -199,16 +199,21 @@ class Gait:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no gait file at {path}")
+        meta, arrays = _read_npz(path)
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            found = meta.get("format") if isinstance(meta, dict) else None
+            raise ValueError(f"{path}: gait format {found!r}, expected {FORMAT!r}")
+        missing = [k for k in _META_KEYS if k not in meta]
+        if missing:
+            raise ValueError(f"{path}: not a complete gait file (meta lacks {', '.join(missing)})")
+        _check_meta(path, meta)
         try:
-            with np.load(path, allow_pickle=False) as data:
-                meta = json.loads(str(data["meta"]))
-                arrays = {name: data[name] for name in ARRAYS}
-        except Exception as exc:
-            raise ValueError(f"{path} is not a gaitopt gait file ({exc})") from exc
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"{path}: gait format {meta.get('format')!r}, expected {FORMAT!r}")
+            spec = GaitSpec.from_dict(meta["spec"])
+        except (TypeError, KeyError, ValueError) as exc:
+            raise ValueError(f"{path}: unreadable spec in the gait file ({exc})") from None
+        _check_shapes(path, arrays, meta["coordinate_names"])
         return cls(
-            spec=GaitSpec.from_dict(meta["spec"]),
+            spec=spec,
             success=meta["success"],
             status=meta["status"],
             cost=meta["cost"],
@@ -218,6 +223,115 @@ class Gait:
             verification=meta.get("verification", {}),
             solver_stats=meta.get("solver_stats", {}),
             **arrays,
+        )
+
+
+_META_KEYS = (
+    "spec",
+    "success",
+    "status",
+    "cost",
+    "iterations",
+    "solve_seconds",
+    "coordinate_names",
+)
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _is_names_to(check: Callable[[Any], bool]) -> Callable[[Any], bool]:
+    return lambda d: (
+        isinstance(d, dict) and all(isinstance(k, str) and check(v) for k, v in d.items())
+    )
+
+
+def _is_pair(x: Any) -> bool:
+    return isinstance(x, list | tuple) and len(x) == 2 and all(_is_number(v) for v in x)
+
+
+#: What each field of a gait file's meta and spec must be (a file is data from anywhere).
+_META_TYPES: dict[str, Callable[[Any], bool]] = {
+    "success": lambda x: isinstance(x, bool),
+    "status": lambda x: isinstance(x, str),
+    "cost": _is_number,
+    "iterations": lambda x: isinstance(x, int) and not isinstance(x, bool),
+    "solve_seconds": _is_number,
+    "coordinate_names": lambda x: isinstance(x, list) and all(isinstance(n, str) for n in x),
+    "verification": lambda x: isinstance(x, dict),
+    "solver_stats": lambda x: isinstance(x, dict),
+}
+_SPEC_TYPES: dict[str, Callable[[Any], bool]] = {
+    "robot": lambda x: isinstance(x, str) and bool(x),
+    "robot_parameters": _is_names_to(_is_number),
+    "scheme": lambda x: isinstance(x, str),
+    "intervals": lambda x: isinstance(x, int) and not isinstance(x, bool) and x > 0,
+    "degree": lambda x: isinstance(x, int) and not isinstance(x, bool) and x >= 0,
+    "step_length": _is_number,
+    "cost": _is_names_to(_is_number),
+    "friction": _is_number,
+    "torque_limit": _is_number,
+    "step_time": _is_pair,
+    "impact_validity": lambda x: isinstance(x, bool),
+    "swing_clearance": lambda x: isinstance(x, bool),
+    "velocity_limit": lambda x: x is None or _is_number(x),
+    "position_bounds": _is_names_to(_is_pair),
+}
+
+
+def _check_meta(path: Path, meta: dict[str, Any]) -> None:
+    """Every field of the right type, so that a damaged file fails here, naming the field, and
+    not later in a view or a solver."""
+    spec = meta["spec"]
+    if not isinstance(spec, dict):
+        raise ValueError(f"{path}: the gait file's spec is not an object")
+    unknown = sorted(set(spec) - set(_SPEC_TYPES))
+    if unknown:
+        raise ValueError(f"{path}: unknown spec field(s) {', '.join(map(repr, unknown))[:200]}")
+    for where, fields, values in (("", _META_TYPES, meta), ("spec.", _SPEC_TYPES, spec)):
+        for name, check in fields.items():
+            if name in values and not check(values[name]):
+                text = repr(values[name])[:60]
+                raise ValueError(f"{path}: gait file field {where}{name} is invalid ({text})")
+
+
+def _read_npz(path: Path) -> tuple[Any, dict[str, np.ndarray]]:
+    """The meta JSON and arrays of a gait file; a ``ValueError`` naming the file otherwise (numpy's
+    own messages, e.g. about ``allow_pickle``, would mislead: gait files never hold pickles)."""
+    try:
+        data = np.load(path, allow_pickle=False)
+    except Exception:
+        raise ValueError(f"{path} is not a gaitopt gait file (not an .npz archive)") from None
+    with data:
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"{path} is not a gaitopt gait file (a .npy array, not an archive)")
+        missing = [name for name in ("meta", *ARRAYS) if name not in data.files]
+        if missing:
+            raise ValueError(f"{path} is not a gaitopt gait file (no {', '.join(missing)} arrays)")
+        try:
+            meta = json.loads(str(data["meta"]))
+            arrays = {name: np.asarray(data[name], dtype=float) for name in ARRAYS}
+        except Exception as exc:
+            raise ValueError(f"{path}: damaged gait file ({type(exc).__name__})") from None
+    return meta, arrays
+
+
+def _check_shapes(path: Path, arrays: dict[str, np.ndarray], names: list[str]) -> None:
+    """Arrays that agree with each other: P points of every trajectory, nv coordinates."""
+    times = arrays["times"]
+    points = len(times) if times.ndim == 1 else -1
+    if points < 2 or not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
+        raise ValueError(f"{path}: times must be at least two increasing finite values")
+    for name in ("q", "v", "a", "u", "lam"):
+        array = arrays[name]
+        if array.ndim != 2 or array.shape[0] != points:
+            raise ValueError(
+                f"{path}: {name} has shape {array.shape}, expected ({points}, ...) like times"
+            )
+    if arrays["v"].shape[1] != len(names):
+        raise ValueError(
+            f"{path}: v has {arrays['v'].shape[1]} coordinates but the file names {len(names)}"
         )
 
 

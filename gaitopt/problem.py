@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from gaitopt import inputs
 from gaitopt.costs import BUILTIN_COSTS, Point, as_point_function
 from gaitopt.kinematics import Kinematics
 from gaitopt.robot import Robot, load_robot
@@ -136,6 +137,7 @@ class GaitProblem:
         control_samples: int = 8,
         path_midpoints: bool = True,
     ) -> None:
+        inputs.structure(scheme, intervals, degree)  # before any work, one message per input
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
         if self.robot.nq != self.robot.nv:
             raise ValueError(

@@ -88,7 +88,10 @@ def render_urdf(path: str | Path, parameters: dict[str, Any] | None = None) -> s
             raise RobotError(f"cannot expand xacro file {path}: {exc}") from exc
     if parameters:
         raise RobotError(f"{path} is a plain URDF; parameters {sorted(parameters)} need a .xacro")
-    return path.read_text()
+    try:
+        return path.read_text()
+    except UnicodeDecodeError:
+        raise RobotError(f"malformed URDF {path}: not a text file (not UTF-8)") from None
 
 
 def validate_urdf(xml: str, source: str = "URDF") -> None:
@@ -131,6 +134,98 @@ def validate_urdf(xml: str, source: str = "URDF") -> None:
         )
     except Exception as exc:
         raise RobotError(f"malformed {source}: {exc}") from exc
+
+
+#: URDF geometry sizes that must be positive (a negative length renders and solves, but is nonsense).
+_GEOMETRY_SIZES = {
+    "cylinder": ("radius", "length"),
+    "sphere": ("radius",),
+    "capsule": ("radius", "length"),
+}
+
+
+def check_physics(xml: str, source: str = "URDF") -> None:
+    """Raise :class:`RobotError` naming the link for a body no physics can move: a mass <= 0, an
+    inertia that is not positive semi-definite (or breaks the triangle inequality of its principal
+    moments), or a geometry of non-positive size.
+
+    Why before any solve: a negative mass makes the dynamics unbounded (the verification's
+    integration then never ends) and a zero mass makes the mass matrix singular; the solver's own
+    errors name neither the link nor the cause. A point mass (zero inertia) is fine.
+    """
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(xml)
+    for link in root.iter("link"):
+        name = link.get("name")
+        inertial = link.find("inertial")
+        if inertial is not None:
+            _check_inertial(inertial, f"{source}: link {name!r}")
+        for element in (*link.iter("visual"), *link.iter("collision")):
+            geometry = element.find("geometry")
+            for shape in () if geometry is None else list(geometry):
+                for attr in _GEOMETRY_SIZES.get(shape.tag, ()):
+                    value = _float_attr(shape, attr, f"{source}: link {name!r} {shape.tag}")
+                    if value is not None and not value > 0:
+                        raise RobotError(
+                            f"{source}: link {name!r} has a {shape.tag} {attr} of {value:g}; "
+                            "sizes must be > 0 (check the robot's parameters)"
+                        )
+                if shape.tag == "box":
+                    sizes = (shape.get("size") or "").split()
+                    if any(not float(x) > 0 for x in sizes if _is_number(x)):
+                        raise RobotError(
+                            f"{source}: link {name!r} has a box of size {' '.join(sizes)}; "
+                            "sizes must be > 0"
+                        )
+
+
+def _check_inertial(inertial, where: str) -> None:
+    mass_element = inertial.find("mass")
+    mass = None if mass_element is None else _float_attr(mass_element, "value", f"{where} mass")
+    if mass is not None and not mass > 0:
+        raise RobotError(
+            f"{where} has mass {mass:g} kg; masses must be > 0 (a massless link has no <inertial>)"
+        )
+    element = inertial.find("inertia")
+    if element is None:
+        return
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    values = {k: _float_attr(element, k, f"{where} inertia") or 0.0 for k in keys}
+    matrix = np.array(
+        [
+            [values["ixx"], values["ixy"], values["ixz"]],
+            [values["ixy"], values["iyy"], values["iyz"]],
+            [values["ixz"], values["iyz"], values["izz"]],
+        ]
+    )
+    moments = np.linalg.eigvalsh(matrix)
+    scale = max(1.0, float(np.abs(moments).max()))
+    tol = 1e-9 * scale
+    if moments.min() < -tol or 2 * moments.max() > moments.sum() + tol:
+        raise RobotError(
+            f"{where} has an inertia that no rigid body has (principal moments "
+            f"{', '.join(f'{m:.4g}' for m in moments)}); it must be positive semi-definite with "
+            "each moment at most the sum of the other two"
+        )
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _float_attr(element, attr: str, where: str) -> float | None:
+    text = element.get(attr)
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise RobotError(f"{where}: {attr}={text!r} is not a number") from None
 
 
 def load_model(
@@ -196,40 +291,128 @@ class RobotDescription:
 
     @classmethod
     def from_dict(cls, data: dict, base: Path = Path("."), source: str = "description"):
+        """A description from a parsed ``robot.toml``; every key's type and value is checked, and
+        an error names the file and the key."""
         required = ("name", "urdf", "root_joint", "feet", "hip_frame", "actuated")
         missing = [k for k in required if k not in data]
         if missing:
             raise RobotError(f"{source} lacks required keys: {', '.join(missing)}")
-        if len(data["feet"]) != 2:
+        get = _Keys(data, source)
+        feet = get.strings("feet")
+        if len(feet) != 2:
             raise RobotError(f"{source}: 'feet' must name two frames, [stance, swing]")
-        b = dict(data.get("bounds", {}))
-        bounds = Bounds(
-            torque=float(b.get("torque", Bounds.torque)),
-            joint_velocity=float(b.get("joint_velocity", Bounds.joint_velocity)),
-            base_velocity=float(b.get("base_velocity", Bounds.base_velocity)),
-            step_time=tuple(b.get("step_time", Bounds().step_time)),
-            friction=float(b.get("friction", Bounds.friction)),
-            position={k: tuple(v) for k, v in b.get("position", {}).items()},
-        )
-        sym = data.get("symmetry", {})
-        if data.get("contact", "planar") not in CONTACTS:
+        sym = get.table("symmetry")
+        swap = _Keys(sym, source, "symmetry.").pairs("swap")
+        negate = _Keys(sym, source, "symmetry.").strings("negate", ())
+        parameters = get.table("parameters")
+        contact = get.string("contact", "planar")
+        if contact not in CONTACTS:
             raise RobotError(f"{source}: contact must be one of {', '.join(CONTACTS)}")
+        root_joint = get.string("root_joint")
+        if root_joint not in ROOT_JOINTS:
+            raise RobotError(
+                f"{source}: root_joint {root_joint!r} is not one of {', '.join(ROOT_JOINTS)}"
+            )
         return cls(
-            name=data["name"],
-            urdf=(base / data["urdf"]).resolve(),
-            root_joint=data["root_joint"],
-            feet=tuple(data["feet"]),
-            hip_frame=data["hip_frame"],
-            actuated=tuple(data["actuated"]),
-            contact=data.get("contact", "planar"),
-            swing_clearance=bool(data.get("swing_clearance", False)),
-            clearance_height=float(data.get("clearance_height", 0.0)),
-            swap=tuple(tuple(p) for p in sym.get("swap", ())),
-            negate=tuple(sym.get("negate", ())),
-            parameters={k: float(v) for k, v in data.get("parameters", {}).items()},
-            bounds=bounds,
-            summary=data.get("summary", ""),
+            name=get.string("name"),
+            urdf=(base / get.string("urdf")).resolve(),
+            root_joint=root_joint,
+            feet=tuple(feet),
+            hip_frame=get.string("hip_frame"),
+            actuated=tuple(get.strings("actuated")),
+            contact=contact,
+            swing_clearance=get.boolean("swing_clearance", False),
+            clearance_height=get.number("clearance_height", 0.0),
+            swap=swap,
+            negate=tuple(negate),
+            parameters={k: _Keys(parameters, source, "parameters.").number(k) for k in parameters},
+            bounds=_bounds(get.table("bounds"), source),
+            summary=get.string("summary", "", empty=True),
         )
+
+
+class _Keys:
+    """Typed reads of one TOML table; a wrong type is a :class:`RobotError` naming file and key."""
+
+    def __init__(self, data: dict, source: str, prefix: str = "") -> None:
+        self.data, self.source, self.prefix = data, source, prefix
+
+    def _fail(self, key: str, expected: str, value: Any) -> RobotError:
+        text = repr(value)
+        text = text if len(text) < 60 else text[:57] + "..."
+        return RobotError(f"{self.source}: {self.prefix}{key} must be {expected}, got {text}")
+
+    def string(self, key: str, default: str | None = None, empty: bool = False) -> str:
+        value = self.data.get(key, default)
+        if not isinstance(value, str) or (not value and not empty):
+            raise self._fail(key, "a non-empty string" if not empty else "a string", value)
+        return value
+
+    def strings(self, key: str, default: tuple = ()) -> list[str]:
+        value = self.data.get(key, list(default))
+        if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+            raise self._fail(key, "a list of names", value)
+        return value
+
+    def pairs(self, key: str) -> tuple[tuple[str, str], ...]:
+        value = self.data.get(key, [])
+        ok = isinstance(value, list) and all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(n, str) for n in p)
+            for p in value
+        )
+        if not ok:
+            raise self._fail(key, 'a list of name pairs, e.g. [["hip_a", "hip_b"]]', value)
+        return tuple(tuple(p) for p in value)
+
+    def table(self, key: str) -> dict:
+        value = self.data.get(key, {})
+        if not isinstance(value, dict):
+            raise self._fail(key, "a table", value)
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        value = self.data.get(key, default)
+        if not isinstance(value, bool):
+            raise self._fail(key, "true or false", value)
+        return value
+
+    def number(self, key: str, default: float | None = None) -> float:
+        from gaitopt import inputs
+
+        try:
+            return inputs.number(self.data.get(key, default), f"{self.source}: {self.prefix}{key}")
+        except inputs.InputError as exc:
+            raise RobotError(str(exc)) from None
+
+
+def _bounds(b: dict, source: str) -> Bounds:
+    """The ``[bounds]`` table, every value checked, errors naming the file and key."""
+    from gaitopt import inputs
+
+    def key(name: str, default: float) -> float:
+        try:
+            return inputs.positive(b.get(name, default), f"{source}: bounds.{name}")
+        except inputs.InputError as exc:
+            raise RobotError(str(exc)) from None
+
+    try:
+        step_time = inputs.step_time(
+            b.get("step_time", list(Bounds().step_time)), f"{source}: bounds.step_time"
+        )
+        positions = _Keys(b, source, "bounds.").table("position")
+        position = {
+            k: inputs.pair(v, f"{source}: bounds.position.{k}") for k, v in positions.items()
+        }
+    except inputs.InputError as exc:
+        raise RobotError(str(exc)) from None
+    return Bounds(
+        torque=key("torque", Bounds.torque),
+        joint_velocity=key("joint_velocity", Bounds.joint_velocity),
+        base_velocity=key("base_velocity", Bounds.base_velocity),
+        step_time=step_time,
+        friction=key("friction", Bounds.friction),
+        position=position,
+    )
 
 
 class Robot:
@@ -250,6 +433,12 @@ class Robot:
         validate_urdf(self.urdf_xml, str(description.urdf))
         self.model = model_from_xml(self.urdf_xml, description.root_joint)
         self._check()
+        try:
+            check_physics(self.urdf_xml, str(description.urdf))
+        except RobotError as exc:
+            given = ", ".join(f"{k}={v:g}" for k, v in (parameters or {}).items())
+            raise RobotError(f"{exc}{f' (given {given})' if given else ''}") from None
+        self._check_legs()
 
     @property
     def name(self) -> str:
@@ -370,6 +559,20 @@ class Robot:
             self.index(name)
         if d.root_joint != "fixed" and "base_x" not in self.coordinate_names:
             raise RobotError(f"robot {d.name!r}: a walking robot needs a root joint with base_x")
+
+    def _check_legs(self) -> None:
+        """A foot at the hip (a zero-length leg) cannot take a step: refuse it before any solve."""
+        d = self.description
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, pin.neutral(self.model))
+        hip = data.oMf[self.model.getFrameId(d.hip_frame)].translation
+        for foot in d.feet:
+            length = float(np.linalg.norm(data.oMf[self.model.getFrameId(foot)].translation - hip))
+            if not length > 1e-6:
+                raise RobotError(
+                    f"robot {d.name!r}: foot {foot!r} is at the hip frame {d.hip_frame!r} "
+                    f"(leg length {length:g} m); a walking robot needs legs of positive length"
+                )
 
     @cached_property
     def dynamics(self):

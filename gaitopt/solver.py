@@ -12,12 +12,14 @@ iterations.
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from gaitopt import inputs
 from gaitopt.costs import cost_weights
 from gaitopt.gait import Gait, GaitSpec
 from gaitopt.guess import default_guess, resample_gait, transfer_multipliers
@@ -26,7 +28,13 @@ from gaitopt.problem import GaitProblem
 from gaitopt.robot import RobotError
 from gaitopt.verify import DEFAULT_TOLERANCE, Tolerance
 
+#: Wall-clock seconds one IPOPT solve may take (``GAITOPT_SOLVE_SECONDS`` or the
+#: ``ipopt.max_wall_time`` option override it): past it the gait fails with status
+#: ``Maximum_WallTime_Exceeded`` instead of running on.
+SOLVE_SECONDS = float(os.environ.get("GAITOPT_SOLVE_SECONDS", 600.0))
+
 IPOPT_DEFAULTS: dict[str, Any] = {
+    "ipopt.max_wall_time": SOLVE_SECONDS,
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
     "print_time": False,
@@ -141,6 +149,7 @@ class GaitSolver:
                 raise GaitError(f"position bounds of {name!r} must satisfy lower <= upper")
         if velocity_limit is not None and not velocity_limit > 0:
             raise GaitError(f"velocity_limit must be positive, got {velocity_limit}")
+        inputs.limits(friction=friction, torque_limit=torque_limit, step_length=step_length)
         tr = prob.transcription
         return GaitSpec(
             robot=robot.name,
