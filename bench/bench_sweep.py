@@ -3,8 +3,10 @@
 - one continuation pass over the study's 324-point grid (81 step lengths x 4 costs), one
   step-time guess, ascending, in the sweep's segments of ~20 step lengths, no verification
   (issue 4 target: <= 5 s wall);
-- the whole sweep: multi-start (2 step-time guesses x both directions), retries, every kept gait
-  verified, written to a library (target: <= 20 s wall), with success counts per cost;
+- the whole sweep on the coarse path (``refine=False``, i.e. ``--no-refine``): multi-start (2
+  step-time guesses x both directions), retries, every kept gait verified (and marked, most as not
+  verified: the default mesh misses the tolerance), written to a library, with counts per cost.
+  Refined, verified sweeps: bench/bench_verified.py --grid;
 - with --scaling: wall time against grid size (81, 324, 1296 points) and number of workers.
 
 Run: python bench/bench_sweep.py [--scaling] [--workers N]
@@ -41,10 +43,11 @@ def one_pass(grid: Grid, workers: int) -> float:
 
 def full(grid: Grid, workers: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
-        report = sweep(grid, os.path.join(tmp, "lib.sqlite"), workers=workers)
+        report = sweep(grid, os.path.join(tmp, "lib.sqlite"), workers=workers, refine=False)
     print(
-        f"  full sweep: {report.n_total} points, {report.n_success} solved "
-        f"{report.n_success_by_cost}, {report.n_gaits} gaits, {report.wall_seconds:.2f} s wall"
+        f"  full coarse sweep (--no-refine): {report.n_total} points, {report.n_success} "
+        f"converged {report.n_success_by_cost}, {report.n_verified} verified, {report.n_gaits} "
+        f"gaits, {report.wall_seconds:.2f} s wall"
     )
     return report.wall_seconds
 

@@ -1,0 +1,135 @@
+"""Verified-gait benchmark (prints its figures; not a test).
+
+Every figure here is for gaits verified at the default tolerance (gaitopt.verify.Tolerance: max
+state error 1e-3, periodicity 1e-4, path constraints within 1 % of their scale between points),
+unless a line says otherwise.
+
+- ``--grid``: the study's 324-point grid swept with refinement on (the default): wall time,
+  verified points per cost, the state-error distribution of each cost before refinement (the
+  default mesh) and after, the mesh sizes reached, how many gaits needed control smoothing, and
+  how many branches were dropped as mesh artifacts;
+- the four costs at TL = 0.5: the lowest verified cost against an independent implementation's
+  converged values (N = 320 Hermite–Simpson);
+- ``gaitopt solve``'s work at TL = 0.5, effort (default tolerance, problems built): the median of
+  several solves from the default guess; and the slow effort branch verified at 1e-4.
+
+Run: python bench/bench_verified.py [--grid] [--workers N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+
+import numpy as np
+
+from gaitopt.library import Library
+from gaitopt.problem import GaitProblem
+from gaitopt.solver import GaitSolver
+from gaitopt.sweep import Grid, sweep
+
+INDEPENDENT = {"swing-angle": -3.0415, "swing-velocity": 0.32341, "constant": 55.075}
+SLOW_EFFORT = 0.86539  # T = 2.6441 s
+
+
+def _quantiles(values) -> str:
+    if not values:
+        return "-"
+    q = np.quantile(values, [0.5, 0.9, 1.0])
+    return f"median {q[0]:.1e}, 90% {q[1]:.1e}, max {q[2]:.1e}"
+
+
+def grid(workers: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "study.sqlite")
+        report = sweep(Grid(), path, workers=workers)
+        print(
+            f"study grid, refined to the default tolerance, {workers} workers: "
+            f"{report.wall_seconds:.1f} s wall"
+        )
+        print(
+            f"  {report.n_verified}/{report.n_total} points with a verified gait "
+            f"{report.n_verified_by_cost}; {report.n_verified_gaits} verified gaits of "
+            f"{report.n_gaits} stored; {report.n_dropped} branches dropped after refinement"
+        )
+        with Library(path) as lib:
+            entries = lib.query(success=True)
+            for cost in sorted({e.spec.cost_name for e in entries}):
+                mine = [e for e in entries if e.spec.cost_name == cost]
+                before = [_first_error(e) for e in mine]
+                after = [e.summary["max_state_error"] for e in mine]
+                sizes = [e.spec.intervals for e in mine]
+                smoothed = sum(bool(e.summary.get("smoothing")) for e in mine)
+                degrees = sorted({e.spec.degree for e in mine})
+                print(f"  {cost}: {len(mine)} gaits")
+                print(f"    state error on the default mesh: {_quantiles(before)}")
+                print(f"    after refinement:                {_quantiles(after)}")
+                print(
+                    f"    intervals reached: median {statistics.median(sizes):g}, max "
+                    f"{max(sizes)}; degrees {degrees}; {smoothed} with control smoothing"
+                )
+
+
+def _first_error(entry) -> float:
+    meshes = (entry.gait().verification.get("refinement") or {}).get("meshes") or []
+    return meshes[0]["max_state_error"] if meshes else entry.summary["max_state_error"]
+
+
+def at_half_metre() -> None:
+    solver = GaitSolver(GaitProblem("compass", "lgr"))
+    print("TL = 0.5, lowest verified cost against the independent converged values")
+    for cost, target in INDEPENDENT.items():
+        start = time.perf_counter()
+        gait = solver.solve(0.5, cost, engine="casadi")
+        seconds = time.perf_counter() - start
+        gap = (gait.cost - target) / abs(target)
+        print(
+            f"  {cost:<15} {gait.cost:.5f} vs {target} ({gap:+.2%}), verified {gait.verified}, "
+            f"error {gait.verification['max_state_error']:.1e}, {gait.spec.intervals} intervals, "
+            f"smoothing {gait.summary()['smoothing'] or 0:g}, {seconds:.2f} s"
+        )
+    slow = solver.solve(0.5, "effort", step_time_guess=2.6, tolerance=1e-4, engine="casadi")
+    print(
+        f"  effort, slow branch at 1e-4: {slow.cost:.5f} (T {slow.step_time:.4f} s) vs "
+        f"{SLOW_EFFORT} (T 2.6441 s), verified {slow.verified}"
+    )
+
+
+def solve_speed(repeats: int = 7) -> None:
+    solver = GaitSolver(GaitProblem("compass", "lgr"))
+    solver.solve(0.5, "effort")  # builds the problems refinement uses (kept by the solver)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        gait = solver.solve(0.5, "effort")
+        times.append(time.perf_counter() - start)
+    print(
+        f"solve TL 0.5 effort, default guess, verified ({gait.verified}, error "
+        f"{gait.verification['max_state_error']:.1e}, {gait.spec.intervals} intervals): median "
+        f"{statistics.median(times):.3f} s over {repeats} (solves, refinement and numeric-"
+        f"Pinocchio verification; problems built)"
+    )
+    start = time.perf_counter()
+    slow = solver.solve(0.5, "effort", step_time_guess=2.6, tolerance=1e-4)
+    print(
+        f"slow effort branch verified at 1e-4: {time.perf_counter() - start:.2f} s "
+        f"(verified {slow.verified}, T {slow.step_time:.3f} s, {slow.spec.intervals} intervals)"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--workers", type=int, default=os.cpu_count())
+    parser.add_argument("--grid", action="store_true")
+    args = parser.parse_args()
+    solve_speed()
+    at_half_metre()
+    if args.grid:
+        grid(args.workers)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,189 @@
+"""Adaptive meshes and verified gaits: each gait is refined until forward simulation confirms it.
+
+The facts held here are independent of the refinement code: the verification's own forward
+simulation (numeric Pinocchio) for the errors and path constraints between the points; the values
+an independent implementation converged to on fine meshes (N = 320 Hermite–Simpson) for the
+optima; exact polynomial facts for non-uniform meshes.
+"""
+
+import math
+import sqlite3
+
+import casadi as ca
+import numpy as np
+import pytest
+from library_fixtures import compass_gait
+
+from gaitopt.gait import GaitSpec
+from gaitopt.library import Library
+from gaitopt.mesh import LADDER, Budget, Mesh, propose
+from gaitopt.problem import GaitProblem
+from gaitopt.robot import load_robot
+from gaitopt.solver import GaitSolver, as_tolerance
+from gaitopt.transcription import Radau, make_transcription
+from gaitopt.verify import Tolerance
+
+#: Converged optima at TL = 0.5 of an independent implementation (see the refinement issue).
+INDEPENDENT = {"effort": 10.1523, "swing-velocity": 0.32341, "constant": 55.075}
+
+
+@pytest.fixture(scope="module")
+def compass():
+    return load_robot("compass")
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return GaitSolver(GaitProblem("compass", "lgr"))
+
+
+# --- non-uniform meshes -----------------------------------------------------------------------
+def test_defects_and_quadrature_are_exact_on_a_non_uniform_mesh():
+    tr = Radau(5, 3)
+    mesh = np.array([0.1, 0.35, 0.05, 0.3, 0.2])
+    T = 1.3
+    t = tr.points(mesh) * T
+    rng = np.random.default_rng(1)
+    coeffs = rng.normal(size=4)  # cubic: LGR of degree 3 is exact for it
+    x, xdot = np.polyval(coeffs, t)[None, :], np.polyval(np.polyder(coeffs), t)[None, :]
+    residuals = tr.defects(ca.DM(x), ca.DM(xdot), T * mesh)
+    assert max(float(np.max(np.abs(np.array(ca.evalf(r))))) for r in residuals) < 1e-10
+    for degree in range(5):  # Radau quadrature of degree 3 is exact to degree 4
+        exact = T ** (degree + 1) / (degree + 1)
+        assert T * tr.quadrature(mesh) @ t**degree == pytest.approx(exact, rel=1e-12)
+    np.testing.assert_allclose(tr.mesh_of(t), mesh, rtol=1e-12)
+
+
+def test_a_mesh_must_be_positive_fractions_summing_to_one():
+    tr = Radau(3, 4)
+    with pytest.raises(ValueError, match="3 positive fractions summing to 1"):
+        tr.points(np.array([0.5, 0.5, 0.1]))
+    with pytest.raises(ValueError, match="positive"):
+        tr.points(np.array([0.5, 0.6, -0.1]))
+
+
+# --- the next mesh ----------------------------------------------------------------------------
+def _gait_with_errors(errors, u=None, degree=4):
+    """A compass gait on a uniform LGR mesh whose verification reports ``errors`` per interval."""
+    n = len(errors)
+    tr = make_transcription("lgr", n, degree)
+    gait = compass_gait(points=tr.n_points, intervals=n, degree=degree, scheme="lgr")
+    gait.times = tr.points() * gait.step_time
+    if u is not None:
+        gait.u = u(gait.times)
+    gait.verification = {"interval_state_errors": list(errors), "interval_violations": {}}
+    return gait
+
+
+def test_intervals_far_above_the_tolerance_are_split_and_far_below_merged(compass):
+    errors = [1e-6, 1e-6, 1e-6, 1e-6, 5e-2, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6]
+    gait = _gait_with_errors(errors)
+    mesh = propose(gait, compass, Tolerance())
+    assert mesh is not None and mesh.intervals in LADDER and mesh.degree == 4
+    assert mesh.fractions.sum() == pytest.approx(1.0) and np.all(mesh.fractions > 0)
+    breaks = np.concatenate([[0.0], np.cumsum(mesh.fractions)])
+    inside = (breaks > 0.4 + 1e-9) & (breaks < 0.5 - 1e-9)
+    # need = 5e-2 / 5e-4 = 100: ceil(100^(1/5)) = 3 parts (then maybe halved to fill the ladder)
+    assert inside.sum() >= 2
+    # the quiet intervals were merged in pairs before padding: the widest is wider than 1/10
+    assert mesh.fractions.max() >= 0.1 - 1e-12
+
+
+def test_a_smooth_gait_with_evenly_spread_errors_raises_the_degree(compass):
+    gait = _gait_with_errors([4e-3] * 10)
+    mesh = propose(gait, compass, Tolerance())
+    assert mesh == Mesh(mesh.fractions, 6) and mesh.intervals == 10
+
+
+def test_a_switching_interval_is_cut_at_the_switch(compass):
+    # the torque saturates in the first part of interval 3 only: a switch at about t/T = 0.33
+    gait = _gait_with_errors(
+        [1e-4, 1e-4, 1e-4, 2e-2, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4],
+        u=lambda t: np.where(t / t[-1] < 0.33, 50.0, 10.0)[:, None],
+    )
+    mesh = propose(gait, compass, Tolerance())
+    breaks = np.concatenate([[0.0], np.cumsum(mesh.fractions)])
+    k = int(np.searchsorted(breaks, 0.33)) - 1  # the new interval holding the switch
+    assert breaks[k] < 0.33 < breaks[k + 1] and breaks[k + 1] - breaks[k] <= 0.025  # short
+    assert mesh.degree == 4  # a saturating gait is not smooth: no degree raise
+
+
+def test_nothing_to_do_and_out_of_budget_are_none(compass):
+    assert propose(_gait_with_errors([1e-5] * 10), compass, Tolerance()) is None
+    huge = _gait_with_errors([1.0] * 10, u=lambda t: np.full((t.size, 1), 50.0))
+    assert propose(huge, compass, Tolerance(), Budget(max_intervals=12)) is None
+
+
+# --- verified solves --------------------------------------------------------------------------
+@pytest.mark.parametrize("cost", ["effort", "swing-velocity"])
+def test_the_verified_optimum_converges_as_the_tolerance_tightens(solver, cost):
+    costs = {}
+    for tol in (1e-2, 1e-3, 1e-4):
+        gait = solver.solve(0.5, cost, tolerance=tol, engine="casadi")
+        assert gait.verified, gait.verification["verified_reasons"]
+        assert gait.verification["max_state_error"] <= tol
+        assert gait.verification["periodicity_error"] <= tol / 10
+        costs[tol] = gait.cost
+    assert abs(costs[1e-3] - costs[1e-4]) <= abs(costs[1e-2] - costs[1e-4]) + 1e-9
+    assert costs[1e-4] == pytest.approx(INDEPENDENT[cost], rel=5e-3)
+
+
+def test_a_minimum_time_gait_verifies_within_its_torque_and_friction_limits(solver):
+    """The minimum-time ('constant') gait, friction-limited: its control stays within ±50 N m
+    between the nodes, and the forward-simulated contact force within the friction cone."""
+    gait = solver.solve(0.5, "constant", engine="casadi")
+    assert gait.verified, gait.verification["verified_reasons"]
+    violations = gait.verification["violations"]
+    assert violations["torque"] <= 0.01 * 50.0
+    assert violations["friction"] <= 0.01 * 98.1
+    assert gait.cost == pytest.approx(INDEPENDENT["constant"], rel=5e-3)
+    usage = np.abs(gait.lam[:, 0]) / gait.lam[:, 1]
+    assert usage.max() > 0.69  # the friction cone is active: the check above is not idle
+
+
+def test_a_refined_solve_warm_starts_with_transferred_multipliers(solver):
+    """A finer mesh from a coarse gait's primal *and* multipliers takes fewer IPOPT iterations
+    than from its primal alone."""
+    coarse = solver.solve(0.5, "swing-velocity", refine=False)
+    finer = solver.on_mesh(20)
+    spec = GaitSpec(**{**coarse.spec.to_dict(), "intervals": 20, "step_time": (0.2, 3.0)})
+    primal = finer.solve_spec(spec, guess=coarse, verify=False)
+    both = finer.solve_spec(spec, guess=coarse, guess_problem=solver.built, verify=False)
+    assert primal.success and both.success
+    assert both.iterations < primal.iterations
+    assert both.cost == pytest.approx(primal.cost, rel=1e-6)
+
+
+def test_a_gait_that_misses_its_budget_says_why(solver):
+    gait = solver.solve(0.5, "swing-velocity", tolerance=1e-6, budget=Budget(rounds=1))
+    assert gait.success and gait.verified is False
+    assert gait.verification["refinement"]["stopped"] == "1 refinement rounds"
+    assert any("state error" in r for r in gait.verification["verified_reasons"])
+
+
+@pytest.mark.parametrize("bad", [0, -1e-3, math.nan, math.inf, "abc"])
+def test_a_bad_tolerance_is_refused_before_any_solve(bad):
+    with pytest.raises(ValueError, match="tolerance"):
+        as_tolerance(bad)
+
+
+@pytest.mark.parametrize("budget", [{"rounds": 0}, {"max_intervals": 0}, {"seconds": -1}])
+def test_a_bad_budget_is_refused(budget):
+    with pytest.raises(ValueError, match="budget"):
+        Budget(**budget)
+
+
+# --- libraries ---------------------------------------------------------------------------------
+def test_a_library_from_before_verification_opens_with_its_gaits_not_verified(tmp_path, compass):
+    path = tmp_path / "old.sqlite"
+    with Library(path, create=True) as lib:
+        lib.add(compass_gait(), compass)
+    with sqlite3.connect(path) as db:  # the schema before this change had no such columns
+        db.execute("ALTER TABLE gaits DROP COLUMN verified")
+        db.execute("ALTER TABLE gaits DROP COLUMN tolerance")
+    with Library(path) as lib:
+        (entry,) = lib.query()
+        assert entry.summary.get("verified") is None
+        assert lib.query(verified=True) == []
+        assert lib.lowest(entry.point) is None  # lowest *verified* branch
+        assert lib.lowest(entry.point, verified=False).id == entry.id
