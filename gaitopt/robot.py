@@ -110,10 +110,12 @@ def validate_urdf(xml: str, source: str = "URDF") -> None:
         raise RobotError(f"malformed {source}: not well-formed XML ({exc})") from exc
     if root.tag != "robot":
         raise RobotError(f"malformed {source}: the root element is <{root.tag}>, not <robot>")
-    links = {link.get("name") for link in root.iter("link")}
+    # Only the model's own <link>/<joint> children: ROS URDFs also nest <joint> elements (without
+    # parent or child) in <transmission> blocks, which are not part of the kinematic tree.
+    links = {link.get("name") for link in root.findall("link")}
     if not links:
         raise RobotError(f"{source} has no links")
-    for joint in root.iter("joint"):
+    for joint in root.findall("joint"):
         for end in ("parent", "child"):
             element = joint.find(end)
             name = None if element is None else element.get("link")
