@@ -36,6 +36,8 @@ class GaitSpec:
     intervals: int = 10
     degree: int = 4
     step_length: float = 0.5
+    #: Lateral distance between the footprints (m); 0 for planar robots.
+    step_width: float = 0.0
     cost: dict[str, float] = field(default_factory=lambda: {"effort": 1.0})
     friction: float = 0.7
     torque_limit: float = 50.0

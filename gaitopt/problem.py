@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from gaitopt.configuration import ConfigurationSpace, relabel
 from gaitopt.costs import BUILTIN_COSTS, Point, as_point_function
 from gaitopt.kinematics import Kinematics
 from gaitopt.robot import Robot, load_robot
@@ -125,11 +126,6 @@ class GaitProblem:
         regularization: float = 0.0,
     ) -> None:
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
-        if self.robot.nq != self.robot.nv:
-            raise ValueError(
-                f"robot {self.robot.name!r} has nq={self.robot.nq} != nv={self.robot.nv} "
-                "(a quaternion free-flyer); use root_joint = 'floating-euler' for gait problems"
-            )
         self.transcription: Transcription = make_transcription(
             scheme, intervals or DEFAULT_INTERVALS[scheme], degree
         )
@@ -183,6 +179,7 @@ class BuiltProblem:
         self.problem = problem
         robot, tr = problem.robot, problem.transcription
         self.kin = Kinematics(robot)
+        self.config = ConfigurationSpace(robot)  # manifold defects for quaternion free-flyers
         nq, nv, nu, nc, P = robot.nq, robot.nv, robot.nu, robot.ncontact, tr.n_points
         self.n_points = P
         self.tau = tr.points()
@@ -196,6 +193,7 @@ class BuiltProblem:
         p = self.p = Layout()
         step_length, friction = p.add("step_length", (1,)), p.add("friction", (1,))
         weights = p.add("weights", (len(problem.costs),))
+        step_width = p.add("step_width", (1,))
 
         g = self.g = Constraints()
         B = ca.DM(robot.actuation)
@@ -205,15 +203,19 @@ class BuiltProblem:
         ]
         for j, pt in enumerate(points):
             self._swing_phase(g, pt, B, friction, j)
-        for k, defect in enumerate(
-            tr.defects(ca.vertcat(Q, V), ca.vertcat(V, A), T / tr.intervals)
-        ):
+        for k, defect in enumerate(self.config.defects(tr, Q, V, A, T / tr.intervals)):
             g.equal(f"defect[{k}]", defect)
+        if not self.config.euclidean:
+            g.equal(
+                "unit_quaternion", ca.vertcat(*[self.config.unit_norms(Q[:, j]) for j in range(P)])
+            )
         extrapolate = tr.start_control_weights()
         if extrapolate is not None:
             nodes = tr.nodes_of(0, control=True)
             g.equal("start_control", U[:, 0] - U[:, nodes] @ ca.DM(extrapolate))
-        self._boundary(g, Q[:, -1], V[:, -1], v_plus, impulse, Q[:, 0], V[:, 0], step_length)
+        self._boundary(
+            g, Q[:, -1], V[:, -1], v_plus, impulse, Q[:, 0], V[:, 0], step_length, step_width
+        )
 
         w = tr.quadrature()
         terms = [
@@ -258,21 +260,19 @@ class BuiltProblem:
         for c in prob.user_constraints:
             g.add(f"{c.name}[{j}]", c.fn(pt), c.lower, c.upper)
 
-    def _boundary(self, g, q_end, v_minus, v_plus, impulse, q0, v0, step_length) -> None:
+    def _boundary(self, g, q_end, v_minus, v_plus, impulse, q0, v0, step_length, width) -> None:
         kin, robot = self.kin, self.problem.robot
         landing = kin.position(kin.swing, q_end)
         target = ca.SX.zeros(3)
         target[0] = step_length
+        target[1] = -width  # the swing foot (feet[1], the right) lands beside the stance foot
         g.equal("landing", landing[kin.axes] - target[kin.axes])
         J_sw = kin.contact_jacobian(kin.swing, q_end)
         M = robot.dynamics.mass_matrix(q_end)
         g.equal("impact_momentum", M @ (v_plus - v_minus) - J_sw.T @ impulse)
         g.equal("impact_rest", J_sw @ v_plus)
-        S = ca.DM(robot.symmetry)
-        shift = np.zeros(robot.nq)
-        shift[robot.forward_index] = 1.0
-        g.equal("periodic_q", q0 - (S @ q_end - step_length * ca.DM(shift)))
-        g.equal("periodic_v", v0 - S @ v_plus)
+        g.equal("periodic_q", self.config.mismatch(relabel(robot, q_end, step_length, width), q0))
+        g.equal("periodic_v", v0 - ca.DM(robot.symmetry) @ v_plus)
         if self.problem.impact_validity:
             g.positive("impact_normal_impulse", impulse[-1])
             trailing = kin.contact_jacobian(kin.stance, q_end) @ v_plus

@@ -154,6 +154,28 @@ def model_from_xml(xml: str, root_joint: str = "fixed") -> pin.Model:
         raise RobotError(f"Pinocchio cannot build a model from this URDF: {exc}") from exc
 
 
+EXAMPLE_ROBOT_DATA = "example-robot-data:"
+
+
+def resolve_urdf(urdf: str, base: Path, source: str = "description") -> Path:
+    """A description's ``urdf``: a path relative to it, or ``example-robot-data:<path>`` for a file
+    of the installed example-robot-data package (referenced, never copied)."""
+    if not urdf.startswith(EXAMPLE_ROBOT_DATA):
+        return (base / urdf).resolve()
+    relative = urdf[len(EXAMPLE_ROBOT_DATA) :].lstrip("/")
+    try:
+        from example_robot_data.robots_loader import getModelPath
+
+        root = Path(getModelPath(relative))
+    except ImportError:
+        raise RobotError(
+            f"{source} uses {urdf!r}: install example-robot-data (pip install example-robot-data)"
+        ) from None
+    except OSError as exc:  # getModelPath raises IOError when the file is in no known folder
+        raise RobotError(f"{source}: {urdf!r} is not in example-robot-data ({exc})") from None
+    return (root / relative).resolve()
+
+
 @dataclass(frozen=True)
 class Bounds:
     """Default limits of a gait problem; every one can be overridden per problem."""
@@ -184,6 +206,8 @@ class RobotDescription:
     parameters: dict[str, float] = field(default_factory=dict)
     bounds: Bounds = field(default_factory=Bounds)
     summary: str = ""
+    #: Coordinates of the guess's reference pose that are not zero (e.g. bent knees), by name.
+    nominal: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotDescription:
@@ -218,7 +242,7 @@ class RobotDescription:
             raise RobotError(f"{source}: contact must be one of {', '.join(CONTACTS)}")
         return cls(
             name=data["name"],
-            urdf=(base / data["urdf"]).resolve(),
+            urdf=resolve_urdf(data["urdf"], base, source),
             root_joint=data["root_joint"],
             feet=tuple(data["feet"]),
             hip_frame=data["hip_frame"],
@@ -231,6 +255,7 @@ class RobotDescription:
             parameters={k: float(v) for k, v in data.get("parameters", {}).items()},
             bounds=bounds,
             summary=data.get("summary", ""),
+            nominal={k: float(v) for k, v in data.get("nominal", {}).items()},
         )
 
 
@@ -341,15 +366,28 @@ class Robot:
         """Lower and upper position bounds: the description's, with ``overrides`` by name."""
         lo, hi = np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
         for name, (a, b) in {**self.description.bounds.position, **(overrides or {})}.items():
-            i = self.index(name)
+            i = self.config_index(name)
             lo[i], hi[i] = a, b
         return lo, hi
+
+    def config_index(self, coordinate: str) -> int:
+        """Configuration index of a named coordinate (differs from :meth:`index` after a
+        quaternion; a free-flyer's angular rates have none and are refused)."""
+        from gaitopt.configuration import _q_index_of_v
+
+        i = self.index(coordinate)
+        if self.nq == self.nv:
+            return i
+        if coordinate in ("base_wx", "base_wy", "base_wz"):
+            raise RobotError(f"{coordinate!r} is a velocity coordinate; bound the joints instead")
+        return _q_index_of_v(self.model)[i]
 
     def velocity_bounds(self, joint_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Symmetric velocity bounds; ``joint_limit`` replaces the joints' default limit."""
         b = self.description.bounds
         joint = b.joint_velocity if joint_limit is None else joint_limit
-        base = set(ROOT_JOINTS[self.description.root_joint])
+        root_nv = 0 if self.description.root_joint == "fixed" else self.model.joints[1].nv
+        base = set(self.coordinate_names[:root_nv])
         limit = np.array([b.base_velocity if n in base else joint for n in self.coordinate_names])
         return -limit, limit
 
@@ -368,10 +406,13 @@ class Robot:
         for pair in d.swap:
             for name in pair:
                 self.index(name)
-        for name in (*d.negate, *d.bounds.position):
+        for name in (*d.negate, *d.bounds.position, *d.nominal):
             self.index(name)
         if d.root_joint != "fixed" and "base_x" not in self.coordinate_names:
             raise RobotError(f"robot {d.name!r}: a walking robot needs a root joint with base_x")
+        from gaitopt.configuration import check_mirror
+
+        check_mirror(self, f"robot {d.name!r}")
 
     @cached_property
     def dynamics(self):

@@ -70,6 +70,22 @@ def pendulum_step_time(robot) -> float:
     return 2.0 * np.sqrt(leg_length(robot) / g)
 
 
+def _check_step_width(robot, step_length: float, step_width: float, reach: float) -> None:
+    """A step width needs a lateral base coordinate and must be within the legs' reach."""
+    if step_width == 0.0:
+        return
+    if "base_y" not in robot.coordinate_names:
+        raise GaitError(
+            f"robot {robot.name!r} is planar (no base_y): its step width must be 0, got {step_width}"
+        )
+    if not np.hypot(step_length, step_width) < reach:
+        raise GaitError(
+            f"step width {step_width} m with step length {step_length} m puts the feet "
+            f"{np.hypot(step_length, step_width):.3f} m apart, beyond what the hips of "
+            f"{robot.name!r} can reach ({reach:.3f} m): choose a smaller step width"
+        )
+
+
 class GaitSolver:
     """Solves a :class:`GaitProblem` again and again with different numbers."""
 
@@ -100,6 +116,7 @@ class GaitSolver:
         step_time: tuple[float, float] | None = None,
         velocity_limit: float | None = None,
         position_bounds: dict[str, tuple[float, float]] | None = None,
+        step_width: float = 0.0,
     ) -> GaitSpec:
         """The full, validated description of one gait request (raises :class:`GaitError`)."""
         prob, robot = self.problem, self.problem.robot
@@ -109,6 +126,7 @@ class GaitSolver:
                 f"step length {step_length} m is outside what {robot.name!r} can reach: choose "
                 f"0 < step_length < {self._reach:.3f} m (twice its leg length)"
             )
+        _check_step_width(robot, float(step_length), float(step_width), self._reach)
         try:
             weights = cost_weights(cost, prob.cost_names)
         except ValueError as exc:
@@ -134,6 +152,7 @@ class GaitSolver:
             intervals=tr.intervals,
             degree=getattr(tr, "degree", 0),
             step_length=float(step_length),
+            step_width=float(step_width),
             cost={k: w for k, w in weights.items() if w},
             friction=float(bounds.friction if friction is None else friction),
             torque_limit=float(bounds.torque if torque_limit is None else torque_limit),
@@ -157,6 +176,7 @@ class GaitSolver:
         velocity_limit: float | None = None,
         position_bounds: dict[str, tuple[float, float]] | None = None,
         verify: bool = True,
+        step_width: float = 0.0,
     ) -> Gait:
         """One gait. An infeasible problem is a Gait with ``success = False``, not an exception."""
         spec = self.spec(
@@ -167,6 +187,7 @@ class GaitSolver:
             step_time=step_time,
             velocity_limit=velocity_limit,
             position_bounds=position_bounds,
+            step_width=step_width,
         )
         return self.solve_spec(spec, guess=guess, step_time_guess=step_time_guess, verify=verify)
 
@@ -184,6 +205,7 @@ class GaitSolver:
         p = np.zeros(built.p.size)
         built.p.put(p, "step_length", spec.step_length)
         built.p.put(p, "friction", spec.friction)
+        built.p.put(p, "step_width", spec.step_width)
         built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
         args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": built.lbg, "ubg": built.ubg}
         warm = guess is not None and guess.warm is not None and guess.warm["x"].size == built.x.size
@@ -193,7 +215,8 @@ class GaitSolver:
             args["x0"] = resample_gait(built, guess, step_time_guess)
         else:
             T0 = step_time_guess or self.default_step_time()
-            args["x0"] = default_guess(built, spec.step_length, float(np.clip(T0, *spec.step_time)))
+            T0 = float(np.clip(T0, *spec.step_time))
+            args["x0"] = default_guess(built, spec.step_length, T0, spec.step_width)
         args["x0"] = np.clip(args["x0"], lbx, ubx)
         solver = self._solver(warm)
         start = time.perf_counter()

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
+from gaitopt.configuration import relabel
 from gaitopt.transcription import make_transcription
 
 TOLERANCE = 1e-7  # what counts as a violation, in the constraint's own units
@@ -132,6 +133,8 @@ def verify_gait(
     simulate = {"pinocchio": _simulate_pinocchio, "casadi": _simulate_casadi}
     if engine not in simulate:
         raise ValueError(f"unknown verification engine {engine!r}; choose 'pinocchio' or 'casadi'")
+    if robot.nq != robot.nv:
+        engine = "pinocchio"  # the stacked CVODES model is Euclidean; a manifold uses the chart
     default_tol = 1e-10 if engine == "pinocchio" else 1e-9
     rtol, atol = rtol or default_tol, atol or default_tol
     try:
@@ -142,7 +145,7 @@ def verify_gait(
         if rtol < 1e-8:  # CVODES sometimes gives up at 1e-9 on long, coarse intervals
             return verify_gait(gait, robot, clearance_height, 1e-8, 1e-8, samples, engine)
         return verify_gait(gait, robot, clearance_height, samples=samples, engine="pinocchio")
-    nx = 2 * robot.nq
+    nx = robot.nq + robot.nv
     # Simulated minus optimized state at every point of each interval but its first (where the
     # simulation starts): (N, points - 1, nx). Interior points matter: LGR is far more accurate
     # at interval ends (order 2d-1) than inside (order d+1), and the gait's data is all of them.
@@ -200,22 +203,29 @@ def _simulate_pinocchio(gait, robot, tr, contact, rtol, atol, samples):
     """Each interval from its own first point, numeric Pinocchio dynamics, SciPy DOP853.
 
     Returns times (N, G), states (N, G, nx) and controls (N, G, nu) on :func:`local_grid`."""
-    nq, stance = robot.nq, robot.description.feet[0]
+    nq, nv, stance = robot.nq, robot.nv, robot.description.feet[0]
+    model = robot.model
     times, states, controls = [], [], []
     for k in range(tr.intervals):
         s = tr.interval_slice(k)
         control = _control(gait, tr, k)
+        # The state is [ξ; v] in the chart at the interval's first configuration q_s (q = q_s ⊕ ξ,
+        # ξ̇ = ∂difference(q_s, q)/∂q · v), which is plain [q − q_s; v] for a Euclidean model.
+        q_s = gait.q[s.start]
 
-        def rhs(t, x, control=control):
-            a, _ = contact.forward(x[:nq], x[nq:], control(t), stance)
-            return np.concatenate([x[nq:], a])
+        def rhs(t, x, control=control, q_s=q_s):
+            q, v = pin.integrate(model, q_s, x[:nv]), x[nv:]
+            a, _ = contact.forward(q, v, control(t), stance)
+            if nq != nv:
+                v = pin.dDifference(model, q_s, q, pin.ARG1) @ v
+            return np.concatenate([v, a])
 
         t0, t1 = gait.times[s][0], gait.times[s][-1]
         dense = t0 + (t1 - t0) * local_grid(tr, samples)
         sim = solve_ivp(
             rhs,
             (t0, t1),
-            _state(gait, s.start),
+            np.concatenate([np.zeros(nv), gait.v[s.start]]),
             method="DOP853",
             rtol=rtol,
             atol=atol,
@@ -224,7 +234,8 @@ def _simulate_pinocchio(gait, robot, tr, contact, rtol, atol, samples):
         if not sim.success:
             raise RuntimeError(sim.message)
         times.append(sim.t)
-        states.append(sim.y.T)
+        q = np.array([pin.integrate(model, q_s, xi) for xi in sim.y[:nv].T])
+        states.append(np.hstack([q, sim.y[nv:].T]))
         controls.append([control(t) for t in sim.t])
     return np.array(times), np.array(states), np.array(controls)
 
@@ -346,11 +357,9 @@ def _periodicity(contact, robot, gait, x_minus) -> dict[str, Any]:
     nq = robot.nq
     q_minus, v_minus = x_minus[:nq], x_minus[nq:]
     v_plus, _ = contact.impact(q_minus, v_minus, robot.description.feet[1])
-    S = robot.symmetry
-    q0 = S @ q_minus
-    q0[robot.forward_index] -= gait.step_length
-    x0 = np.concatenate([q0, S @ v_plus])
-    error = np.max(np.abs(x0 - np.concatenate([gait.q[0], gait.v[0]])))
+    q0 = relabel(robot, q_minus, gait.step_length, getattr(gait.spec, "step_width", 0.0))
+    dq = pin.difference(robot.model, gait.q[0], q0)
+    error = max(np.max(np.abs(dq)), np.max(np.abs(robot.symmetry @ v_plus - gait.v[0])))
     return {"periodicity_error": float(error)}
 
 

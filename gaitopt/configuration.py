@@ -1,0 +1,191 @@
+"""Configuration-space (Lie group) operations of a robot: charts, manifold defects, mirror maps.
+
+Why a module of its own: a quaternion free-flyer has ``nq = nv + 1`` coordinates on a curved space,
+so "q(t) − q(0)" and "q̇ = v" are wrong there. Every place that steps, differences or mirrors a
+configuration asks this module, which works through the model's own ``integrate``/``difference``
+(the symbolic Pinocchio functions, or numeric Pinocchio for verification). For a Euclidean model
+(every planar robot) all of it reduces to plain subtraction, and the gait problem keeps its linear
+defects unchanged.
+
+The collocation chart: on each interval with first point q₀, the configuration is the polynomial
+ξ(t) = difference(q₀, q(t)) in the tangent space at q₀ (a chart, exact for any joint type), and
+ξ̇ = D(q₀, q) v with D = ∂ difference(q₀, q ⊕ ε)/∂ε at ε = 0, which is the identity for revolute
+and prismatic joints and Pinocchio's Jlog6 for the free-flyer. The scheme's defects are then
+
+    A @ [ξ_i] = h B @ [D(q₀, q_i) v_i]        (and the usual linear defects on v, a),
+
+which are the transcription's own equations in the chart: same order, no Euler angles, and no
+singularity as long as an interval turns the base by less than π.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+
+class ConfigurationSpace:
+    """A robot's configuration manifold, as CasADi functions (and numeric helpers)."""
+
+    def __init__(self, robot) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.nq, self.nv = robot.nq, robot.nv
+        #: True when q lives in R^nq with q̇ = v (all planar robots): then nothing here is needed.
+        self.euclidean = self.nq == self.nv
+        dyn = robot.dynamics
+        self.integrate: ca.Function = dyn.integrate
+        self.difference: ca.Function = dyn.difference
+        q0, q1 = ca.SX.sym("q0", self.nq), ca.SX.sym("q1", self.nq)
+        v, eps = ca.SX.sym("v", self.nv), ca.SX.sym("eps", self.nv)
+        moved = dyn.difference(q0, dyn.integrate(q1, eps))
+        D = ca.substitute(ca.jacobian(moved, eps), eps, ca.SX.zeros(self.nv))
+        #: (q0, q1, v) -> ξ̇: the rate of the chart coordinate ξ = difference(q0, q1) under v at q1.
+        self.chart_rate = ca.Function(
+            "chart_rate", [q0, q1, v], [D @ v], ["q0", "q1", "v"], ["xi_dot"]
+        )
+        self.quaternions = _quaternion_slices(self.model)
+
+    # --- the gait problem's hooks ----------------------------------------------------------------
+    def defects(self, tr, Q: ca.SX, V: ca.SX, A: ca.SX, h) -> list[ca.SX]:
+        """Collocation defects of [q; v] on the manifold, one column per interval (see module doc).
+
+        ``h`` is the interval length, or a sequence of one length per interval."""
+        if self.euclidean:
+            return tr.defects(ca.vertcat(Q, V), ca.vertcat(V, A), h)
+        Am, Bm = ca.DM(tr.A), ca.DM(tr.B)
+        out = []
+        for k in range(tr.intervals):
+            s = tr.interval_slice(k)
+            hk = h[k] if isinstance(h, Sequence) or (hasattr(h, "numel") and h.numel() > 1) else h
+            q0 = Q[:, s.start]
+            xi = [ca.SX.zeros(self.nv)] + [
+                self.difference(q0, Q[:, i]) for i in range(s.start + 1, s.stop)
+            ]
+            rate = [V[:, s.start]] + [
+                self.chart_rate(q0, Q[:, i], V[:, i]) for i in range(s.start + 1, s.stop)
+            ]
+            rq = ca.horzcat(*xi) @ Am.T - hk * (ca.horzcat(*rate) @ Bm.T)
+            rv = V[:, s] @ Am.T - hk * (A[:, s] @ Bm.T)
+            out.append(ca.vec(ca.vertcat(rq, rv)))
+        return out
+
+    def unit_norms(self, q) -> ca.SX:
+        """|quaternion|² − 1 of each quaternion in q (empty for a Euclidean model)."""
+        return ca.vertcat(*[ca.sumsqr(q[s]) - 1.0 for s in self.quaternions])
+
+    def mismatch(self, q_target, q):
+        """A residual that is zero iff q = q_target: the tangent difference on a manifold."""
+        if self.euclidean:
+            return q - q_target
+        return self.difference(q_target, q)
+
+    # --- numeric helpers ------------------------------------------------------------------------
+    def interpolate(self, qa: np.ndarray, qb: np.ndarray, s: float) -> np.ndarray:
+        return pin.interpolate(self.model, qa, qb, float(s))
+
+    def numeric_difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        return pin.difference(self.model, q0, q1)
+
+    def normalize(self, Q: np.ndarray) -> np.ndarray:
+        """Q (nq × P or nq,) with each quaternion scaled to unit norm (a resampled guess)."""
+        Q = np.array(Q, dtype=float)
+        for s in self.quaternions:
+            Q[s] /= np.linalg.norm(Q[s], axis=0, keepdims=True)
+        return Q
+
+
+def _quaternion_slices(model: pin.Model) -> list[slice]:
+    """Where each quaternion sits in q: free-flyer (nq 7) and spherical (nq 4) joints."""
+    out = []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq == 7 and joint.nv == 6:
+            out.append(slice(joint.idx_q + 3, joint.idx_q + 7))
+        elif joint.nq == 4 and joint.nv == 3:
+            out.append(slice(joint.idx_q, joint.idx_q + 4))
+    return out
+
+
+def configuration_symmetry(robot) -> np.ndarray:
+    """S_q (nq × nq): the mirror map on configurations, from the velocity map S (nv × nv).
+
+    Why it follows from S: positions and revolute angles mirror like their velocities; a base
+    quaternion's vector part is an axial vector, exactly like the base angular velocity, so it takes
+    the angular velocity's signs (its scalar part is unchanged). Checked for being a reflection or
+    a rotation by :func:`check_mirror`."""
+    S, model = robot.symmetry, robot.model
+    if robot.nq == robot.nv:
+        return S
+    q_of_v = _q_index_of_v(model)
+    Sq = np.zeros((robot.nq, robot.nq))
+    for i, j in zip(*np.nonzero(S), strict=True):
+        Sq[q_of_v[i], q_of_v[j]] = S[i, j]
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq == 7 and joint.nv == 6:
+            Sq[joint.idx_q + 6, joint.idx_q + 6] = 1.0  # the scalar part (Pinocchio: x, y, z, w)
+    return Sq
+
+
+def _q_index_of_v(model: pin.Model) -> dict[int, int]:
+    """Configuration index of each velocity index (a free-flyer's angular rates → quaternion x, y, z)."""
+    out = {}
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq == 7 and joint.nv == 6:
+            out.update({joint.idx_v + i: joint.idx_q + i for i in range(6)})
+        elif joint.nq == joint.nv:
+            out.update({joint.idx_v + i: joint.idx_q + i for i in range(joint.nv)})
+    return out
+
+
+def check_mirror(robot, source: str) -> None:
+    """Raise ValueError naming the problem if the robot's mirror map cannot relabel its steps."""
+    from gaitopt.robot import RobotError
+
+    S = robot.symmetry
+    if not np.allclose(S @ S, np.eye(robot.nv)):
+        bad = [robot.coordinate_names[i] for i in np.nonzero(np.diag(S @ S) != 1.0)[0]]
+        raise RobotError(
+            f"{source}: the mirror map is not an involution (mirroring twice changes "
+            f"{', '.join(bad)}); negate both or neither of each swapped pair"
+        )
+    if robot.description.root_joint != "free-flyer":
+        return
+    d = robot.description
+    if not d.swap and not d.negate:
+        raise RobotError(
+            f"{source}: a free-flyer robot needs a mirror map: add [symmetry] swap = [[left, right], "
+            "...] and negate = ['base_y', 'base_wx', 'base_wz', <abduction/rotation joints>]"
+        )
+    base = np.diag(S)[:6]
+    if np.any(S[:6, :6] != np.diag(base)):
+        raise RobotError(f"{source}: the mirror map may only change signs of base coordinates")
+    linear, angular = base[:3], base[3:]
+    if not np.array_equal(angular, np.prod(linear) * linear):
+        raise RobotError(
+            f"{source}: the mirror map's base signs are not a reflection: with base linear signs "
+            f"{linear.tolist()} the angular ones must be {(np.prod(linear) * linear).tolist()} "
+            "(for a left/right mirror negate base_y, base_wx and base_wz)"
+        )
+
+
+def relabel(robot, q_end, step_length, step_width=0.0):
+    """The configuration a step ends in, seen as the next step's start: mirrored (legs swapped)
+    and moved back by one step, so the new stance foot is at the origin again. Works on numbers
+    and on CasADi expressions alike.
+
+    Why (TL, W): the swing foot lands at (TL, −W); mirrored it is at (TL, W)."""
+    Sq = configuration_symmetry(robot)
+    shift = np.zeros(robot.nq)
+    shift[robot.forward_index] = 1.0
+    lateral = np.zeros(robot.nq)
+    if "base_y" in robot.coordinate_names:
+        lateral[robot.config_index("base_y")] = 1.0
+    if isinstance(q_end, np.ndarray):
+        return Sq @ q_end - step_length * shift - step_width * lateral
+    return ca.DM(Sq) @ q_end - step_length * ca.DM(shift) - step_width * ca.DM(lateral)
