@@ -30,7 +30,7 @@ import pinocchio as pin
 class ConfigurationSpace:
     """A robot's configuration manifold, as CasADi functions (and numeric helpers)."""
 
-    def __init__(self, robot) -> None:
+    def __init__(self, robot, chart: str = "auto") -> None:
         self.robot = robot
         self.model = robot.model
         self.nq, self.nv = robot.nq, robot.nv
@@ -48,6 +48,22 @@ class ConfigurationSpace:
             "chart_rate", [q0, q1, v], [D @ v], ["q0", "q1", "v"], ["xi_dot"]
         )
         self.quaternions = _quaternion_slices(self.model)
+        #: The chart the defects use: "joint" (per joint type, polynomial: see :func:`joint_chart`)
+        #: where every joint has one, else "pinocchio" (difference/integrate, exp6/log6).
+        if chart not in ("auto", "joint", "pinocchio"):
+            raise ValueError(f"unknown chart {chart!r}; choose 'auto', 'joint' or 'pinocchio'")
+        has_joint_chart = joint_chart(self.model, q0, q1, v) is not None
+        if chart == "joint" and not has_joint_chart:
+            raise ValueError("a joint of this model has no joint chart; use chart='pinocchio'")
+        self.chart = "joint" if chart != "pinocchio" and has_joint_chart else "pinocchio"
+        if self.chart == "joint":
+            xi, rate = joint_chart(self.model, q0, q1, v)
+            self.chart_point = ca.Function("chart_point", [q0, q1], [xi], ["q0", "q1"], ["xi"])
+            self.chart_point_rate = ca.Function(
+                "chart_point_rate", [q0, q1, v], [rate], ["q0", "q1", "v"], ["xi_dot"]
+            )
+        else:
+            self.chart_point, self.chart_point_rate = self.difference, self.chart_rate
 
     # --- the gait problem's hooks ----------------------------------------------------------------
     def defects(self, tr, Q: ca.SX, V: ca.SX, A: ca.SX, h) -> list[ca.SX]:
@@ -63,11 +79,9 @@ class ConfigurationSpace:
             hk = h[k] if isinstance(h, Sequence) or (hasattr(h, "numel") and h.numel() > 1) else h
             q0 = Q[:, s.start]
             xi = [ca.SX.zeros(self.nv)] + [
-                self.difference(q0, Q[:, i]) for i in range(s.start + 1, s.stop)
+                self.chart_point(q0, Q[:, i]) for i in range(s.start + 1, s.stop)
             ]
-            rate = [V[:, s.start]] + [
-                self.chart_rate(q0, Q[:, i], V[:, i]) for i in range(s.start + 1, s.stop)
-            ]
+            rate = [self.chart_point_rate(q0, Q[:, i], V[:, i]) for i in range(s.start, s.stop)]
             rq = ca.horzcat(*xi) @ Am.T - hk * (ca.horzcat(*rate) @ Bm.T)
             rv = V[:, s] @ Am.T - hk * (A[:, s] @ Bm.T)
             out.append(ca.vec(ca.vertcat(rq, rv)))
@@ -96,6 +110,54 @@ class ConfigurationSpace:
         for s in self.quaternions:
             Q[s] /= np.linalg.norm(Q[s], axis=0, keepdims=True)
         return Q
+
+
+def joint_chart(model: pin.Model, q0, q, v) -> tuple[ca.SX, ca.SX] | None:
+    """A cheap exact chart around q0, joint by joint: (ξ(q0, q), ξ̇(q0, q, v)), or None if a joint
+    has none here.
+
+    Why not Pinocchio's difference: its free-flyer chart is SE(3)'s log, whose derivatives dominate
+    the NLP's Hessian (measured on Bolt: 153k of ~180k instructions per interval). The same
+    manifold has polynomial charts: for a free-flyer (world position p, unit quaternion a, body
+    velocity (v, ω)) ξ = (p − p0, 2 vec(a0⁻¹ ⊗ a)), with ṗ = R(a) v and, for r = a0⁻¹ ⊗ a,
+    d/dt 2 vec(r) = w_r ω + vec(r) × ω — exact, no Euler angles, valid while an interval turns
+    the base by less than π. Revolute and prismatic joints: ξ = q − q0, ξ̇ = v."""
+    xi, rate = [], []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        iq, iv = joint.idx_q, joint.idx_v
+        if joint.nq == joint.nv:
+            xi.append(q[iq : iq + joint.nq] - q0[iq : iq + joint.nq])
+            rate.append(v[iv : iv + joint.nv])
+        elif joint.nq == 7 and joint.nv == 6:
+            a0, a = q0[iq + 3 : iq + 7], q[iq + 3 : iq + 7]
+            r_vec, r_w = _quaternion_product(_conjugate(a0), a)
+            omega = v[iv + 3 : iv + 6]
+            xi += [q[iq : iq + 3] - q0[iq : iq + 3], 2.0 * r_vec]
+            rate += [_rotation(a) @ v[iv : iv + 3], r_w * omega + ca.cross(r_vec, omega)]
+        else:
+            return None
+    return ca.vertcat(*xi), ca.vertcat(*rate)
+
+
+def _conjugate(a):
+    return ca.vertcat(-a[0], -a[1], -a[2], a[3])
+
+
+def _quaternion_product(a, b) -> tuple[ca.SX, ca.SX]:
+    """(vector, scalar) parts of a ⊗ b for quaternions stored (x, y, z, w) as Pinocchio does."""
+    va, wa, vb, wb = a[:3], a[3], b[:3], b[3]
+    return wa * vb + wb * va + ca.cross(va, vb), wa * wb - ca.dot(va, vb)
+
+
+def _rotation(a) -> ca.SX:
+    """The rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = a[0], a[1], a[2], a[3]
+    return ca.vertcat(
+        ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+        ca.horzcat(2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+        ca.horzcat(2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
+    )
 
 
 def _quaternion_slices(model: pin.Model) -> list[slice]:

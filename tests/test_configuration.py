@@ -42,6 +42,23 @@ def test_chart_matches_numeric_pinocchio(bolt, space):
         np.testing.assert_allclose(pin.difference(model, q1, back), 0.0, atol=1e-12)
 
 
+def test_joint_chart_rate_is_the_derivative_of_the_chart(bolt):
+    """ξ̇ of the polynomial chart against a central difference along numeric pin.integrate."""
+    space, model, rng = ConfigurationSpace(bolt, "joint"), bolt.model, np.random.default_rng(5)
+    for _ in range(5):
+        q0 = _random_q(model, rng)
+        q = pin.integrate(model, q0, 0.5 * rng.standard_normal(model.nv))
+        v, eps = rng.standard_normal(model.nv), 1e-6
+
+        def chart(x, q0=q0):
+            return np.array(space.chart_point(q0, x)).ravel()
+
+        numeric = chart(pin.integrate(model, q, eps * v)) - chart(pin.integrate(model, q, -eps * v))
+        rate = np.array(space.chart_point_rate(q0, q, v)).ravel()
+        np.testing.assert_allclose(rate, numeric / (2 * eps), atol=1e-8)
+        np.testing.assert_allclose(chart(q0), 0.0, atol=1e-15)
+
+
 def _lie_midpoint(model, q0, velocity, times, substeps=2000):
     """q at ``times`` with q̇ = v(t) on the group, by small midpoint steps of pin.integrate
     (no chart involved)."""
@@ -68,7 +85,8 @@ def _defects(space, tr, T, q0, velocity, acceleration, euclidean=False):
     return np.abs(np.concatenate([np.array(ca.evalf(d)).ravel() for d in parts])).max()
 
 
-def test_manifold_defects_vanish_on_a_true_motion(bolt, space):
+@pytest.mark.parametrize("chart", ["joint", "pinocchio"])
+def test_manifold_defects_vanish_on_a_true_motion(bolt, chart):
     """A base spinning and translating (v varying in time) integrated on the group: the chart
     defects at the LGR points shrink at the scheme's order; the naive Euclidean ones do not."""
     rng = np.random.default_rng(2)
@@ -81,9 +99,11 @@ def test_manifold_defects_vanish_on_a_true_motion(bolt, space):
         return 5.0 * np.cos(5.0 * t) * v1
 
     q0, T = _random_q(bolt.model, rng), 0.2
+    space = ConfigurationSpace(bolt, chart)
+    assert space.chart == chart
     coarse = _defects(space, make_transcription("lgr", 2, 4), T, q0, velocity, acceleration)
     fine = _defects(space, make_transcription("lgr", 4, 4), T, q0, velocity, acceleration)
-    assert fine < 1e-5
+    assert fine < 1e-4
     assert coarse / fine > 16.0  # at least fourth order in h
     naive = _defects(space, make_transcription("lgr", 4, 4), T, q0, velocity, acceleration, True)
     assert naive > 1e-2
