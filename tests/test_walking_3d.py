@@ -1,0 +1,115 @@
+"""A 3D gait of a quaternion free-flyer (ODRI Bolt), re-checked with numeric Pinocchio: kinematics at
+the boundaries, the contact dynamics and friction cone at the points, and forward simulation on the
+manifold. The mesh is coarse to keep the test fast; the thresholds are the errors of that mesh."""
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import gaitopt
+from gaitopt.configuration import relabel
+from gaitopt.problem import GaitProblem
+from gaitopt.solver import GaitError, GaitSolver
+from gaitopt.verify import ContactModel
+
+STEP, WIDTH = 0.15, 0.2
+
+
+@pytest.fixture(scope="module")
+def bolt():
+    return gaitopt.load_robot("bolt")
+
+
+@pytest.fixture(scope="module")
+def solver(bolt):
+    return GaitSolver(GaitProblem(bolt, "lgr", 8, 4))
+
+
+@pytest.fixture(scope="module")
+def gait(solver):
+    return solver.solve(STEP, "effort", step_width=WIDTH)
+
+
+def _foot(robot, q, name):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.model.getFrameId(name)].translation.copy()
+
+
+def test_bolt_walks_with_unit_quaternions(gait):
+    assert gait.success, gait.status
+    norms = np.linalg.norm(gait.q[:, 3:7], axis=1)
+    np.testing.assert_allclose(norms, 1.0, atol=1e-9)
+    assert gait.spec.step_width == WIDTH
+
+
+def test_feet_land_where_asked_by_numeric_kinematics(gait, bolt):
+    np.testing.assert_allclose(_foot(bolt, gait.q[0], "FL_FOOT"), 0.0, atol=1e-8)
+    np.testing.assert_allclose(_foot(bolt, gait.q[-1], "FR_FOOT"), [STEP, -WIDTH, 0.0], atol=1e-8)
+    np.testing.assert_allclose(_foot(bolt, gait.q[-1], "FL_FOOT"), 0.0, atol=1e-3)
+    # the trailing foot starts one step behind, on the other side's footprint line
+    np.testing.assert_allclose(_foot(bolt, gait.q[0], "FR_FOOT"), [-STEP, -WIDTH, 0], atol=1e-3)
+
+
+def test_points_satisfy_numeric_contact_dynamics_in_the_cone(gait, bolt):
+    contact = ContactModel(bolt)
+    mu = gait.spec.friction
+    for j in range(len(gait.times)):
+        a, lam = contact.forward(gait.q[j], gait.v[j], gait.u[j], "FL_FOOT")
+        np.testing.assert_allclose(a, gait.a[j], atol=1e-6)
+        np.testing.assert_allclose(lam, gait.lam[j], atol=1e-6)
+        assert np.hypot(lam[0], lam[1]) <= mu * lam[2] + 1e-8
+
+
+def test_periodicity_through_impact_and_mirror_by_numeric_pinocchio(gait, bolt):
+    contact = ContactModel(bolt)
+    v_plus, impulse = contact.impact(gait.q[-1], gait.v[-1], "FR_FOOT")
+    np.testing.assert_allclose(v_plus, gait.v_plus, atol=1e-8)
+    np.testing.assert_allclose(bolt.symmetry @ v_plus, gait.v[0], atol=1e-8)
+    q0 = relabel(bolt, gait.q[-1], STEP, WIDTH)
+    np.testing.assert_allclose(pin.difference(bolt.model, gait.q[0], q0), 0.0, atol=1e-8)
+    assert impulse[2] > 0
+
+
+def test_forward_simulation_on_the_manifold(gait):
+    ver = gait.verification
+    assert ver["engine"] == "pinocchio"
+    assert ver["max_position_error"] < 2e-3
+    assert ver["max_end_error"] < 0.1
+    assert ver["periodicity_error"] < 3e-2
+    assert ver["max_violation"] < 3e-3
+    assert ver["impact_valid"] is True
+
+
+def test_the_base_sways_sideways(gait):
+    sway = np.ptp(gait.coordinate("base_y"))
+    assert sway > 1e-3  # the planar model cannot sway; a 3D step shifts weight over the stance foot
+
+
+def test_friction_cone_rejects_a_force_outside_it(solver, gait):
+    built = solver.built
+    g = ca.Function("g", [built.nlp["x"], built.nlp["p"]], [built.nlp["g"]])
+    block = built.constraint_block("friction[3]")
+    p = np.zeros(built.p.size)
+    built.p.put(p, "friction", 0.8)
+    w = gait.warm["x"].copy()
+    lam = built.x.get(w, "lam").copy()
+    assert float(g(w, p)[block]) >= 0.0  # the solved force is inside
+    lam[:, 3] = [0.7, 0.6, 1.0]  # |λ_T| = 0.92 > μ λ_N = 0.8
+    built.x.put(w, "lam", lam)
+    assert float(g(w, p)[block]) < built.lbg[block][0]
+    lam[:, 3] = [0.5, 0.6, 1.0]  # |λ_T| = 0.78 < 0.8
+    built.x.put(w, "lam", lam)
+    assert float(g(w, p)[block]) > 0.0
+
+
+def test_unreachable_step_width_is_refused(solver):
+    with pytest.raises(GaitError, match="step width 1.5 m .* beyond what the hips"):
+        solver.spec(STEP, step_width=1.5)
+
+
+def test_planar_robot_has_no_step_width():
+    solver = GaitSolver(GaitProblem("compass"))
+    with pytest.raises(GaitError, match="planar.*step width must be 0"):
+        solver.spec(0.5, step_width=0.1)
