@@ -113,3 +113,24 @@ def test_planar_robot_has_no_step_width():
     solver = GaitSolver(GaitProblem("compass"))
     with pytest.raises(GaitError, match="planar.*step width must be 0"):
         solver.spec(0.5, step_width=0.1)
+
+
+@pytest.mark.parametrize(
+    ("name", "driven"),
+    [
+        ("core_biped", {"core_pitch", "core_roll", "hip_pitch_l", "hip_roll_l"}),
+        ("core_biped_passive", {"hip_pitch_l", "hip_roll_l", "hip_pitch_r", "hip_roll_r"}),
+    ],
+)
+def test_core_prototype_variants_share_one_body(name, driven):
+    robot = gaitopt.load_robot(name, torso_mass=8.0)
+    assert robot.nq == 13 and robot.nv == 12
+    assert driven <= set(robot.description.actuated)
+    assert ("core_pitch" in robot.description.actuated) == (name == "core_biped")
+    # xacro parameters reach the model: 8 kg torso + pelvis 2 + legs 2 x 3 + small links 0.5
+    assert robot.total_mass == pytest.approx(16.3)
+    model, data = robot.model, robot.model.createData()
+    q = pin.neutral(model)
+    pin.framesForwardKinematics(model, data, q)
+    foot = data.oMf[model.getFrameId("foot_r")].translation
+    np.testing.assert_allclose(foot, [0.0, -0.1, -0.8], atol=1e-12)  # hip_width / 2, leg_length
