@@ -61,6 +61,8 @@ class GaitSpec:
         d = asdict(self)
         d["step_time"] = list(self.step_time)
         d["position_bounds"] = {k: list(v) for k, v in sorted(self.position_bounds.items())}
+        if not self.step_width:  # planar gaits keep the files and library keys they had
+            del d["step_width"]
         return d
 
     @classmethod

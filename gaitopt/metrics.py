@@ -285,3 +285,12 @@ def _contact_metrics(gait: Gait, robot: Robot) -> dict[str, float]:
     pushing = normal > 0
     usage = (tangential[pushing] / normal[pushing]).max() if pushing.any() else float("nan")
     return {"peak_normal_force": float(normal.max()), "peak_friction_usage": float(usage)}
+
+
+def lateral_sway(gait: Gait, robot: Robot) -> float:
+    """Peak-to-peak sideways (world y) travel of the hip frame over the step (m).
+
+    Not in :data:`METRICS` (library columns) because planar robots have no lateral axis: a 3D
+    gait shifts its weight over the stance foot, which the planar model cannot show."""
+    hip = frame_positions(robot, np.asarray(gait.q), [robot.description.hip_frame])
+    return float(np.ptp(hip[:, 0, 1]))

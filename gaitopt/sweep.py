@@ -42,7 +42,15 @@ from gaitopt.gait import Gait, GaitSpec
 STUDY_STEP_LENGTHS = tuple(np.round(np.arange(0.10, 0.9001, 0.01), 2))
 STUDY_COSTS = ("swing-angle", "swing-velocity", "constant", "effort")
 #: Solve-level parameters a grid may vary (besides robot parameters and the structural options).
-SOLVE_AXES = ("cost", "friction", "torque_limit", "step_time", "velocity_limit", "position_bounds")
+SOLVE_AXES = (
+    "cost",
+    "friction",
+    "torque_limit",
+    "step_time",
+    "velocity_limit",
+    "position_bounds",
+    "step_width",
+)
 STRUCTURE_AXES = ("scheme", "intervals", "degree", "impact_validity")
 
 
@@ -63,6 +71,8 @@ class Grid:
     #: Position-bound overrides by coordinate name, e.g. ({"hip_b": (-1.0, 1.0)}, None).
     position_bounds: tuple[dict[str, tuple[float, float]] | None, ...] = (None,)
     robot_parameters: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    #: Lateral distances between footprints (m), for 3D robots.
+    step_width: tuple[float, ...] = (0.0,)
     scheme: str = "lgr"
     intervals: int | None = None
     degree: int = 4
@@ -77,13 +87,14 @@ class Grid:
         variants = itertools.product(*(self.robot_parameters[n] for n in names))
         for values in variants:
             params = dict(zip(names, (float(v) for v in values), strict=True))
-            for cost, mu, torque, step_time, velocity, positions in itertools.product(
+            for cost, mu, torque, step_time, velocity, positions, width in itertools.product(
                 self.cost,
                 self.friction,
                 self.torque_limit,
                 self.step_time,
                 self.velocity_limit,
                 self.position_bounds,
+                self.step_width,
             ):
                 yield Line(
                     robot=self.robot,
@@ -96,6 +107,7 @@ class Grid:
                         "step_time": step_time,
                         "velocity_limit": velocity,
                         "position_bounds": positions,
+                        "step_width": float(width) or None,
                     },
                     step_lengths=tuple(sorted(float(s) for s in self.step_length)),
                 )
@@ -518,6 +530,7 @@ def grid_from_args(args) -> Grid:
         velocity_limit=_floats(args.velocity_limit) if args.velocity_limit else (None,),
         position_bounds=(position_overrides(args.position_bound) or None,),
         robot_parameters=robot_parameters,
+        step_width=_floats(args.step_width) if args.step_width else (0.0,),
         scheme=args.scheme,
         intervals=args.intervals,
         degree=args.degree,
@@ -610,6 +623,7 @@ def register_cli(sub) -> None:
     p.add_argument("--cost", default=",".join(STUDY_COSTS), help="comma-separated cost names")
     p.add_argument("--friction", default=None, help="values to sweep (range or list)")
     p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")
+    p.add_argument("--step-width", default=None, help="step widths to sweep, m (3D robots)")
     p.add_argument("--velocity-limit", default=None, help="joint velocity limits to sweep")
     p.add_argument(
         "--position-bound",

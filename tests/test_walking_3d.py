@@ -134,3 +134,22 @@ def test_core_prototype_variants_share_one_body(name, driven):
     pin.framesForwardKinematics(model, data, q)
     foot = data.oMf[model.getFrameId("foot_r")].translation
     np.testing.assert_allclose(foot, [0.0, -0.1, -0.8], atol=1e-12)  # hip_width / 2, leg_length
+
+
+def test_a_3d_walk_puts_each_step_on_its_footprints(gait, bolt):
+    from viz._common import frame_positions, walk
+
+    times, configs, index = walk(gait, bolt, steps=3, fps=60)
+    feet = frame_positions(bolt, configs, ["FL_FOOT", "FR_FOOT"])
+    # step 1 stands on the right foot where step 0 put it; step 2 on the left, two steps ahead
+    np.testing.assert_allclose(
+        feet["FR_FOOT"][index == 1],
+        np.broadcast_to([STEP, -WIDTH, 0.0], (np.sum(index == 1), 3)),
+        atol=1e-3,
+    )
+    np.testing.assert_allclose(
+        feet["FL_FOOT"][index == 2],
+        np.broadcast_to([2 * STEP, 0, 0], (np.sum(index == 2), 3)),
+        atol=1e-3,
+    )
+    np.testing.assert_allclose(np.linalg.norm(configs[:, 3:7], axis=1), 1.0, atol=1e-9)

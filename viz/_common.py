@@ -163,25 +163,39 @@ def interpolator(gait: Gait) -> Callable[[np.ndarray], np.ndarray]:
     q, v = np.asarray(gait.q, dtype=float), np.asarray(gait.v, dtype=float)
     keep = np.concatenate(([True], np.diff(times) > 1e-12))  # transcriptions may repeat knots
     times, q, v = times[keep], q[keep], v[keep]
-    if q.shape[1] != v.shape[1]:
-        raise NotImplementedError(
-            "viz needs nq == nv (planar or Euler-angle bases); this gait's q has "
-            f"{q.shape[1]} coordinates and v {v.shape[1]}"
-        )
+    if q.shape[1] != v.shape[1]:  # a quaternion base: geodesics between points, on the manifold
+        from gaitopt.metrics import resample_q
+        from gaitopt.robot import load_robot
+
+        robot = load_robot(gait.spec.robot, **gait.spec.robot_parameters)
+        t0, t1 = times[0], times[-1]
+        return lambda t: resample_q(robot, times, q, np.clip(np.atleast_1d(t), t0, t1))
     spline = CubicHermiteSpline(times, q, v, axis=0)
     t0, t1 = times[0], times[-1]
     return lambda t: spline(np.clip(np.asarray(t, dtype=float), t0, t1))
 
 
-def relabel(robot: Robot, q: np.ndarray, k: int, step_length: float) -> np.ndarray:
+def relabel(
+    robot: Robot, q: np.ndarray, k: int, step_length: float, step_width: float = 0.0
+) -> np.ndarray:
     """The configurations of step ``k``: legs relabelled k times (S^k q), k step lengths ahead.
 
     Why: a gait is one step with leg a in stance; the next step is the same motion with the legs'
     roles swapped (the symmetry S), starting where the previous one ended.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    if q.shape[1] != robot.nv:
-        raise NotImplementedError("relabelling needs nq == nv (S acts on velocity coordinates)")
+    if q.shape[1] != robot.nv or step_width:
+        # Step k is the mirror of step k − 1 moved to where that one ended (the inverse of
+        # gaitopt.configuration.relabel): q ↦ S_q (q + TL e_x + W e_y), k times.
+        from gaitopt.configuration import configuration_symmetry
+        from gaitopt.configuration import relabel as start_of_next
+
+        Sq = configuration_symmetry(robot)
+        shift = -start_of_next(robot, np.zeros(robot.nq), step_length, step_width)
+        out = q.copy()
+        for _ in range(k):
+            out = (out + shift) @ Sq.T
+        return out
     s_k = np.linalg.matrix_power(robot.symmetry, k)
     out = q @ s_k.T
     out[:, robot.forward_index] += k * step_length
@@ -210,7 +224,7 @@ def walk(
         last = k == steps - 1
         sl = slice(None) if last else slice(0, -1)
         times.append(k * period + local[sl] - t0)
-        configs.append(relabel(robot, q_step[sl], k, gait.spec.step_length))
+        configs.append(relabel(robot, q_step[sl], k, gait.spec.step_length, gait.spec.step_width))
         index.append(np.full(len(local[sl]), k))
     return np.concatenate(times), np.vstack(configs), np.concatenate(index)
 
