@@ -1,0 +1,35 @@
+"""The design comparison reads the feasible range and descriptor spread off a library."""
+
+import numpy as np
+import pytest
+
+from gaitopt.compare import comparison_table, design_comparison
+from gaitopt.library import Library
+from gaitopt.sweep import Grid, sweep
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory):
+    path = tmp_path_factory.mktemp("compare") / "gaits.sqlite"
+    grid = Grid(robot="compass", step_length=(0.3, 0.5), cost=("effort",), intervals=6)
+    sweep(grid, path, executor="serial", progress=False)
+    return path
+
+
+def test_ranges_and_spreads_match_the_library(library):
+    (row,) = design_comparison(library)
+    with Library(library) as lib:
+        solved = [e for e in lib.query() if e.success]
+    assert row.robot == "compass" and row.cost == "effort"
+    assert row.solved == sorted({e.spec.step_length for e in solved})
+    assert row.feasible_range == (min(row.solved), max(row.solved))
+    times = [e.metrics["step_time"] for e in solved]
+    assert row.spread["step_time"] == (min(times), max(times))
+    assert row.spread["lateral_sway"] == (0.0, 0.0)  # a planar walker cannot sway
+    table = comparison_table([row])
+    assert "compass" in table and "step_time" in table
+    assert np.isfinite(row.spread["rms_torque"]).all()
+
+
+def test_unknown_robot_filter_gives_nothing(library):
+    assert design_comparison(library, ["bolt"]) == []
