@@ -102,6 +102,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         torque_limit=args.torque_limit,
         velocity_limit=args.velocity_limit,
         position_bounds=position_overrides(args.position_bound),
+        step_width=args.step_width,
         **bounds,
     )
     gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess)
@@ -157,6 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve = sub.add_parser("solve", help="solve, verify and save one gait")
     _add_problem_arguments(solve)
     solve.add_argument("--step-length", type=float, default=0.5, help="TL in metres")
+    solve.add_argument("--step-width", type=float, default=0.0, help="3D robots: W in metres")
     solve.add_argument(
         "--cost", default="effort", help="swing-angle, swing-velocity, constant or effort"
     )
