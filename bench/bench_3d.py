@@ -4,10 +4,12 @@ Bolt (ODRI, quaternion free-flyer, 3D point contacts) at a step length of 0.15 m
 of 0.2 m with the effort cost, at the default LGR resolution: solve time from the default guess
 (IPOPT only, and with the guess's IK), warm-started from the neighbouring gait at 0.14 m, IPOPT
 iterations and time per iteration, NLP size, and the verified errors (forward simulation with numeric
-Pinocchio on the manifold). The compass's figures are printed beside it. Targets (issue 10): Bolt
-from the default guess <= 5 s, warm <= 0.5 s, on this 2-core machine.
+Pinocchio on the manifold). The core-actuated prototype (0.3 m, 0.2 m wide) and the compass are
+printed beside it. Targets (issue 10): Bolt from the default guess <= 5 s, warm <= 0.5 s, on this
+2-core machine. ``--dynamics`` prints the graph sizes of ABA and its derivatives (Bolt, Talos) and
+ABA's sensitivity to a quaternion off unit norm.
 
-Run: python bench/bench_3d.py [--robots bolt compass] [--repeats N]
+Run: python bench/bench_3d.py [--robots bolt core_biped compass] [--repeats N] [--dynamics]
 """
 
 import argparse
@@ -17,7 +19,7 @@ import time
 from gaitopt.problem import GaitProblem
 from gaitopt.solver import GaitSolver
 
-CASES = {"bolt": (0.15, 0.2), "compass": (0.5, 0.0)}
+CASES = {"bolt": (0.15, 0.2), "core_biped": (0.3, 0.2), "compass": (0.5, 0.0)}
 
 
 def measure(robot: str, repeats: int) -> dict:
@@ -62,11 +64,58 @@ def measure(robot: str, repeats: int) -> dict:
     }
 
 
+def dynamics_figures(name: str) -> dict:
+    """Graph sizes of ABA, d(ABA)/dq and M(q), and ABA's sensitivity to a quaternion off unit norm
+    (norm error 1e-6: relative change of the output), for a free-flyer model."""
+    import casadi as ca
+    import numpy as np
+    import pinocchio as pin
+
+    import gaitopt
+
+    if name == "talos":
+        from example_robot_data.robots_loader import getModelPath
+
+        urdf = "talos_data/robots/talos_reduced.urdf"
+        model = gaitopt.load_model(f"{getModelPath(urdf)}/{urdf}", "free-flyer")
+    else:
+        model = gaitopt.load_robot(name).model
+    dyn = gaitopt.symbolic_dynamics(model, use_cache=False)
+    q, v, tau = ca.SX.sym("q", model.nq), ca.SX.sym("v", model.nv), ca.SX.sym("tau", model.nv)
+    a = dyn.aba(q, v, tau)
+    daba = ca.Function("daba", [q, v, tau], [ca.jacobian(a, q)])
+    base = ca.Function("dbase", [q, v, tau], [ca.jacobian(a, q[:7])])
+    dmass = ca.Function("dM", [q], [ca.jacobian(ca.vec(dyn.mass_matrix(q)), q)])
+    rng = np.random.default_rng(0)
+    q0 = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    q0[:3] = 0.0
+    v0, t0 = rng.standard_normal(model.nv), rng.standard_normal(model.nv)
+    drift = q0.copy()
+    drift[3:7] *= 1.0 + 1e-6
+    a0 = np.array(dyn.aba(q0, v0, t0)).ravel()
+    a1 = np.array(dyn.aba(drift, v0, t0)).ravel()
+    return {
+        "model": name,
+        "aba_instructions": dyn.aba.n_instructions(),
+        "daba_dq_instructions": daba.n_instructions(),
+        "daba_dbase_instructions": base.n_instructions(),
+        "dM_dq_instructions": dmass.n_instructions(),
+        "aba_norm_sensitivity": float(np.linalg.norm(a1 - a0) / np.linalg.norm(a0)),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=list(CASES), choices=list(CASES))
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--dynamics", action="store_true", help="only the ABA graph sizes (bolt, talos)"
+    )
     args = parser.parse_args()
+    if args.dynamics:
+        for name in ("bolt", "talos"):
+            print(dynamics_figures(name))
+        return
     rows = [measure(robot, args.repeats) for robot in args.robots]
     for key in rows[0]:
         cells = [f"{r[key]:.3g}" if isinstance(r[key], float) else str(r[key]) for r in rows]

@@ -84,7 +84,7 @@ namespace
     Symbol q("q", model.nq), v("v", model.nv), a("a", model.nv), tau("tau", model.nv);
     Symbol q1("q1", model.nq);
 
-    pinocchio::crba(model, data, q.eigen, pinocchio::Convention::WORLD);
+    pinocchio::crba(model, data, q.eigen, pinocchio::Convention::LOCAL);
     data.M.triangularView<Eigen::StrictlyLower>() =
       data.M.transpose().triangularView<Eigen::StrictlyLower>();
     out["mass_matrix"] = serialize("mass_matrix", {q.sx}, {"q"}, {to_sx(data.M)}, {"M"});
@@ -98,7 +98,7 @@ namespace
       serialize("rnea", {q.sx, v.sx, a.sx}, {"q", "v", "a"}, {to_sx(t)}, {"tau"});
 
     ADVector ddq =
-      pinocchio::aba(model, data, q.eigen, v.eigen, tau.eigen, pinocchio::Convention::WORLD);
+      pinocchio::aba(model, data, q.eigen, v.eigen, tau.eigen, pinocchio::Convention::LOCAL);
     out["aba"] =
       serialize("aba", {q.sx, v.sx, tau.sx}, {"q", "v", "tau"}, {to_sx(ddq)}, {"a"});
 
