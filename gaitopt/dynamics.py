@@ -34,7 +34,7 @@ MODEL_FUNCTIONS = (
 FRAME_FUNCTIONS = ("placement", "jacobian", "drift")
 
 #: Bumped whenever the generated functions change meaning, so old cache entries are not reused.
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2
 
 
 def default_cache_dir() -> Path:
