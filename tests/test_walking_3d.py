@@ -153,3 +153,17 @@ def test_a_3d_walk_puts_each_step_on_its_footprints(gait, bolt):
         atol=1e-3,
     )
     np.testing.assert_allclose(np.linalg.norm(configs[:, 3:7], axis=1), 1.0, atol=1e-9)
+
+
+def test_warm_start_guesses_stay_on_the_manifold(gait, bolt):
+    from gaitopt.guess import default_guess, resample_gait
+
+    other = GaitProblem(bolt, "hermite-simpson", 5).built
+    for w in (resample_gait(other, gait), default_guess(other, STEP, 0.35, WIDTH)):
+        Q = other.x.get(w, "q")
+        np.testing.assert_allclose(np.linalg.norm(Q[3:7], axis=0), 1.0, atol=1e-12)
+    # the default guess's poses stand on the stance foot with the swing foot where asked
+    w = default_guess(other, STEP, 0.35, WIDTH)
+    Q = other.x.get(w, "q")
+    np.testing.assert_allclose(_foot(bolt, Q[:, 0], "FL_FOOT"), 0.0, atol=1e-6)
+    np.testing.assert_allclose(_foot(bolt, Q[:, -1], "FR_FOOT"), [STEP, -WIDTH, 0], atol=1e-6)
