@@ -9,7 +9,7 @@ printed beside it. Targets (issue 10): Bolt from the default guess <= 5 s, warm 
 2-core machine. ``--dynamics`` prints the graph sizes of ABA and its derivatives (Bolt, Talos) and
 ABA's sensitivity to a quaternion off unit norm.
 
-Run: python bench/bench_3d.py [--robots bolt core_biped compass] [--repeats N] [--dynamics]
+Run: python bench/bench_3d.py [--robots bolt core_biped compass] [--repeats N] [--dynamics] [--gaits]
 """
 
 import argparse
@@ -104,6 +104,26 @@ def dynamics_figures(name: str) -> dict:
     }
 
 
+def bolt_gaits(points=((0.10, 0.2), (0.15, 0.2), (0.20, 0.2), (0.15, 0.15), (0.15, 0.25))):
+    """Bolt at several step lengths and widths (each warm from the previous), verified."""
+    from gaitopt.metrics import lateral_sway
+
+    solver = GaitSolver(GaitProblem("bolt", "lgr"))
+    previous = None
+    for step, width in points:
+        g = solver.solve(step, "effort", step_width=width, guess=previous)
+        if g.success:
+            previous = g
+        ver = g.verification
+        print(
+            f"bolt TL {step:.2f} W {width:.2f}: success {g.success}, T {g.step_time:.3f} s, "
+            f"{g.iterations} it, {g.solve_seconds:.2f} s, position error "
+            f"{ver['max_position_error']:.1e}, state error {ver['max_state_error']:.1e}, "
+            f"periodicity {ver['periodicity_error']:.1e}, violation {ver['max_violation']:.1e}, "
+            f"impact valid {ver['impact_valid']}, sway {lateral_sway(g, solver.problem.robot):.3f} m"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=list(CASES), choices=list(CASES))
@@ -111,7 +131,11 @@ def main() -> None:
     parser.add_argument(
         "--dynamics", action="store_true", help="only the ABA graph sizes (bolt, talos)"
     )
+    parser.add_argument("--gaits", action="store_true", help="only Bolt at several TL and W")
     args = parser.parse_args()
+    if args.gaits:
+        bolt_gaits()
+        return
     if args.dynamics:
         for name in ("bolt", "talos"):
             print(dynamics_figures(name))

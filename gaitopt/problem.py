@@ -6,11 +6,13 @@ and the swing-foot impact impulse Λ. Constraints, all in terms of the robot's s
 
 - swing phase (every point): ``rnea(q, v, a) = B u + J_stᵀ λ`` and ``J_st a + J̇_st v = 0``
   (the stance foot does not accelerate); ``λ_N ≥ ε`` and friction ``|λ_T| ≤ μ λ_N``;
-- the transcription's defects between [q; v] and [v; a];
-- landing: the swing foot is at (TL, ground) at T;
+- the transcription's defects between [q; v] and [v; a] (for a quaternion base in a chart at each
+  interval's first point, and every quaternion of unit norm: see :mod:`gaitopt.configuration`);
+- landing: the swing foot is at (TL, −W, ground) at T (W, the step width, is 0 for planar robots);
 - impact (plastic, impulsive): ``M (v⁺ − v⁻) = J_swᵀ Λ`` and ``J_sw v⁺ = 0``; optionally valid
   (``Λ_N ≥ 0`` and the trailing foot lifts off);
-- periodicity through the relabelling S of the robot's symmetry: ``q(0) = S q(T) − TL e_x``,
+- periodicity through the relabelling S of the robot's symmetry (its mirror map for a 3D robot):
+  ``q(0) = S q(T) − TL e_x − W e_y`` (a tangent-space difference on a manifold),
   ``v(0) = S v⁺``. This also pins the stance foot at the origin at t = 0.
 
 Nothing here knows which robot it is: all of it is the robot's description and dynamics. The problem
