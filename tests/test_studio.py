@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from gaitopt.problem import GaitProblem
-from gaitopt.robot import load_robot
+from gaitopt.robot import load_robot, shipped_robots
 from gaitopt.solver import GaitSolver
 from viz.studio import make_server
 from viz.studio.server import STATIC
@@ -129,8 +129,8 @@ def test_options_offer_the_shipped_robots_costs_and_schemes(client):
     status, options = client.get("/api/options")
     assert status == 200
     names = [r["name"] for r in options["robots"]]
-    assert names == ["compass", "five_link"]
-    compass = options["robots"][0]
+    assert names == shipped_robots() and {"compass", "five_link"} <= set(names)
+    compass = options["robots"][names.index("compass")]
     assert compass["reach"] == pytest.approx(2.0) and compass["torque_limit"] == 50.0
     assert options["costs"] == ["swing-angle", "swing-velocity", "constant", "effort"]
     assert set(options["schemes"]) == {"lgr", "hermite-simpson", "trapezoidal"}
@@ -193,7 +193,7 @@ BAD_REQUESTS = [
     ("POST", "/api/solve", b"", None, 400, "empty request body"),
     ("POST", "/api/solve", b"[1, 2]", None, 400, "JSON object"),
     ("POST", "/api/solve", b'{"step_length": 0.4}', "text/plain", 415, "application/json"),
-    ("POST", "/api/solve", {"robot": "hexapod", "step_length": 0.4}, None, 400, "unknown robot 'hexapod'; choose one of compass, five_link"),
+    ("POST", "/api/solve", {"robot": "hexapod", "step_length": 0.4}, None, 400, "unknown robot 'hexapod'; choose one of bolt, compass, core_biped, core_biped_passive, five_link"),
     ("POST", "/api/solve", {"step_length": 0.4, "cost": "speed"}, None, 400, "unknown cost 'speed'; choose from swing-angle, swing-velocity, constant, effort"),
     ("POST", "/api/solve", {"step_length": 0.4, "scheme": "rk4"}, None, 400, "unknown scheme 'rk4'"),
     ("POST", "/api/solve", {"step_length": 2.5}, None, 400, "outside what 'compass' can reach"),
@@ -360,7 +360,7 @@ def test_cli_registers_studio_and_module_prints_its_url(tmp_path):
         match = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
         assert match, line
         with urllib.request.urlopen(match.group(0) + "api/options", timeout=30) as r:
-            assert json.loads(r.read())["robots"][0]["name"] == "compass"
+            assert "compass" in [x["name"] for x in json.loads(r.read())["robots"]]
     finally:
         proc.terminate()
         proc.wait(timeout=10)
