@@ -149,6 +149,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         torque_limit=args.torque_limit,
         velocity_limit=args.velocity_limit,
         position_bounds=position_overrides(args.position_bound),
+        step_width=args.step_width,
         **bounds,
     )
     gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess, tolerance=tolerance)
@@ -211,6 +212,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_problem_arguments(solve)
     solve.add_argument(
         "--step-length", type=arg(inputs.positive, "--step-length"), default=0.5, help="TL (m)"
+    )
+    solve.add_argument(
+        "--step-width",
+        type=arg(inputs.number, "--step-width"),
+        default=0.0,
+        help="3D robots: W (m)",
     )
     solve.add_argument(
         "--cost", default="effort", help="swing-angle, swing-velocity, constant or effort"

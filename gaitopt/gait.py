@@ -36,6 +36,8 @@ class GaitSpec:
     intervals: int = 10
     degree: int = 4
     step_length: float = 0.5
+    #: Lateral distance between the footprints (m); 0 for planar robots.
+    step_width: float = 0.0
     cost: dict[str, float] = field(default_factory=lambda: {"effort": 1.0})
     friction: float = 0.7
     torque_limit: float = 50.0
@@ -59,6 +61,8 @@ class GaitSpec:
         d = asdict(self)
         d["step_time"] = list(self.step_time)
         d["position_bounds"] = {k: list(v) for k, v in sorted(self.position_bounds.items())}
+        if not self.step_width:  # planar gaits keep the files and library keys they had
+            del d["step_width"]
         return d
 
     @classmethod

@@ -6,11 +6,13 @@ and the swing-foot impact impulse Λ. Constraints, all in terms of the robot's s
 
 - swing phase (every point): ``rnea(q, v, a) = B u + J_stᵀ λ`` and ``J_st a + J̇_st v = 0``
   (the stance foot does not accelerate); ``λ_N ≥ ε`` and friction ``|λ_T| ≤ μ λ_N``;
-- the transcription's defects between [q; v] and [v; a];
-- landing: the swing foot is at (TL, ground) at T;
+- the transcription's defects between [q; v] and [v; a] (for a quaternion base in a chart at each
+  interval's first point, and every quaternion of unit norm: see :mod:`gaitopt.configuration`);
+- landing: the swing foot is at (TL, −W, ground) at T (W, the step width, is 0 for planar robots);
 - impact (plastic, impulsive): ``M (v⁺ − v⁻) = J_swᵀ Λ`` and ``J_sw v⁺ = 0``; optionally valid
   (``Λ_N ≥ 0`` and the trailing foot lifts off);
-- periodicity through the relabelling S of the robot's symmetry: ``q(0) = S q(T) − TL e_x``,
+- periodicity through the relabelling S of the robot's symmetry (its mirror map for a 3D robot):
+  ``q(0) = S q(T) − TL e_x − W e_y`` (a tangent-space difference on a manifold),
   ``v(0) = S v⁺``. This also pins the stance foot at the origin at t = 0.
 
 Nothing here knows which robot it is: all of it is the robot's description and dynamics. The problem
@@ -27,6 +29,7 @@ import casadi as ca
 import numpy as np
 
 from gaitopt import inputs
+from gaitopt.configuration import ConfigurationSpace, relabel
 from gaitopt.costs import BUILTIN_COSTS, Point, as_point_function
 from gaitopt.kinematics import Kinematics
 from gaitopt.robot import Robot, load_robot
@@ -139,11 +142,6 @@ class GaitProblem:
     ) -> None:
         inputs.structure(scheme, intervals, degree)  # before any work, one message per input
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
-        if self.robot.nq != self.robot.nv:
-            raise ValueError(
-                f"robot {self.robot.name!r} has nq={self.robot.nq} != nv={self.robot.nv} "
-                "(a quaternion free-flyer); use root_joint = 'floating-euler' for gait problems"
-            )
         self.transcription: Transcription = make_transcription(
             scheme, intervals or DEFAULT_INTERVALS[scheme], degree
         )
@@ -227,6 +225,7 @@ class BuiltProblem:
         robot, tr = problem.robot, problem.transcription
         self.transcription = tr
         self.kin = Kinematics(robot)
+        self.config = ConfigurationSpace(robot)  # manifold defects for quaternion free-flyers
         nq, nv, nu, nc, P = robot.nq, robot.nv, robot.nu, robot.ncontact, tr.n_points
         self.n_points = P
 
@@ -244,6 +243,7 @@ class BuiltProblem:
         # points, where only verification sees them, they stay within its margins.
         self.backoff = p.add("force_backoff", (1,))
         smoothing = p.add("smoothing", (1,))  # weight of ∫|du/dt|², see _control_rate
+        step_width = p.add("step_width", (1,))
         tau = tr.points(mesh)  # normalized point times, symbolic in the mesh
 
         g = self.g = Constraints()
@@ -254,8 +254,12 @@ class BuiltProblem:
         ]
         for j, pt in enumerate(points):
             self._swing_phase(g, pt, B, friction, tau[j], j)
-        for k, defect in enumerate(tr.defects(ca.vertcat(Q, V), ca.vertcat(V, A), T * mesh)):
+        for k, defect in enumerate(self.config.defects(tr, Q, V, A, T * mesh)):
             g.equal(f"defect[{k}]", defect)
+        if not self.config.euclidean:
+            g.equal(
+                "unit_quaternion", ca.vertcat(*[self.config.unit_norms(Q[:, j]) for j in range(P)])
+            )
         extrapolate = tr.start_control_weights()
         if extrapolate is not None:
             nodes = tr.nodes_of(0, control=True)
@@ -263,7 +267,9 @@ class BuiltProblem:
         self._control_between_nodes(g, U, torque_limit)
         self._control_jumps(g, U)
         self._path_between_points(g, Q, V, L, friction)
-        self._boundary(g, Q[:, -1], V[:, -1], v_plus, impulse, Q[:, 0], V[:, 0], step_length)
+        self._boundary(
+            g, Q[:, -1], V[:, -1], v_plus, impulse, Q[:, 0], V[:, 0], step_length, step_width
+        )
 
         w = tr.quadrature(mesh)
         terms = [
@@ -413,21 +419,19 @@ class BuiltProblem:
         for c in prob.user_constraints:
             g.add(f"{c.name}[{j}]", c.fn(pt), c.lower, c.upper)
 
-    def _boundary(self, g, q_end, v_minus, v_plus, impulse, q0, v0, step_length) -> None:
+    def _boundary(self, g, q_end, v_minus, v_plus, impulse, q0, v0, step_length, width) -> None:
         kin, robot = self.kin, self.problem.robot
         landing = kin.position(kin.swing, q_end)
         target = ca.SX.zeros(3)
         target[0] = step_length
+        target[1] = -width  # the swing foot (feet[1], the right) lands beside the stance foot
         g.equal("landing", landing[kin.axes] - target[kin.axes])
         J_sw = kin.contact_jacobian(kin.swing, q_end)
         M = robot.dynamics.mass_matrix(q_end)
         g.equal("impact_momentum", M @ (v_plus - v_minus) - J_sw.T @ impulse)
         g.equal("impact_rest", J_sw @ v_plus)
-        S = ca.DM(robot.symmetry)
-        shift = np.zeros(robot.nq)
-        shift[robot.forward_index] = 1.0
-        g.equal("periodic_q", q0 - (S @ q_end - step_length * ca.DM(shift)))
-        g.equal("periodic_v", v0 - S @ v_plus)
+        g.equal("periodic_q", self.config.mismatch(relabel(robot, q_end, step_length, width), q0))
+        g.equal("periodic_v", v0 - ca.DM(robot.symmetry) @ v_plus)
         if self.problem.impact_validity:
             g.positive("impact_normal_impulse", impulse[-1])
             trailing = kin.contact_jacobian(kin.stance, q_end) @ v_plus
