@@ -184,6 +184,7 @@ def refine_to(
     tolerance: Tolerance = DEFAULT_TOLERANCE,
     budget: Budget = Budget(),
     engine: str = "pinocchio",
+    relax: bool = True,
 ):
     """Re-solve ``gait`` on adapted meshes until it verifies at ``tolerance`` or the budget ends.
 
@@ -191,15 +192,17 @@ def refine_to(
     degree)`` returns a :class:`~gaitopt.solver.GaitSolver` of that structure (callers cache
     them). Each round warm-starts from the previous gait, resampled onto the new mesh.
 
-    Gaits that do not converge in :data:`PLAIN_ROUNDS` rounds (bang-bang and singular gaits chatter or
+    Gaits that do not converge in :data:`PLAIN_ROUNDS` rounds, or whose error a round of
+    refinement does not cut by :data:`STALLED` (bang-bang and singular gaits chatter or
     spike between the points on any mesh) are smoothed: a small ∫|du/dt|² weight is switched on
     (:data:`SMOOTHING`), and once the gait verifies it is relaxed tenfold at a time, as long as the
     gait still verifies, so the gait returned is as close to the study's problem as verification
-    allows. The gait returned is the last verified one, else the last that solved; its
+    allows (``relax=False`` keeps the gait's smoothing, e.g. one continued from a neighbour whose
+    smoothing was relaxed already). The gait returned is the last verified one, else the last that solved; its
     ``verification["refinement"]`` says what was done (meshes, smoothing, why it stopped)."""
     run = _Run(gait, robot, solver_for, tolerance, budget, engine)
     while not run.gait.verified and run.within_budget():
-        if run.smoothing == 0.0 and run.rounds >= PLAIN_ROUNDS:
+        if run.smoothing == 0.0 and (run.rounds >= PLAIN_ROUNDS or run.stalled()):
             run.smooth(SMOOTHING)
             continue
         proposal = propose(run.gait, robot, tolerance, budget)
@@ -211,16 +214,18 @@ def refine_to(
             break
         if not run.step(proposal, run.smoothing):
             break
-    while run.gait.verified and run.smoothing > 0.0 and run.within_budget():
+    while relax and run.gait.verified and run.smoothing > 0.0 and run.within_budget():
         if not run.relax():
             break
     return run.finish()
 
 
-#: Refinement rounds without smoothing before it is switched on.
-PLAIN_ROUNDS = 2
+#: Refinement rounds without smoothing before it is switched on (sooner if a round stalls).
+PLAIN_ROUNDS = 3
+#: A refinement round that cuts the state error by less than this factor has stalled.
+STALLED = 4.0
 #: The smoothing weight switched on for gaits that do not converge, and the least one tried.
-SMOOTHING = 1e-6
+SMOOTHING = 1e-7
 SMOOTHING_MIN = 1e-9
 #: Relaxing stops once a tenfold smaller smoothing changes the cost by less than this fraction.
 RELAXED = 1e-3
@@ -232,12 +237,18 @@ class _Run:
     def __init__(self, gait, robot, solver_for, tolerance, budget, engine) -> None:
         self.gait, self.robot, self.solver_for = gait, robot, solver_for
         self.tolerance, self.budget, self.engine = tolerance, budget, engine
-        self.smoothing = 0.0
+        self.smoothing = verified_smoothing(gait)  # a continued gait may be smoothed already
         self.rounds = 0
         self.iterations, self.seconds = int(gait.iterations), float(gait.solve_seconds)
         self.start = time.perf_counter()
         self.log = Refinement()
-        self.log.meshes.append(_mesh_entry(gait, 0.0))
+        self.log.meshes.append(_mesh_entry(gait, self.smoothing))
+
+    def stalled(self) -> bool:
+        """Whether the last refinement cut the state error by less than :data:`STALLED`: a mesh
+        that converges at all (order ≥ 2) does better, so the gait chatters or spikes."""
+        errors = [m["max_state_error"] for m in self.log.meshes]
+        return len(errors) >= 2 and not errors[-1] * STALLED < errors[-2]
 
     def within_budget(self) -> bool:
         if self.rounds >= self.budget.rounds:

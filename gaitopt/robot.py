@@ -185,9 +185,10 @@ def check_physics(xml: str, source: str = "URDF") -> None:
 def _check_inertial(inertial, where: str) -> None:
     mass_element = inertial.find("mass")
     mass = None if mass_element is None else _float_attr(mass_element, "value", f"{where} mass")
-    if mass is not None and not mass > 0:
+    if mass is not None and not mass >= 0:
         raise RobotError(
-            f"{where} has mass {mass:g} kg; masses must be > 0 (a massless link has no <inertial>)"
+            f"{where} has mass {mass:g} kg; masses must be >= 0 (and the robot's mass matrix "
+            "positive definite)"
         )
     element = inertial.find("inertia")
     if element is None:
@@ -469,6 +470,40 @@ class Robot:
             given = ", ".join(f"{k}={v:g}" for k, v in (parameters or {}).items())
             raise RobotError(f"{exc}{f' (given {given})' if given else ''}") from None
         self._check_legs()
+        self._check_mass_matrix()
+
+    def _check_mass_matrix(self) -> None:
+        """Massless links are fine (feet, frames), dynamics without a solution are not: the mass
+        matrix on the motions the stance foot allows (its null space) must be positive definite.
+        Checked at the neutral pose, naming the massless bodies."""
+        model = self.model
+        data = model.createData()
+        q = pin.neutral(model)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        stance = model.getFrameId(self.description.feet[0])
+        J = pin.computeFrameJacobian(model, data, q, stance, pin.LOCAL_WORLD_ALIGNED)
+        J = J[list(self.contact_axes), :]
+        _, sv, vt = np.linalg.svd(J)
+        Z = vt[int(np.sum(sv > 1e-9)) :].T  # the motions that keep the stance foot still
+        eigenvalues = np.linalg.eigvalsh(Z.T @ M @ Z) if Z.size else np.ones(1)
+        if eigenvalues.min() > 1e-9 * max(1.0, float(np.abs(eigenvalues).max())):
+            return
+        import xml.etree.ElementTree as ET
+
+        massless = [
+            f"link {link.get('name')!r} has mass 0 kg"
+            for link in ET.fromstring(self.urdf_xml).iter("link")
+            if (mass := link.find("inertial/mass")) is not None
+            and _is_number(mass.get("value", ""))
+            and float(mass.get("value")) == 0.0
+        ]
+        given = ", ".join(f"{k}={v:g}" for k, v in self.parameters.items())
+        raise RobotError(
+            f"{self.description.urdf}: the mass matrix is singular"
+            + (f" ({'; '.join(massless)})" if massless else "")
+            + f"; give the moving links mass (parameters: {given or 'none'})"
+        )
 
     @property
     def name(self) -> str:

@@ -239,19 +239,14 @@ class GaitSolver:
         tolerance: Tolerance | float = DEFAULT_TOLERANCE,
         budget: Budget | None = None,
         engine: str = "pinocchio",
+        relax: bool = True,
     ) -> Gait:
         """``gait`` (verified) re-solved on adaptive meshes until it meets ``tolerance``; see
         :func:`gaitopt.mesh.refine_to`. Problems of each mesh size are built once and kept."""
         from gaitopt.mesh import refine_to
 
-        return refine_to(
-            gait,
-            self.problem.robot,
-            self.on_mesh,
-            as_tolerance(tolerance),
-            budget or Budget(),
-            engine,
-        )
+        tolerance, budget = as_tolerance(tolerance), budget or Budget()
+        return refine_to(gait, self.problem.robot, self.on_mesh, tolerance, budget, engine, relax)
 
     def on_mesh(self, intervals: int, degree: int | None = None) -> GaitSolver:
         """This solver's problem with ``intervals`` intervals of ``degree`` (built on first use,

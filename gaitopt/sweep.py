@@ -191,19 +191,60 @@ def retry_point(line: Line, spec: GaitSpec, neighbours: list[Gait]) -> Gait:
 
 
 def verify_many(
-    line: Line, gaits: list[Gait], tolerance: Tolerance | None = None, refine: bool = True
+    line: Line,
+    gaits: list[Gait],
+    tolerance: Tolerance | None = None,
+    refine: bool = True,
+    neighbours: list[Gait] = (),
 ) -> list[Gait]:
     """Verify each gait against ``tolerance``; with ``refine``, refine the meshes of those that
-    miss it (CVODES verification: the sweep's engine)."""
+    miss it (CVODES verification: the sweep's engine). Returned gaits keep their solver state
+    (strip them before sending them far).
+
+    ``neighbours``: refined, verified gaits of the neighbouring step length. A gait near one of
+    them in step time is first re-solved on that neighbour's mesh, warm-started with its primal
+    and multipliers (continuation on the refined mesh: often one solve instead of a refinement)."""
     tolerance = tolerance or DEFAULT_TOLERANCE
     solver = _solver(line)
     out = []
     for gait in gaits:
         solver.verify(gait, engine="casadi", tolerance=tolerance)
-        if refine and gait.success:
-            gait = solver.refine(gait, tolerance, engine="casadi")
-        out.append(_strip(gait))
+        if refine and gait.success and not gait.verified:
+            gait = _continue(solver, gait, neighbours, tolerance) or solver.refine(
+                gait, tolerance, engine="casadi"
+            )
+        out.append(gait)
     return out
+
+
+def _continue(solver, coarse: Gait, neighbours, tolerance) -> Gait | None:
+    """``coarse``'s point re-solved on the mesh of its nearest verified neighbour (in step time,
+    within 20 %), then refined from there; None if there is none or that solve fails."""
+    from gaitopt.mesh import verified_smoothing
+
+    near = [
+        g
+        for g in neighbours
+        if g.verified
+        and g.warm is not None
+        and abs(g.step_time - coarse.step_time) <= 0.2 * coarse.step_time
+    ]
+    if not near:
+        return None
+    guide = min(near, key=lambda g: abs(g.step_time - coarse.step_time))
+    family = solver.on_mesh(guide.spec.intervals, guide.spec.degree)
+    spec = replace(coarse.spec, intervals=guide.spec.intervals, degree=guide.spec.degree)
+    gait = family.solve_spec(
+        spec,
+        guess=guide,
+        mesh=guide.mesh,
+        smoothing=verified_smoothing(guide),
+        engine="casadi",
+        tolerance=tolerance,
+    )
+    if not gait.success:
+        return None
+    return family.refine(gait, tolerance, engine="casadi", relax=False)
 
 
 def _solve_kwargs(line: Line) -> dict[str, Any]:
@@ -502,9 +543,12 @@ def finish_segment(
             continue
         nearest = sorted(solved, key=lambda t: abs(t - s))[:3]
         candidates[s] = [retry_point(line, kept[0].spec, [candidates[t][0] for t in nearest])]
-    return {
-        s: keep_branches(verify_many(line, g, tolerance, refine)) for s, g in candidates.items()
-    }
+    out, previous = {}, []
+    for s in sorted(candidates):  # along the segment: each point continues from the last
+        gaits = verify_many(line, candidates[s], tolerance, refine, previous)
+        previous = [g for g in gaits if g.verified]
+        out[s] = keep_branches([_strip(g) for g in gaits])
+    return out
 
 
 def keep_branches(gaits: list[Gait]) -> list[Gait]:

@@ -31,7 +31,7 @@
   <link name="pelvis">
     <inertial>
       <mass value="${mp}"/>
-      <inertia ixx="${mp * w * w / 12}" ixy="0" ixz="0" iyy="${mp * 0.01}" iyz="0"
+      <inertia ixx="${mp * w * w / 12}" ixy="0" ixz="0" iyy="${mp * radius * radius / 2}" iyz="0"
                izz="${mp * w * w / 12}"/>
     </inertial>
     <visual>
