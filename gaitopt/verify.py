@@ -329,7 +329,7 @@ def _simulate_pinocchio(gait, robot, tr, contact, rtol, atol, samples):
             return np.concatenate([v, a])
 
         t0, t1 = gait.times[s][0], gait.times[s][-1]
-        dense = t0 + (t1 - t0) * local_grid(tr, samples)
+        dense = np.clip(t0 + (t1 - t0) * local_grid(tr, samples), t0, t1)  # rounding stays inside
         sim = solve_ivp(
             rhs,
             (t0, t1),

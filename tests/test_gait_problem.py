@@ -144,7 +144,9 @@ def test_user_cost_and_constraint(compass):
 
 
 def test_impact_validity_can_be_imposed(compass):
-    g = GaitSolver(GaitProblem(compass, impact_validity=True)).solve(0.5, "swing-angle")
+    g = GaitSolver(GaitProblem(compass, impact_validity=True)).solve(
+        0.5, "swing-angle", refine=False
+    )
     assert g.success
     assert g.verification["impact_valid"] is True
     assert g.verification["trailing_foot_liftoff_velocity"] >= -1e-7

@@ -35,7 +35,9 @@ def library(tmp_path_factory):
             gait = solver.solve(step_length, "effort", guess=gait)
             assert gait.verified
             lib.add(gait, solver.problem.robot)
-        coarse = GaitSolver(GaitProblem("compass", "lgr", intervals=10)).solve(0.7, "effort")
+        coarse = GaitSolver(GaitProblem("compass", "lgr", intervals=10)).solve(
+            0.7, "effort", refine=False
+        )
         assert coarse.verified is False
         lib.add(coarse)
     return path
@@ -72,14 +74,14 @@ def server(library):
     s.close()
 
 
-def test_stylemap_endpoint(server, library, tmp_path):
+def test_stylemap_endpoint(server, library):
     status, data = server.post("/api/library/stylemap", {"path": str(library)})
     assert status == 200
     with Library(library) as lib:
         direct = style_map(lib)["points"]
     assert [(p["id"], p["best"]) for p in data["points"]] == [(p["id"], p["best"]) for p in direct]
     assert [p["x"] for p in data["points"]] == pytest.approx([p["x"] for p in direct])
-    empty = tmp_path / "empty.sqlite"
+    empty = library.parent / "empty.sqlite"  # the studio opens libraries in its directory only
     Library(empty, create=True).close()
     status, reply = server.post("/api/library/stylemap", {"path": str(empty)})
     assert status == 400 and "no verified gaits in" in reply["error"]
