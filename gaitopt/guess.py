@@ -214,7 +214,8 @@ def _transfer_defects(old, gait, new, mesh, lam_g_old, lam_g, old_rows) -> None:
     def local_weights(tr, m):
         return tr.weights[1:] if m == len(tr.tau) - 1 else np.ones(m)
 
-    nx = 2 * old.problem.robot.nq
+    rows = old_rows["defect[0]"]
+    nx = (rows[1] - rows[0]) // m_old  # the defected state's size (2 nv on a manifold)
     old_values = (
         np.concatenate(
             [

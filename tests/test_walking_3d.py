@@ -28,7 +28,7 @@ def solver(bolt):
 
 @pytest.fixture(scope="module")
 def gait(solver):
-    return solver.solve(STEP, "effort", step_width=WIDTH)
+    return solver.solve(STEP, "effort", step_width=WIDTH, refine=False)  # formulation facts
 
 
 def _foot(robot, q, name):
