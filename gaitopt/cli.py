@@ -186,6 +186,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.html:
         inputs.output_file(args.html, "--html")
     gait = Gait.load(args.file)
+    print(f"{args.file}: verified {_verdict(gait)}", file=sys.stderr)
     import viz
 
     # Serving blocks until Ctrl-C: the meshcat server ends with this process.
