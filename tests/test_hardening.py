@@ -12,6 +12,7 @@ import signal
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -366,6 +367,9 @@ def _wait_gone(pids: list[int], seconds: float = 10.0) -> list[int]:
 
 
 def _gaitopt(*argv: str, **kwargs) -> subprocess.Popen:
+    # Not from the checkout: `python -m` would import its source tree, which has no compiled
+    # module; the installed gaitopt is what a user runs.
+    kwargs.setdefault("cwd", tempfile.gettempdir())
     return subprocess.Popen(
         [sys.executable, "-m", "gaitopt.cli", *argv],
         stdout=subprocess.PIPE,
