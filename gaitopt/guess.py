@@ -88,8 +88,8 @@ def default_guess(
     built: BuiltProblem,
     step_length: float,
     step_time: float,
-    mesh: np.ndarray | None = None,
     step_width: float = 0.0,
+    mesh: np.ndarray | None = None,
 ) -> np.ndarray:
     """A flat decision vector for ``built`` on ``mesh`` (uniform if None): three IK poses joined
     over ``step_time``."""

@@ -313,7 +313,7 @@ class GaitSolver:
         else:
             T0 = step_time_guess or self.default_step_time()
             T0 = float(np.clip(T0, *spec.step_time))
-            args["x0"] = default_guess(built, spec.step_length, T0, fractions, spec.step_width)
+            args["x0"] = default_guess(built, spec.step_length, T0, spec.step_width, fractions)
         args["x0"] = np.clip(args["x0"], lbx, ubx)
         solver = self._solver(warm)
         start = time.perf_counter()
