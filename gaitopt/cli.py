@@ -86,7 +86,10 @@ def _fmt(value) -> str:
 def print_summary(gait: Gait) -> None:
     s = gait.summary()
     print(f"{s['robot']} step {s['step_length']:.3f} m, cost {s['cost_name']} ({s['scheme']})")
-    print(f"  success           {s['success']}  ({s['status']}, {s['iterations']} iterations)")
+    iterations = f"{s['iterations']} iterations"
+    if s.get("total_iterations") not in (None, s["iterations"]):
+        iterations += f" on the final mesh, {s['total_iterations']} in all"
+    print(f"  success           {s['success']}  ({s['status']}, {iterations})")
     for key in ("cost", "step_time", "speed", "solve_seconds"):
         print(f"  {key:<17} {_fmt(s[key])}")
     print(f"  verified          {_verdict(gait)}")
