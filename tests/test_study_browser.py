@@ -24,21 +24,13 @@ from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).parent))
 from study_fixtures import make_study  # noqa: E402
+from test_studio import CHROME_FLAGS as STUDIO_FLAGS  # noqa: E402
+from test_studio import CHROMEDRIVER, CHROMIUM  # noqa: E402  the studio's browser settings
 
 from gaitopt.cli import main  # noqa: E402
 from gaitopt.study import make_server  # noqa: E402
 
-CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
-CHROME_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--window-size=1000,900",
-)
+CHROME_FLAGS = (*STUDIO_FLAGS, "--window-size=1000,900")
 
 pytestmark = pytest.mark.skipif(
     not (os.path.exists(CHROMIUM) and os.path.exists(CHROMEDRIVER) and shutil.which("chromium")),
