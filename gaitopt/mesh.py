@@ -202,7 +202,7 @@ def refine_to(
     ``verification["refinement"]`` says what was done (meshes, smoothing, why it stopped)."""
     run = _Run(gait, robot, solver_for, tolerance, budget, engine)
     while not run.gait.verified and run.within_budget():
-        if run.smoothing == 0.0 and (run.rounds >= PLAIN_ROUNDS or run.stalled()):
+        if run.smoothing == 0.0 and (run.log.rounds >= PLAIN_ROUNDS or run.stalled()):
             run.smooth(SMOOTHING)
             continue
         proposal = propose(run.gait, robot, tolerance, budget)
@@ -238,7 +238,6 @@ class _Run:
         self.gait, self.robot, self.solver_for = gait, robot, solver_for
         self.tolerance, self.budget, self.engine = tolerance, budget, engine
         self.smoothing = verified_smoothing(gait)  # a continued gait may be smoothed already
-        self.rounds = 0
         self.iterations, self.seconds = int(gait.iterations), float(gait.solve_seconds)
         self.start = time.perf_counter()
         self.log = Refinement()
@@ -251,7 +250,7 @@ class _Run:
         return len(errors) >= 2 and not errors[-1] * STALLED < errors[-2]
 
     def within_budget(self) -> bool:
-        if self.rounds >= self.budget.rounds:
+        if self.log.rounds >= self.budget.rounds:
             self.log.stopped = self.log.stopped or f"{self.budget.rounds} refinement rounds"
             return False
         if time.perf_counter() - self.start > self.budget.seconds:
@@ -262,7 +261,7 @@ class _Run:
     def _solve(self, mesh: Mesh, smoothing: float):
         spec = replace(self.gait.spec, intervals=mesh.intervals, degree=mesh.degree)
         solver = self.solver_for(mesh.intervals, mesh.degree)
-        self.rounds += 1
+        self.log.rounds += 1
         trial = solver.solve_spec(
             spec,
             guess=self.gait,
