@@ -155,7 +155,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
         step_width=args.step_width,
         **bounds,
     )
-    gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess, tolerance=tolerance)
+    gait = solver.solve_spec(
+        spec, step_time_guess=args.step_time_guess, tolerance=tolerance, coarse=True
+    )
     if gait.success and not args.no_refine:
         gait = solver.refine(gait, tolerance)  # finer meshes keep the problem's style terms
     if out:

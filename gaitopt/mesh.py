@@ -85,9 +85,12 @@ def interval_needs(gait, robot, tolerance: Tolerance) -> np.ndarray:
     return need
 
 
-def propose(gait, robot, tolerance: Tolerance, budget: Budget = Budget()) -> Mesh | None:
+def propose(
+    gait, robot, tolerance: Tolerance, budget: Budget = Budget(), coarsen: bool = True
+) -> Mesh | None:
     """The next mesh for ``gait`` (verified already against ``tolerance``), or None if the gait
-    needs none, or the next one would exceed ``budget.max_intervals``."""
+    needs none, or the next one would exceed ``budget.max_intervals``. ``coarsen=False`` only
+    splits (see :meth:`_Run.propose`: a refinement that would return to a mesh it tried)."""
     spec = gait.spec
     tr = make_transcription(spec.scheme, spec.intervals, spec.degree or 4)
     degree = spec.degree or 4
@@ -97,14 +100,27 @@ def propose(gait, robot, tolerance: Tolerance, budget: Budget = Budget()) -> Mes
         return None
     switching = [_switch_split(gait, tr, k) if need[k] > 1.0 else None for k in range(len(need))]
     saturates = bool(np.any(np.abs(gait.u) >= SATURATED * spec.torque_limit))
-    if spec.scheme == "lgr" and not saturates and np.mean(need > 1.0) > 0.8 and degree < MAX_DEGREE:
+    if _raise_degree(spec.scheme, need, degree, saturates):
         return Mesh(fractions, degree + 2)  # p: smooth, evenly spread error
     breaks = _split(fractions, need, degree, switching)
-    breaks = _coarsen(breaks, need, fractions, degree)
+    if coarsen:
+        breaks = _coarsen(breaks, need, fractions, degree)
     size = next((n for n in LADDER if n >= len(breaks) - 1), None)
     if size is None or size > budget.max_intervals:
         return None
     return Mesh(np.diff(_pad(breaks, size)), degree)
+
+
+def _raise_degree(scheme: str, need: np.ndarray, degree: int, saturates: bool) -> bool:
+    """p-refinement: for a smooth gait (no saturated torque) whose error is spread evenly, when
+    two more degrees are expected to suffice.
+
+    Why the last condition (after Patterson, Hager & Rao): a degree-d interval's error falls
+    roughly by a factor d+1 per added degree, so a need above (d+1)² asks for more than +2
+    degrees can give: such a mesh is under-resolved, and splitting is the cure."""
+    if scheme != "lgr" or saturates or degree >= MAX_DEGREE:
+        return False
+    return bool(np.mean(need > 1.0) > 0.8 and np.max(need) <= (degree + 1) ** 2)
 
 
 def _switch_split(gait, tr, k: int) -> float | None:
@@ -200,12 +216,29 @@ def refine_to(
     allows (``relax=False`` keeps the gait's smoothing, e.g. one continued from a neighbour whose
     smoothing was relaxed already). The gait returned is the last verified one, else the last that solved; its
     ``verification["refinement"]`` says what was done (meshes, smoothing, why it stopped)."""
-    run = _Run(gait, robot, solver_for, tolerance, budget, engine)
+    run = _Run(
+        gait, robot, solver_for, tolerance, budget, engine if gait.verified else ROUND_ENGINE
+    )
+    while True:
+        _refine(run, robot, budget, relax)
+        if run.engine == engine or not run.gait.verified or not run.confirm(engine):
+            break
+    return run.finish(engine)
+
+
+#: The verification engine of the rounds in between: CVODES on the compiled dynamics, about 4×
+#: faster than numeric Pinocchio in SciPy; a gait it verifies is confirmed with the engine asked.
+ROUND_ENGINE = "casadi"
+
+
+def _refine(run: _Run, robot, budget: Budget, relax: bool) -> None:
+    """The rounds of :func:`refine_to` until the gait verifies (on ``run.engine``) or the
+    budget ends: refine, smooth if it stalls, then relax the smoothing."""
     while not run.gait.verified and run.within_budget():
         if run.smoothing == 0.0 and (run.log.rounds >= PLAIN_ROUNDS or run.stalled()):
             run.smooth(SMOOTHING)
             continue
-        proposal = propose(run.gait, robot, tolerance, budget)
+        proposal = run.propose()
         if proposal is None:
             if run.smoothing == 0.0:
                 run.smooth(SMOOTHING)
@@ -217,7 +250,6 @@ def refine_to(
     while relax and run.gait.verified and run.smoothing > 0.0 and run.within_budget():
         if not run.relax():
             break
-    return run.finish()
 
 
 #: Refinement rounds without smoothing before it is switched on (sooner if a round stalls).
@@ -242,12 +274,15 @@ class _Run:
         self.start = time.perf_counter()
         self.log = Refinement()
         self.log.meshes.append(_mesh_entry(gait, self.smoothing))
+        self.tried: list[Mesh] = [self._here()]
 
     def stalled(self) -> bool:
         """Whether the last refinement cut the state error by less than :data:`STALLED`: a mesh
         that converges at all (order ≥ 2) does better, so the gait chatters or spikes."""
-        errors = [m["max_state_error"] for m in self.log.meshes]
-        return len(errors) >= 2 and not errors[-1] * STALLED < errors[-2]
+        meshes = self.log.meshes
+        if len(meshes) < 2 or meshes[-1]["degree"] != meshes[-2]["degree"]:
+            return False  # a degree raise is no h-refinement: it need not cut the error 4x
+        return not meshes[-1]["max_state_error"] * STALLED < meshes[-2]["max_state_error"]
 
     def within_budget(self) -> bool:
         if self.log.rounds >= self.budget.rounds:
@@ -258,10 +293,21 @@ class _Run:
             return False
         return True
 
+    def propose(self) -> Mesh | None:
+        """The next mesh; split-only if coarsening would return to a mesh tried already.
+
+        Why: errors are not local (moving one boundary changes the whole solution), so a split
+        here and a merge there can bring back a mesh that failed, and the run would cycle."""
+        mesh = propose(self.gait, self.robot, self.tolerance, self.budget)
+        if mesh is not None and any(_same(mesh, tried) for tried in self.tried):
+            mesh = propose(self.gait, self.robot, self.tolerance, self.budget, coarsen=False)
+        return mesh
+
     def _solve(self, mesh: Mesh, smoothing: float):
         spec = replace(self.gait.spec, intervals=mesh.intervals, degree=mesh.degree)
         solver = self.solver_for(mesh.intervals, mesh.degree)
         self.log.rounds += 1
+        self.tried.append(mesh)
         trial = solver.solve_spec(
             spec,
             guess=self.gait,
@@ -305,7 +351,7 @@ class _Run:
             self.gait, self.smoothing = verified, verified_smoothing(verified)
             return False
         if not self.gait.verified and self.within_budget():
-            proposal = propose(self.gait, self.robot, self.tolerance, self.budget)
+            proposal = self.propose()
             if proposal is not None:
                 self.step(proposal, weight)
         if not self.gait.verified:
@@ -316,7 +362,18 @@ class _Run:
         settled = abs(self.gait.cost - verified.cost) <= RELAXED * (1.0 + abs(verified.cost))
         return weight > 0.0 and not settled
 
-    def finish(self):
+    def confirm(self, engine: str) -> bool:
+        """Verify the gait again with ``engine`` (the one asked for), which the rounds use from
+        now on; whether it still verifies."""
+        self.engine = engine
+        self.solver_for(self.gait.spec.intervals, self.gait.spec.degree).verify(
+            self.gait, engine, self.tolerance
+        )
+        return bool(self.gait.verified)
+
+    def finish(self, engine: str):
+        if self.engine != engine:  # the verdict is the asked engine's
+            self.confirm(engine)
         if self.gait.verified:
             self.log.stopped = "verified"
         report = self.log.to_dict()
@@ -326,6 +383,14 @@ class _Run:
         report["wall_seconds"] = time.perf_counter() - self.start  # solves and verifications
         self.gait.verification["refinement"] = report
         return self.gait
+
+
+def _same(a: Mesh, b: Mesh) -> bool:
+    return (
+        a.degree == b.degree
+        and a.intervals == b.intervals
+        and bool(np.allclose(a.fractions, b.fractions, atol=1e-9))
+    )
 
 
 def verified_smoothing(gait) -> float:

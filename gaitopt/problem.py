@@ -138,7 +138,7 @@ class GaitProblem:
         min_normal_force: float = 1e-3,
         regularization: float = 0.0,
         control_samples: int = 8,
-        path_midpoints: bool = True,
+        path_midpoints: bool = False,
     ) -> None:
         inputs.structure(scheme, intervals, degree)  # before any work, one message per input
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
@@ -156,6 +156,10 @@ class GaitProblem:
         #: limit between its nodes (0: only at the nodes).
         self.control_samples = int(control_samples)
         #: Whether bounds and contact-force constraints also hold midway between the points.
+        #: Off by default: the rows double IPOPT's time per iteration (measured: 48 intervals,
+        #: 25 vs 11 ms) and tighten the optimum where a bound is active over an arc, while
+        #: refinement resolves the violations verification finds between the points by splitting
+        #: the intervals that have them (smaller meshes overall, measured on the study grid).
         self.path_midpoints = bool(path_midpoints)
         self.costs: dict[str, Callable[[Point], ca.SX]] = dict(BUILTIN_COSTS)
         self.user_constraints: list[UserConstraint] = []
@@ -365,10 +369,21 @@ class BuiltProblem:
                 cone = (friction * normal) ** 2 - ca.sum1(tangential**2)
             g.positive(f"path_friction[{k}]", cone)
 
-    def constraint_bounds(self, q_bounds: tuple, v_bounds: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """lbg, ubg of one solve: the q and v bounds of the rows between the points."""
+    def constraint_bounds(
+        self, q_bounds: tuple, v_bounds: tuple, coarse: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """lbg, ubg of one solve: the q and v bounds of the rows between the points.
+
+        ``coarse``: the plain collocation problem, the control bounded at its nodes only and free
+        to jump between intervals (those rows unbounded). Why: on a coarse mesh these rows only
+        slow continuation down (measured: +55 % IPOPT iterations on the study grid's minimum-time
+        line) for a gait that verification rejects anyway; the refined solves restore them."""
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
         names = {block for block, _, _ in self.g.names}
+        if coarse:
+            for block, start, stop in self.g.names:
+                if block.startswith(("control_bound[", "control_jump[")):
+                    lbg[start:stop], ubg[start:stop] = -np.inf, np.inf
         for k in range(self.transcription.intervals):
             for name, (lo, hi) in (("path_q", q_bounds), ("path_v", v_bounds)):
                 if f"{name}[{k}]" in names:

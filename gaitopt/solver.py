@@ -228,6 +228,7 @@ class GaitSolver:
             verify=verify,
             tolerance=tolerance,
             engine=engine,
+            coarse=True,  # the first solve is the plain problem; refinement restores the rest
         )
         if verify and refine and gait.success:
             gait = self.refine(gait, tolerance, budget, engine)
@@ -274,10 +275,12 @@ class GaitSolver:
         verify: bool = True,
         engine: str = "pinocchio",
         tolerance: Tolerance = DEFAULT_TOLERANCE,
+        coarse: bool = False,
     ) -> Gait:
         """Solve one gait posed by ``spec`` on this solver's intervals, spaced by ``mesh`` (the
         interval fractions; uniform if None); with ``verify``, verify it and mark it verified (or
-        not, with reasons) against ``tolerance``.
+        not, with reasons) against ``tolerance``. ``coarse``: the plain collocation problem, for
+        first solves and continuation (see :meth:`BuiltProblem.constraint_bounds`).
 
         A guess from this solver on the same mesh warm-starts IPOPT with its multipliers too; any
         other gait is resampled onto the mesh as a primal guess, and, given the built problem it
@@ -299,7 +302,8 @@ class GaitSolver:
         built.p.put(p, "torque_limit", spec.torque_limit)
         built.p.put(p, "force_backoff", force_backoff(robot, tolerance))
         built.p.put(p, "smoothing", smoothing)
-        lbg, ubg = built.constraint_bounds(robot.position_bounds(spec.position_bounds), v_bounds)
+        q_bounds = robot.position_bounds(spec.position_bounds)
+        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse)
         args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         warm = guess is not None and _same_mesh(guess, built, fractions)
         if warm:
@@ -319,7 +323,8 @@ class GaitSolver:
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start
-        gait = self._gait(spec, sol, args["p"], solver.stats(), seconds, fractions, smoothing)
+        stats = {**solver.stats(), "coarse": coarse}
+        gait = self._gait(spec, sol, args["p"], stats, seconds, fractions, smoothing)
         if verify:
             self.verify(gait, engine, tolerance)
         return gait
@@ -379,7 +384,11 @@ class GaitSolver:
             iterations=int(stats.get("iter_count", -1)),
             solve_seconds=seconds,
             coordinate_names=list(self.problem.robot.coordinate_names),
-            solver_stats={"t_wall_total": stats.get("t_wall_total"), "smoothing": smoothing},
+            solver_stats={
+                "t_wall_total": stats.get("t_wall_total"),
+                "smoothing": smoothing,
+                "coarse": bool(stats.get("coarse", False)),  # the plain problem: see solve_spec
+            },
             warm={
                 "x": w,
                 "lam_x": np.array(sol["lam_x"]).ravel(),

@@ -171,9 +171,11 @@ def run_pass(line: Line, step_time_guess: float | None, descending: bool) -> lis
         spec = solver.spec(step_length, **_solve_kwargs(line))
         gait = None
         if previous is not None and previous.success:
-            gait = solver.solve_spec(spec, guess=previous, verify=False)
+            gait = solver.solve_spec(spec, guess=previous, verify=False, coarse=True)
         if gait is None or not gait.success:
-            gait = solver.solve_spec(spec, step_time_guess=step_time_guess, verify=False)
+            gait = solver.solve_spec(
+                spec, step_time_guess=step_time_guess, verify=False, coarse=True
+            )
         previous = gait
         out.append(_strip(gait))
     return out
@@ -184,7 +186,7 @@ def retry_point(line: Line, spec: GaitSpec, neighbours: list[Gait]) -> Gait:
     solver = _solver(line)
     gait = None
     for neighbour in neighbours:
-        gait = solver.solve_spec(spec, guess=neighbour, verify=False)
+        gait = solver.solve_spec(spec, guess=neighbour, verify=False, coarse=True)
         if gait.success:
             break
     return _strip(gait)

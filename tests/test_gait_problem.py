@@ -120,7 +120,7 @@ def test_warm_start_from_a_neighbour_takes_fewer_iterations(solver, effort_gait)
 
 @pytest.mark.parametrize("cost", ["swing-angle", "swing-velocity", "constant"])
 def test_the_studys_other_costs_solve_and_report_their_error(solver, cost, effort_gait):
-    g = solver.solve(0.5, cost)
+    g = solver.solve(0.5, cost, refine=False)  # the default resolution, as it is
     assert g.success, g.status
     ver = g.verification
     assert np.isfinite(ver["max_state_error"]) and np.isfinite(ver["periodicity_error"])

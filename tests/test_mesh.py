@@ -16,7 +16,7 @@ from library_fixtures import compass_gait
 
 from gaitopt.gait import GaitSpec
 from gaitopt.library import Library
-from gaitopt.mesh import LADDER, Budget, Mesh, propose
+from gaitopt.mesh import LADDER, Budget, Mesh, _Run, propose
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import load_robot
 from gaitopt.solver import GaitSolver, as_tolerance
@@ -93,6 +93,24 @@ def test_a_smooth_gait_with_evenly_spread_errors_raises_the_degree(compass):
     gait = _gait_with_errors([4e-3] * 10)
     mesh = propose(gait, compass, Tolerance())
     assert mesh == Mesh(mesh.fractions, 6) and mesh.intervals == 10
+
+
+def test_an_unresolved_mesh_is_split_even_where_its_error_is_evenly_spread(compass):
+    # need = 0.3 / 5e-4 = 600 > (4 + 1)²: two more degrees cannot give that, smaller intervals can
+    mesh = propose(_gait_with_errors([0.3] * 10), compass, Tolerance())
+    assert mesh.degree == 4 and mesh.intervals > 10
+
+
+def test_a_refinement_that_would_return_to_a_tried_mesh_only_splits(compass):
+    errors = [1e-6, 1e-6, 1e-6, 1e-6, 5e-2, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6]
+    run = _Run(_gait_with_errors(errors), compass, None, Tolerance(), Budget(), "casadi")
+    first = run.propose()
+    assert first.fractions.max() >= 0.1 - 1e-12  # merged quiet intervals
+    run.tried.append(first)  # as if it had been solved, and the gait came back here
+    second = run.propose()
+    split_only = propose(run.gait, compass, Tolerance(), coarsen=False)
+    assert np.allclose(second.fractions, split_only.fractions)
+    assert second.fractions.max() <= 0.1 + 1e-12  # no interval merged
 
 
 def test_a_switching_interval_is_cut_at_the_switch(compass):
@@ -187,3 +205,18 @@ def test_a_library_from_before_verification_opens_with_its_gaits_not_verified(tm
         assert lib.query(verified=True) == []
         assert lib.lowest(entry.point) is None  # lowest *verified* branch
         assert lib.lowest(entry.point, verified=False).id == entry.id
+
+
+def test_a_coarse_solve_frees_only_the_control_rows_between_nodes_and_intervals(compass):
+    built = GaitProblem(compass, "lgr").built
+    q_bounds, v_bounds = compass.position_bounds(None), compass.velocity_bounds(None)
+    lbg, ubg = built.constraint_bounds(q_bounds, v_bounds)
+    lbc, ubc = built.constraint_bounds(q_bounds, v_bounds, coarse=True)
+    freed = np.zeros(lbg.size, dtype=bool)
+    for block, start, stop in built.g.names:
+        if block.startswith(("control_bound[", "control_jump[")):
+            freed[start:stop] = True
+    assert freed.any()
+    assert np.all(np.isinf(lbc[freed]) & np.isinf(ubc[freed]))
+    assert np.array_equal(lbc[~freed], lbg[~freed]) and np.array_equal(ubc[~freed], ubg[~freed])
+    assert np.all(np.isfinite(lbg[freed]) | np.isfinite(ubg[freed]))  # bounded unless coarse
