@@ -12,10 +12,10 @@ violation between the points ``r_k`` (as a fraction of its margin). With ``need_
 
 - **h (split)**: an interval with ``need_k > 1`` is cut into ``ceil(need_k^(1/(d+1)))`` parts
   (2 to 6), since the error inside an LGR interval of degree d falls as h^(d+1);
-- **switches**: where the torque saturates at some of an interval's nodes and not at others, the
-  cuts go at the estimated switching time and close around it, so the continuous control ramps
-  from one bound to the other in a short interval (bang-bang gaits then verify within their
-  torque limits);
+- **switches**: where the torque saturates (or a position or velocity is at its bound) at some of
+  an interval's nodes and not at others, the cuts go at the estimated switching time and close
+  around it, so the continuous control ramps from one bound to the other in a short interval
+  (bang-bang gaits then verify within their torque limits, state-bound arcs within their bounds);
 - **p (degree)**: when most intervals need refinement and none switches, the solution is smooth
   and the error evenly spread: the degree is raised instead (up to :data:`MAX_DEGREE`);
 - **coarsen**: adjacent intervals whose errors are far below the tolerance (``need < 2^-(d+2)``)
@@ -98,9 +98,11 @@ def propose(
     need = interval_needs(gait, robot, tolerance)
     if np.all(need <= 1.0):
         return None
-    switching = [_switch_split(gait, tr, k) if need[k] > 1.0 else None for k in range(len(need))]
-    saturates = bool(np.any(np.abs(gait.u) >= SATURATED * spec.torque_limit))
-    if _raise_degree(spec.scheme, need, degree, saturates):
+    active = constrained_points(gait, robot, tolerance)
+    switching = [
+        _switch_split(gait, tr, k, active) if need[k] > 1.0 else None for k in range(len(need))
+    ]
+    if _raise_degree(spec.scheme, need, degree, bool(active.any())):
         return Mesh(fractions, degree + 2)  # p: smooth, evenly spread error
     breaks = _split(fractions, need, degree, switching)
     if coarsen:
@@ -123,13 +125,29 @@ def _raise_degree(scheme: str, need: np.ndarray, degree: int, saturates: bool) -
     return bool(np.mean(need > 1.0) > 0.8 and np.max(need) <= (degree + 1) ** 2)
 
 
-def _switch_split(gait, tr, k: int) -> float | None:
-    """Normalized time between interval k's last saturated node and the first that is not (or
-    the reverse): an estimate of a switching time inside it; None if the torque does not both
-    saturate and not saturate there."""
+def constrained_points(gait, robot, tolerance: Tolerance) -> np.ndarray:
+    """Whether, at each point, a torque saturates or a position or velocity is at its bound.
+
+    Why both: the motion switches where such an arc begins or ends (the torque jumps, or the
+    acceleration does as a state leaves its bound), and a polynomial through a switch overshoots
+    between the points however small the interval; a cut at the switch removes it."""
+    spec = gait.spec
+    active = np.any(np.abs(gait.u) >= SATURATED * spec.torque_limit, axis=1)
+    near = 2.0 * tolerance.state  # the points are held half a tolerance inside their bounds
+    for values, (lo, hi) in (
+        (gait.q, robot.position_bounds(spec.position_bounds)),
+        (gait.v, robot.velocity_bounds(spec.velocity_limit)),
+    ):
+        active |= np.any((values <= lo + near) | (values >= hi - near), axis=1)
+    return active
+
+
+def _switch_split(gait, tr, k: int, active: np.ndarray) -> float | None:
+    """Normalized time between interval k's last constrained node (torque saturated, or a state
+    at its bound: :func:`constrained_points`) and the first that is not (or the reverse): an
+    estimate of a switching time inside it; None if there is no such change there."""
     nodes = tr.nodes_of(k, control=True)
-    limit = gait.spec.torque_limit
-    saturated = np.any(np.abs(gait.u[nodes]) >= SATURATED * limit, axis=1)
+    saturated = active[nodes]
     if saturated.all() or not saturated.any():
         return None
     change = int(np.flatnonzero(saturated[1:] != saturated[:-1])[0])
@@ -143,11 +161,14 @@ def _split(fractions, need, degree, switching) -> np.ndarray:
     breaks = [0.0]
     for k, f in enumerate(fractions):
         a, b = starts[k], starts[k + 1]
+        n = int(np.clip(math.ceil(need[k] ** (1.0 / (degree + 1))), 2, 6)) if need[k] > 1 else 1
         if need[k] > 1.0 and switching[k] is not None:
             s, w = switching[k], 0.1 * f  # a short interval around the switch
-            breaks += [max(a + w, s - w), min(b - w, s + w), b]
+            left, right = max(a + w, s - w), min(b - w, s + w)
+            m = max(1, n // 2)  # far from resolved: the pieces beside it are split as well
+            breaks += list(a + (left - a) * np.arange(1, m + 1) / m)
+            breaks += list(right + (b - right) * np.arange(0, m + 1) / m)
         elif need[k] > 1.0:
-            n = int(np.clip(math.ceil(need[k] ** (1.0 / (degree + 1))), 2, 6))
             breaks += list(a + f * np.arange(1, n + 1) / n)
         else:
             breaks.append(b)
@@ -273,8 +294,14 @@ class _Run:
         self.iterations, self.seconds = int(gait.iterations), float(gait.solve_seconds)
         self.start = time.perf_counter()
         self.log = Refinement()
-        self.log.meshes.append(_mesh_entry(gait, self.smoothing))
+        self.log.meshes.append(_mesh_entry(gait, self.smoothing, self._need(gait)))
         self.tried: list[Mesh] = [self._here()]
+
+    def _need(self, gait) -> float | None:
+        """The worst interval need of ``gait`` (None when its report has no per-interval data)."""
+        if "interval_state_errors" not in gait.verification:
+            return None
+        return float(np.max(interval_needs(gait, self.robot, self.tolerance)))
 
     def stalled(self) -> bool:
         """Whether the last refinement cut the state error by less than :data:`STALLED`: a mesh
@@ -298,10 +325,16 @@ class _Run:
 
         Why: errors are not local (moving one boundary changes the whole solution), so a split
         here and a merge there can bring back a mesh that failed, and the run would cycle."""
-        mesh = propose(self.gait, self.robot, self.tolerance, self.budget)
+        mesh = propose(self.gait, self.robot, self.tolerance, self.budget, self.coarsening())
         if mesh is not None and any(_same(mesh, tried) for tried in self.tried):
             mesh = propose(self.gait, self.robot, self.tolerance, self.budget, coarsen=False)
         return mesh
+
+    def coarsening(self) -> bool:
+        """Whether the next mesh may merge intervals: not once a round failed to halve the
+        worst need (a merge may have undone what the split did)."""
+        needs = [m["need"] for m in self.log.meshes if m.get("need") is not None]
+        return all(b < 0.5 * a for a, b in zip(needs, needs[1:], strict=False))
 
     def _solve(self, mesh: Mesh, smoothing: float):
         spec = replace(self.gait.spec, intervals=mesh.intervals, degree=mesh.degree)
@@ -333,7 +366,7 @@ class _Run:
             self.log.stopped = f"the solve on {mesh.intervals} intervals failed ({trial.status})"
             return False
         self.gait, self.smoothing = trial, smoothing
-        self.log.meshes.append(_mesh_entry(trial, smoothing))
+        self.log.meshes.append(_mesh_entry(trial, smoothing, self._need(trial)))
         return True
 
     def smooth(self, weight: float) -> None:
@@ -398,14 +431,17 @@ def verified_smoothing(gait) -> float:
     return float(gait.solver_stats.get("smoothing", 0.0))
 
 
-def _mesh_entry(gait, smoothing: float) -> dict:
+def _mesh_entry(gait, smoothing: float, need: float | None = None) -> dict:
     ver = gait.verification
     return {
+        "need": need,
         "smoothing": smoothing,
         "intervals": gait.spec.intervals,
         "degree": gait.spec.degree,
         "max_state_error": ver.get("max_state_error"),
         "max_violation": ver.get("max_violation"),
+        "verified": bool(ver.get("verified")),
+        "reasons": list(ver.get("verified_reasons") or []),  # why it did not verify
         "cost": float(gait.cost),
         "iterations": int(gait.iterations),
         "solve_seconds": float(gait.solve_seconds),

@@ -292,7 +292,9 @@ class GaitSolver:
         margin = velocity_backoff(tolerance)
         v_bounds = robot.velocity_bounds(spec.velocity_limit)
         v_bounds = (v_bounds[0] + margin, v_bounds[1] - margin)
-        lbx, ubx = self._bounds(spec, v_bounds)
+        q_bounds = robot.position_bounds(spec.position_bounds)
+        q_bounds = (q_bounds[0] + margin, q_bounds[1] - margin)
+        lbx, ubx = self._bounds(spec, q_bounds, v_bounds)
         p = np.zeros(built.p.size)
         built.p.put(p, "step_length", spec.step_length)
         built.p.put(p, "friction", spec.friction)
@@ -302,7 +304,6 @@ class GaitSolver:
         built.p.put(p, "torque_limit", spec.torque_limit)
         built.p.put(p, "force_backoff", force_backoff(robot, tolerance))
         built.p.put(p, "smoothing", smoothing)
-        q_bounds = robot.position_bounds(spec.position_bounds)
         lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse)
         args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         warm = guess is not None and _same_mesh(guess, built, fractions)
@@ -344,11 +345,11 @@ class GaitSolver:
         """The step-time guess when none is given: :func:`pendulum_step_time`."""
         return pendulum_step_time(self.problem.robot)
 
-    def _bounds(self, spec: GaitSpec, v_bounds) -> tuple[np.ndarray, np.ndarray]:
-        built, robot = self.built, self.problem.robot
+    def _bounds(self, spec: GaitSpec, q_bounds, v_bounds) -> tuple[np.ndarray, np.ndarray]:
+        built = self.built
         x = built.x
         lbx, ubx = np.full(x.size, -np.inf), np.full(x.size, np.inf)
-        q_lo, q_hi = robot.position_bounds(spec.position_bounds)
+        q_lo, q_hi = q_bounds
         v_lo, v_hi = v_bounds
         P = built.n_points
         x.put(lbx, "T", spec.step_time[0])
@@ -465,7 +466,7 @@ def force_backoff(robot, tolerance: Tolerance) -> float:
 
 
 def velocity_backoff(tolerance: Tolerance) -> float:
-    """How far inside the joint-velocity bounds a solve holds its points: half the state
+    """How far inside the position and velocity bounds a solve holds its points: half the state
     tolerance (the simulated motion may differ from the optimized one by that much)."""
     return 0.5 * tolerance.state
 
