@@ -112,12 +112,14 @@ def solve_speed(repeats: int = 7) -> None:
         f"{statistics.median(times):.3f} s over {repeats} (solves, refinement and numeric-"
         f"Pinocchio verification; problems built)"
     )
-    start = time.perf_counter()
-    slow = solver.solve(0.5, "effort", step_time_guess=2.6, tolerance=1e-4)
-    print(
-        f"slow effort branch verified at 1e-4: {time.perf_counter() - start:.2f} s "
-        f"(verified {slow.verified}, T {slow.step_time:.3f} s, {slow.spec.intervals} intervals)"
-    )
+    for built in ("building the problems of the meshes it reaches", "problems built"):
+        start = time.perf_counter()
+        slow = solver.solve(0.5, "effort", step_time_guess=2.6, tolerance=1e-4)
+        print(
+            f"slow effort branch verified at 1e-4, {built}: {time.perf_counter() - start:.2f} s "
+            f"(verified {slow.verified}, T {slow.step_time:.3f} s, {slow.spec.intervals}x"
+            f"{slow.spec.degree}, {slow.summary()['total_iterations']} iterations)"
+        )
 
 
 def main() -> None:
