@@ -74,8 +74,8 @@ def grid(workers: int) -> None:
 
 
 def _first_error(entry) -> float:
-    meshes = (entry.gait().verification.get("refinement") or {}).get("meshes") or []
-    return meshes[0]["max_state_error"] if meshes else entry.summary["max_state_error"]
+    """The state error of the point's first solve (the sweep's pass, on the default mesh)."""
+    return entry.gait().verification["first_mesh_error"]
 
 
 def at_half_metre() -> None:

@@ -211,10 +211,12 @@ def verify_many(
     out = []
     for gait in gaits:
         solver.verify(gait, engine="casadi", tolerance=tolerance)
+        before = gait.verification.get("max_state_error")
         if refine and gait.success and not gait.verified:
             gait = _continue(solver, gait, neighbours, tolerance) or solver.refine(
                 gait, tolerance, engine="casadi"
             )
+        gait.verification["first_mesh_error"] = before  # the sweep's first solve, on its mesh
         out.append(gait)
     return out
 

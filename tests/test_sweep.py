@@ -146,6 +146,7 @@ def test_sweeps_refine_every_gait_to_the_tolerance_by_default(tmp_path):
     assert entry.summary["verified"] is True and entry.summary["tolerance"] == 1e-3
     assert entry.summary["max_state_error"] <= 1e-3
     assert entry.spec.intervals > 10  # the default mesh (10) misses 1e-3 for this gait
+    assert entry.gait().verification["first_mesh_error"] > 1e-3  # which the gait records
     again = sweep(grid, path, executor="serial", starts=[(0.64, False)])
     assert again.n_skipped == 1 and len(Library(path)) == 1
     coarse = sweep(grid, tmp_path / "coarse.sqlite", executor="serial", refine=False)
