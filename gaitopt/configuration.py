@@ -236,12 +236,26 @@ def check_mirror(robot, source: str) -> None:
         )
 
 
-def relabel(robot, q_end, step_length, step_width=0.0):
+def relabel(robot, q_end, step_length, step_width=0.0, heading=0.0):
     """The configuration a step ends in, seen as the next step's start: mirrored (legs swapped)
     and moved back by one step, so the new stance foot is at the origin again. Works on numbers
-    and on CasADi expressions alike.
+    and on CasADi expressions alike (``heading`` too may be a CasADi symbol).
 
-    Why (TL, W): the swing foot lands at (TL, −W); mirrored it is at (TL, W)."""
+    Why (TL, W): the swing foot lands at (TL, −W); mirrored it is at (TL, W). With a ``heading``
+    ψ (rad, about the vertical, positive to the left) the next step's frame is also turned by ψ
+    about the new stance foot: the end is seen from that frame (:func:`turn`), then mirrored.
+    So a left-stance step turning +ψ is followed by a right-stance step whose own (mirrored)
+    frame turns −ψ: constant turning is periodic over two steps (see :mod:`gaitopt.stride`)."""
+    if not _is_symbolic(heading) and float(heading) == 0.0:
+        return _relabel_straight(robot, q_end, step_length, step_width)
+    Sq = configuration_symmetry(robot)
+    seen = turn(robot, q_end, heading, (step_length, -step_width))
+    if isinstance(seen, np.ndarray):
+        return Sq @ seen
+    return ca.DM(Sq) @ seen
+
+
+def _relabel_straight(robot, q_end, step_length, step_width):
     Sq = configuration_symmetry(robot)
     shift = np.zeros(robot.nq)
     shift[robot.forward_index] = 1.0
@@ -251,3 +265,43 @@ def relabel(robot, q_end, step_length, step_width=0.0):
     if isinstance(q_end, np.ndarray):
         return Sq @ q_end - step_length * shift - step_width * lateral
     return ca.DM(Sq) @ q_end - step_length * ca.DM(shift) - step_width * ca.DM(lateral)
+
+
+def turn(robot, q, heading, pivot=(0.0, 0.0)):
+    """q seen from a frame turned by ``heading`` (rad) about the vertical through ``pivot`` (x, y):
+    the base pose M becomes Z⁻¹ M with Z = (Rz(heading), pivot); joints are unchanged, and so is
+    the base velocity (Pinocchio's is in the body frame). Numbers or CasADi expressions.
+
+    Why only the free-flyer: a yaw exists only for a 3D base; a planar model has none, and is
+    refused (:func:`check_turning`)."""
+    base = check_turning(robot, heading)
+    numeric = isinstance(q, np.ndarray) and not _is_symbolic(heading)
+    qs = ca.DM(q) if isinstance(q, np.ndarray) else q
+    c, s = ca.cos(heading), ca.sin(heading)
+    p = qs[base : base + 3]
+    dx, dy = p[0] - pivot[0], p[1] - pivot[1]
+    position = ca.vertcat(c * dx + s * dy, -s * dx + c * dy, p[2])
+    half = ca.vertcat(0, 0, -ca.sin(heading / 2.0), ca.cos(heading / 2.0))  # Rz(heading)⁻¹
+    vec, w = _quaternion_product(half, qs[base + 3 : base + 7])
+    parts = [qs[:base], position, vec, w, qs[base + 7 :]]
+    out = ca.vertcat(*[part for part in parts if part.numel()])
+    return np.array(ca.DM(out)).ravel() if numeric else out
+
+
+def check_turning(robot, heading) -> int:
+    """Where the free-flyer base sits in q; ValueError naming the problem if ``robot`` cannot
+    turn (a planar model has no yaw) or ``heading`` is not a finite number."""
+    if not _is_symbolic(heading) and not np.isfinite(float(heading)):
+        raise ValueError(f"turning must be a finite angle in radians, got {heading!r}")
+    model = robot.model
+    joint = model.joints[1] if model.njoints > 1 else None
+    if joint is None or not (joint.nq == 7 and joint.nv == 6):
+        raise ValueError(
+            f"robot {robot.name!r} has no free-flyer base, so no yaw to turn: its turning must be "
+            "0 (turning needs root_joint = 'free-flyer')"
+        )
+    return int(joint.idx_q)
+
+
+def _is_symbolic(value) -> bool:
+    return isinstance(value, ca.SX | ca.MX)

@@ -1,0 +1,400 @@
+"""Turning gaits: a stride of two steps whose heading changes by the same angle at every step.
+
+Why two steps: a gait is one left-stance step, made periodic by the mirror map (the right-stance
+step is its mirror image). Mirroring flips the sense of a turn, so a left-stance step that turns
++ψ is followed by a right-stance step that, seen in its own mirrored frame, turns −ψ: with one step
+the heading would zig-zag. Constant turning is periodic over a stride instead — step A (left
+stance) then step B (right stance, in its mirrored frame, so again a left-stance step of the same
+one-step problem), each turning the walking frame by ψ about its new stance foot.
+
+The stride NLP is the one-step NLP (:class:`gaitopt.problem.BuiltProblem`) evaluated on two
+decision vectors x_A, x_B with the same parameters, its periodicity rows (``periodic_q``,
+``periodic_v``) replaced by links to the *other* step's start:
+
+    q_B(0) = relabel(q_A(T), TL, W, +ψ),   v_B(0) = S v_A⁺,
+    q_A(0) = relabel(q_B(T), TL, W, −ψ),   v_A(0) = S v_B⁺
+
+(see :func:`gaitopt.configuration.relabel`; the base velocity is in the body frame, which a
+change of the walking frame leaves alone). ψ is an NLP parameter: one build serves every turn.
+
+Verification: each step is a :class:`~gaitopt.gait.Gait` verified on its own dynamics by
+:func:`gaitopt.verify.verify_gait`; its ``periodicity_error`` is then replaced by the link error of
+the stride (the simulated pre-impact state of the step through the impact map and the turning
+relabelling, against the other step's start), since a turning step is not periodic on its own.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+
+from gaitopt import inputs
+from gaitopt.configuration import check_turning, relabel
+from gaitopt.gait import Gait, GaitSpec
+from gaitopt.problem import GaitProblem
+from gaitopt.solver import WARM_START, GaitError, GaitSolver, as_tolerance, velocity_backoff
+from gaitopt.verify import DEFAULT_TOLERANCE, ContactModel, Tolerance, mark
+
+#: The one-step rows a stride replaces by its links.
+PERIODIC_BLOCKS = ("periodic_q", "periodic_v")
+
+
+@dataclass
+class Stride:
+    """Two consecutive steps of a turning gait: ``steps[0]`` (left stance, turning +ψ) and
+    ``steps[1]`` (right stance, in its mirrored frame, where it turns −ψ)."""
+
+    steps: tuple[Gait, Gait]
+    turning: float  # ψ, the heading change of each step (rad, positive to the left)
+    success: bool
+    status: str
+    iterations: int
+    solve_seconds: float
+    verification: dict[str, Any] = field(default_factory=dict)
+    #: The stride NLP's primal/dual vectors, to warm-start a neighbouring stride.
+    warm: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+    @property
+    def heading_change(self) -> float:
+        """The base's heading change over the stride, measured on the solution (rad): the yaw of
+        the base at the end of step B, carried into step A's frame, minus its yaw at A's start.
+        The next stride starts in that pose (the impact leaves the configuration unchanged)."""
+        a, b = self.steps
+        start = pin.XYZQUATToSE3(a.q[0][:7])
+        end = step_b_to_world(b.q[-1][:7], a.spec.step_length, a.spec.step_width, self.turning)
+        change = _yaw(end.rotation) - _yaw(start.rotation)
+        return float(math.remainder(change, 2.0 * math.pi))
+
+    @property
+    def verified(self) -> bool | None:
+        """Both steps verified (their dynamics, and the links between them)."""
+        flags = [g.verified for g in self.steps]
+        return None if None in flags else all(flags)
+
+    @property
+    def cost(self) -> float:
+        return float(sum(g.cost for g in self.steps))
+
+    @property
+    def stride_time(self) -> float:
+        return float(sum(g.step_time for g in self.steps))
+
+
+def step_b_to_world(base_xyzquat: np.ndarray, step_length, step_width, turning) -> pin.SE3:
+    """A base pose of step B (given in B's own mirrored frame) in step A's frame, by numeric
+    Pinocchio: un-mirror (y ↦ −y, R ↦ P R P), then move by B's frame, which sits at A's landing
+    point (TL, −W) turned by ψ."""
+    P = np.diag([1.0, -1.0, 1.0])
+    mirrored = pin.XYZQUATToSE3(np.asarray(base_xyzquat, dtype=float))
+    unmirrored = pin.SE3(P @ mirrored.rotation @ P, P @ mirrored.translation)
+    frame_b = pin.SE3(
+        pin.rpy.rpyToMatrix(0.0, 0.0, turning), np.array([step_length, -step_width, 0])
+    )
+    return frame_b * unmirrored
+
+
+def _yaw(R: np.ndarray) -> float:
+    """Heading of the body's x axis on the ground (the ZYX yaw)."""
+    return float(math.atan2(R[1, 0], R[0, 0]))
+
+
+class StrideSolver:
+    """Solves turning strides of one :class:`GaitProblem` (built once, ψ a parameter)."""
+
+    def __init__(self, problem: GaitProblem | GaitSolver, ipopt_options=None) -> None:
+        self.step_solver = problem if isinstance(problem, GaitSolver) else GaitSolver(problem)
+        if ipopt_options:
+            self.step_solver.options.update(ipopt_options)
+        self.problem = self.step_solver.problem
+        self.robot = self.problem.robot
+        self._nlp: dict[str, Any] | None = None
+        self._solvers: dict[bool, ca.Function] = {}
+
+    # --- the stride NLP ------------------------------------------------------------------------
+    @property
+    def nlp(self) -> dict[str, Any]:
+        """The stride NLP (x = [x_A; x_B], p = [p_step; ψ]) and the kept rows of each step."""
+        if self._nlp is None:
+            self._nlp = self._build()
+        return self._nlp
+
+    def _build(self) -> dict[str, Any]:
+        built, robot = self.step_solver.built, self.robot
+        check_turning(robot, 0.0)
+        n, m = built.x.size, built.p.size
+        step = ca.Function(
+            "step", [built.nlp["x"], built.nlp["p"]], [built.nlp["f"], built.nlp["g"]]
+        )
+        xa, xb = ca.SX.sym("x_A", n), ca.SX.sym("x_B", n)
+        p, psi = ca.SX.sym("p", m), ca.SX.sym("turning")
+        fa, ga = step(xa, p)
+        fb, gb = step(xb, p)
+        keep = np.ones(len(built.lbg), dtype=bool)
+        for name in PERIODIC_BLOCKS:
+            keep[built.constraint_block(name)] = False
+        rows = np.nonzero(keep)[0].tolist()
+        TL, W = p[built.p.slice("step_length")], p[built.p.slice("step_width")]
+        links = [
+            self._link(xa, xb, TL, W, psi),  # A's end → B's start
+            self._link(xb, xa, TL, W, -psi),  # B's end (its mirrored frame) → A's start
+        ]
+        g = ca.vertcat(ga[rows], gb[rows], *links)
+        nlp = {"x": ca.vertcat(xa, xb), "p": ca.vertcat(p, psi), "f": fa + fb, "g": g}
+        link = ca.Function("links", [nlp["x"], nlp["p"]], [ca.vertcat(*links)])
+        return {"nlp": nlp, "rows": np.array(rows), "links": link, "n_links": links[0].numel()}
+
+    def link_residuals(self, x, step_length, step_width, turning) -> np.ndarray:
+        """The links' residuals (zero on a stride) at a stride vector x = [x_A; x_B]."""
+        built = self.step_solver.built
+        p = np.zeros(built.p.size)
+        built.p.put(p, "step_length", step_length)
+        built.p.put(p, "step_width", step_width)
+        return np.array(self.nlp["links"](x, np.append(p, turning))).ravel()
+
+    def _link(self, x_from, x_to, TL, W, heading) -> ca.SX:
+        """Rows that are zero iff the start of ``x_to`` is the relabelled end of ``x_from``."""
+        built, robot = self.step_solver.built, self.robot
+        q_end, v_plus = _end(built, x_from)
+        q0, v0 = _start(built, x_to)
+        q_next = relabel(robot, q_end, TL, W, heading)
+        return ca.vertcat(built.config.mismatch(q_next, q0), v0 - ca.DM(robot.symmetry) @ v_plus)
+
+    def _solver(self, warm: bool) -> ca.Function:
+        if warm not in self._solvers:
+            opts = {**self.step_solver.options, **(WARM_START if warm else {})}
+            self._solvers[warm] = ca.nlpsol("stride", "ipopt", self.nlp["nlp"], opts)
+        return self._solvers[warm]
+
+    # --- one solve -----------------------------------------------------------------------------
+    def solve(
+        self,
+        step_length: float,
+        turning: float,
+        cost: str | dict[str, float] = "effort",
+        *,
+        step_width: float = 0.0,
+        guess: Stride | Gait | None = None,
+        verify: bool = True,
+        tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+        **bounds,
+    ) -> Stride:
+        """A stride turning ``turning`` rad at each step (positive: to the left), verified.
+
+        ``guess``: a stride of this solver (warm start with its multipliers), a one-step gait of
+        the same problem (used for both steps), or None (the straight one-step gait is solved
+        first and used for both: at ψ = 0 it is a solution of the stride NLP)."""
+        psi = inputs.number(turning, "turning")
+        try:
+            check_turning(self.robot, psi if psi else 1.0)
+        except ValueError as exc:
+            raise GaitError(str(exc)) from None
+        spec = self.step_solver.spec(step_length, cost, step_width=step_width, **bounds)
+        tolerance = as_tolerance(tolerance)
+        args, warm = self._arguments(spec, psi, guess, tolerance)
+        solver = self._solver(warm)
+        start = time.perf_counter()
+        sol = solver(**args)
+        seconds = time.perf_counter() - start
+        stride = self._stride(spec, psi, sol, args["p"], solver.stats(), seconds)
+        if verify:
+            self.verify(stride, tolerance)
+        return stride
+
+    def _arguments(self, spec: GaitSpec, psi: float, guess, tolerance: Tolerance):
+        """IPOPT's arguments for one stride solve, and whether it is a warm start."""
+        step, built = self.step_solver, self.step_solver.built
+        p_step, lbx, ubx, lbg, ubg = _step_numbers(step, spec, tolerance)
+        rows = self.nlp["rows"]
+        links = np.zeros(2 * self.nlp["n_links"])
+        args: dict[str, Any] = {
+            "p": np.append(p_step, psi),
+            "lbx": np.concatenate([lbx, lbx]),
+            "ubx": np.concatenate([ubx, ubx]),
+            "lbg": np.concatenate([lbg[rows], lbg[rows], links]),
+            "ubg": np.concatenate([ubg[rows], ubg[rows], links]),
+        }
+        if isinstance(guess, Stride) and guess.warm is not None:
+            if guess.warm["x"].size == args["lbx"].size:
+                w = guess.warm
+                args.update(x0=w["x"], lam_x0=w["lam_x"], lam_g0=w["lam_g"])
+                return args, True
+            guess = guess.steps[0]
+        if guess is None:  # the straight step: at ψ = 0, (it, it) solves the stride
+            guess = step.solve_spec(spec, verify=False)
+        if guess.warm is None or guess.warm["x"].size != built.x.size:
+            guess = step.solve_spec(spec, guess=guess, verify=False)
+        args.update(self._from_step(guess))
+        args["x0"] = np.clip(args["x0"], args["lbx"], args["ubx"])
+        return args, True
+
+    def _from_step(self, gait: Gait) -> dict[str, np.ndarray]:
+        """A warm start of the stride from a one-step gait of this problem used as both steps.
+
+        Why its multipliers fit: with x_A = x_B, each link is the step's periodicity row on the
+        same variables, so the step's KKT point with the periodicity multipliers on both links is
+        a KKT point of the stride at ψ = 0; a turn is then a continuation step from it."""
+        built, w = self.step_solver.built, gait.warm
+        rows = self.nlp["rows"]
+        periodic = np.concatenate([w["lam_g"][built.constraint_block(b)] for b in PERIODIC_BLOCKS])
+        return {
+            "x0": np.concatenate([w["x"], w["x"]]),
+            "lam_x0": np.concatenate([w["lam_x"], w["lam_x"]]),
+            "lam_g0": np.concatenate([w["lam_g"][rows], w["lam_g"][rows], periodic, periodic]),
+        }
+
+    def _stride(self, spec, psi, sol, p, stats, seconds) -> Stride:
+        n, built = self.step_solver.built.x.size, self.step_solver.built
+        x = np.array(sol["x"]).ravel()
+        lam_x, lam_g = np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()
+        rows, kept = self.nlp["rows"], len(self.nlp["rows"])
+        steps = []
+        for i, heading in enumerate((psi, -psi)):
+            full = np.zeros(len(built.lbg))
+            full[rows] = lam_g[
+                i * kept : (i + 1) * kept
+            ]  # the links' multipliers stay with the stride
+            part = {"x": x[i * n : (i + 1) * n], "lam_x": lam_x[i * n : (i + 1) * n], "lam_g": full}
+            gait = self.step_solver._gait(spec, part, p[:-1], stats, seconds, None, 0.0)
+            gait.solver_stats["stride"] = {"step": "AB"[i], "turning": heading}
+            steps.append(gait)
+        return Stride(
+            steps=(steps[0], steps[1]),
+            turning=psi,
+            success=bool(stats.get("success", False)),
+            status=str(stats.get("return_status", "unknown")),
+            iterations=int(stats.get("iter_count", -1)),
+            solve_seconds=seconds,
+            warm={"x": x, "lam_x": lam_x, "lam_g": lam_g},
+        )
+
+    # --- verification --------------------------------------------------------------------------
+    def verify(self, stride: Stride, tolerance: Tolerance | float = DEFAULT_TOLERANCE) -> Stride:
+        """Verify each step on its own dynamics, then the links between them (see module doc)."""
+        tolerance = as_tolerance(tolerance)
+        robot, contact = self.robot, ContactModel(self.robot)
+        a, b = stride.steps
+        links = {}
+        for step, other, heading, name in (
+            (a, b, stride.turning, "AB"),
+            (b, a, -stride.turning, "BA"),
+        ):
+            self.step_solver.verify(step, tolerance=tolerance)
+            error = link_error(robot, contact, step, other, heading)
+            step.verification["periodicity_error"] = error
+            step.verification["periodic_with"] = "the other step of its stride"
+            mark(step.verification, step.spec, robot, tolerance, step.success)
+            links[name] = error
+        stride.verification = {
+            "link_errors": links,
+            "heading_change": stride.heading_change,
+            "verified": stride.verified,
+        }
+        return stride
+
+
+def _step_numbers(step: GaitSolver, spec: GaitSpec, tolerance: Tolerance):
+    """The one-step NLP's parameters, variable bounds and constraint bounds for ``spec``, as
+    :meth:`GaitSolver.solve_spec` sets them (uniform mesh)."""
+    from gaitopt.solver import force_backoff
+
+    built, robot = step.built, step.problem.robot
+    margin = velocity_backoff(tolerance)
+    v_bounds = robot.velocity_bounds(spec.velocity_limit)
+    v_bounds = (v_bounds[0] + margin, v_bounds[1] - margin)
+    lbx, ubx = step._bounds(spec, v_bounds)
+    p = np.zeros(built.p.size)
+    built.p.put(p, "step_length", spec.step_length)
+    built.p.put(p, "friction", spec.friction)
+    built.p.put(p, "step_width", spec.step_width)
+    built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in step.problem.cost_names])
+    built.p.put(p, "mesh", built.transcription.check_mesh(None))
+    built.p.put(p, "torque_limit", spec.torque_limit)
+    built.p.put(p, "force_backoff", force_backoff(robot, tolerance))
+    built.p.put(p, "smoothing", 0.0)
+    lbg, ubg = built.constraint_bounds(robot.position_bounds(spec.position_bounds), v_bounds)
+    return p, lbx, ubx, lbg, ubg
+
+
+def _end(built, x) -> tuple[ca.SX, ca.SX]:
+    """Symbolic q(T) and v⁺ of a step's decision vector."""
+    nq, P = built.problem.robot.nq, built.n_points
+    q = x[built.x.slice("q")]
+    return q[(P - 1) * nq : P * nq], x[built.x.slice("v_plus")]
+
+
+def _start(built, x) -> tuple[ca.SX, ca.SX]:
+    """Symbolic q(0) and v(0) of a step's decision vector."""
+    nq, nv = built.problem.robot.nq, built.problem.robot.nv
+    return x[built.x.slice("q")][:nq], x[built.x.slice("v")][:nv]
+
+
+def link_error(robot, contact: ContactModel, step: Gait, other: Gait, heading: float) -> float:
+    """Max |·| of the next step's start minus ``step``'s simulated end (its last interval run by
+    numeric Pinocchio from its first point), through the impact map and the turning relabelling."""
+    q_minus, v_minus = simulated_end(robot, contact, step)
+    v_plus, _ = contact.impact(q_minus, v_minus, robot.description.feet[1])
+    q_next = relabel(robot, q_minus, step.spec.step_length, step.spec.step_width, heading)
+    dq = pin.difference(robot.model, other.q[0], q_next)
+    return float(max(np.abs(dq).max(), np.abs(robot.symmetry @ v_plus - other.v[0]).max()))
+
+
+def simulated_end(robot, contact: ContactModel, gait: Gait) -> tuple[np.ndarray, np.ndarray]:
+    """The pre-impact state of ``gait`` by forward simulation of its last interval (DOP853,
+    numeric Pinocchio on the manifold, the optimized control polynomial), as verification does."""
+    from gaitopt.transcription import make_transcription
+
+    spec, model, nv = gait.spec, robot.model, robot.nv
+    tr = make_transcription(spec.scheme, spec.intervals, spec.degree or 4)
+    s = tr.interval_slice(tr.intervals - 1)
+    nodes = tr.nodes_of(tr.intervals - 1, control=True)
+    t_nodes, u_nodes = gait.times[nodes], gait.u[nodes]
+    coeffs = np.polyfit(t_nodes - t_nodes[0], u_nodes, len(nodes) - 1)
+    q_s, stance = gait.q[s.start], robot.description.feet[0]
+
+    def rhs(t, x):
+        q, v = pin.integrate(model, q_s, x[:nv]), x[nv:]
+        u = sum(c * (t - t_nodes[0]) ** (len(coeffs) - 1 - i) for i, c in enumerate(coeffs))
+        a, _ = contact.forward(q, v, u, stance)
+        return np.concatenate([pin.dDifference(model, q_s, q, pin.ARG1) @ v, a])
+
+    t0, t1 = gait.times[s.start], gait.times[s.stop - 1]
+    x0 = np.concatenate([np.zeros(nv), gait.v[s.start]])
+    sim = solve_ivp(rhs, (t0, t1), x0, method="DOP853", rtol=1e-10, atol=1e-10)
+    if not sim.success:
+        raise RuntimeError(f"simulation of the step's last interval failed: {sim.message}")
+    x = sim.y[:, -1]
+    return pin.integrate(model, q_s, x[:nv]), x[nv:]
+
+
+def solve_stride(
+    robot="bolt",
+    step_length: float = 0.15,
+    turning: float = 0.1,
+    cost: str | dict[str, float] = "effort",
+    *,
+    step_width: float = 0.0,
+    scheme: str = "lgr",
+    intervals: int | None = None,
+    degree: int = 4,
+    verify: bool = True,
+    tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+    **bounds,
+) -> Stride:
+    """Build and solve one turning stride in a call (for many, keep a :class:`StrideSolver`)."""
+    problem = GaitProblem(robot, scheme, intervals, degree)
+    return StrideSolver(problem).solve(
+        step_length,
+        turning,
+        cost,
+        step_width=step_width,
+        verify=verify,
+        tolerance=tolerance,
+        **bounds,
+    )
