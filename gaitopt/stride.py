@@ -116,6 +116,8 @@ class StrideSolver:
         self.robot = self.problem.robot
         self._nlp: dict[str, Any] | None = None
         self._solvers: dict[bool, ca.Function] = {}
+        #: Stride solvers of the same problem on other meshes (shared by the whole family).
+        self._family: dict[tuple[int, int], StrideSolver] = {}
 
     # --- the stride NLP ------------------------------------------------------------------------
     @property
@@ -173,6 +175,20 @@ class StrideSolver:
         return self._solvers[warm]
 
     # --- one solve -----------------------------------------------------------------------------
+    def on_mesh(self, intervals: int, degree: int | None = None) -> StrideSolver:
+        """This stride problem on ``intervals`` intervals (built on first use, then kept)."""
+        step = self.step_solver.on_mesh(intervals, degree)
+        if step is self.step_solver:
+            return self
+        key = (
+            step.problem.transcription.intervals,
+            getattr(step.problem.transcription, "degree", 0),
+        )
+        if key not in self._family:
+            self._family[key] = StrideSolver(step)
+            self._family[key]._family = self._family
+        return self._family[key]
+
     def solve(
         self,
         step_length: float,
@@ -182,35 +198,57 @@ class StrideSolver:
         step_width: float = 0.0,
         guess: Stride | Gait | None = None,
         verify: bool = True,
+        refine: bool = True,
         tolerance: Tolerance | float = DEFAULT_TOLERANCE,
         **bounds,
     ) -> Stride:
         """A stride turning ``turning`` rad at each step (positive: to the left), verified.
 
-        ``guess``: a stride of this solver (warm start with its multipliers), a one-step gait of
-        the same problem (used for both steps), or None (the straight one-step gait is solved
-        first and used for both: at ψ = 0 it is a solution of the stride NLP)."""
+        ``guess``: a stride (warm start with its multipliers, on its mesh), a one-step gait of the
+        same scheme (used for both steps, on its mesh), or None: then the straight one-step gait
+        is solved first — with ``refine``, refined until it meets ``tolerance`` — and the stride
+        is solved on its mesh, warm from it (at ψ = 0 it solves the stride NLP). The stride itself
+        is not refined further: its verification says whether it meets ``tolerance``."""
         psi = inputs.number(turning, "turning")
         try:
             check_turning(self.robot, psi if psi else 1.0)
         except ValueError as exc:
             raise GaitError(str(exc)) from None
-        spec = self.step_solver.spec(step_length, cost, step_width=step_width, **bounds)
         tolerance = as_tolerance(tolerance)
-        args, warm = self._arguments(spec, psi, guess, tolerance)
+        self.step_solver.spec(step_length, cost, step_width=step_width, **bounds)  # validate first
+        if guess is None:
+            guess = self.step_solver.solve(
+                step_length,
+                cost,
+                step_width=step_width,
+                verify=refine,
+                refine=refine,
+                tolerance=tolerance,
+                **bounds,
+            )
+        solver, mesh = self, None
+        reference = guess.steps[0] if isinstance(guess, Stride) else guess
+        if reference.spec.scheme == self.problem.scheme:
+            solver = self.on_mesh(reference.spec.intervals, reference.spec.degree or None)
+            mesh = reference.mesh
+        spec = solver.step_solver.spec(step_length, cost, step_width=step_width, **bounds)
+        return solver._solve(spec, psi, guess, mesh, verify, tolerance)
+
+    def _solve(self, spec, psi, guess, mesh, verify, tolerance) -> Stride:
+        args, warm = self._arguments(spec, psi, guess, tolerance, mesh)
         solver = self._solver(warm)
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start
-        stride = self._stride(spec, psi, sol, args["p"], solver.stats(), seconds)
+        stride = self._stride(spec, psi, sol, args["p"], solver.stats(), seconds, mesh)
         if verify:
             self.verify(stride, tolerance)
         return stride
 
-    def _arguments(self, spec: GaitSpec, psi: float, guess, tolerance: Tolerance):
+    def _arguments(self, spec: GaitSpec, psi: float, guess, tolerance: Tolerance, mesh):
         """IPOPT's arguments for one stride solve, and whether it is a warm start."""
         step, built = self.step_solver, self.step_solver.built
-        p_step, lbx, ubx, lbg, ubg = _step_numbers(step, spec, tolerance)
+        p_step, lbx, ubx, lbg, ubg = _step_numbers(step, spec, tolerance, mesh)
         rows = self.nlp["rows"]
         links = np.zeros(2 * self.nlp["n_links"])
         args: dict[str, Any] = {
@@ -226,10 +264,8 @@ class StrideSolver:
                 args.update(x0=w["x"], lam_x0=w["lam_x"], lam_g0=w["lam_g"])
                 return args, True
             guess = guess.steps[0]
-        if guess is None:  # the straight step: at ψ = 0, (it, it) solves the stride
-            guess = step.solve_spec(spec, verify=False)
         if guess.warm is None or guess.warm["x"].size != built.x.size:
-            guess = step.solve_spec(spec, guess=guess, verify=False)
+            guess = step.solve_spec(spec, guess=guess, mesh=mesh, verify=False)
         args.update(self._from_step(guess))
         args["x0"] = np.clip(args["x0"], args["lbx"], args["ubx"])
         return args, True
@@ -249,7 +285,7 @@ class StrideSolver:
             "lam_g0": np.concatenate([w["lam_g"][rows], w["lam_g"][rows], periodic, periodic]),
         }
 
-    def _stride(self, spec, psi, sol, p, stats, seconds) -> Stride:
+    def _stride(self, spec, psi, sol, p, stats, seconds, mesh) -> Stride:
         n, built = self.step_solver.built.x.size, self.step_solver.built
         x = np.array(sol["x"]).ravel()
         lam_x, lam_g = np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()
@@ -261,7 +297,7 @@ class StrideSolver:
                 i * kept : (i + 1) * kept
             ]  # the links' multipliers stay with the stride
             part = {"x": x[i * n : (i + 1) * n], "lam_x": lam_x[i * n : (i + 1) * n], "lam_g": full}
-            gait = self.step_solver._gait(spec, part, p[:-1], stats, seconds, None, 0.0)
+            gait = self.step_solver._gait(spec, part, p[:-1], stats, seconds, mesh, 0.0)
             gait.solver_stats["stride"] = {"step": "AB"[i], "turning": heading}
             steps.append(gait)
         return Stride(
@@ -299,9 +335,9 @@ class StrideSolver:
         return stride
 
 
-def _step_numbers(step: GaitSolver, spec: GaitSpec, tolerance: Tolerance):
-    """The one-step NLP's parameters, variable bounds and constraint bounds for ``spec``, as
-    :meth:`GaitSolver.solve_spec` sets them (uniform mesh)."""
+def _step_numbers(step: GaitSolver, spec: GaitSpec, tolerance: Tolerance, mesh=None):
+    """The one-step NLP's parameters, variable bounds and constraint bounds for ``spec`` on
+    ``mesh`` (interval fractions; uniform if None), as :meth:`GaitSolver.solve_spec` sets them."""
     from gaitopt.solver import force_backoff
 
     built, robot = step.built, step.problem.robot
@@ -314,7 +350,7 @@ def _step_numbers(step: GaitSolver, spec: GaitSpec, tolerance: Tolerance):
     built.p.put(p, "friction", spec.friction)
     built.p.put(p, "step_width", spec.step_width)
     built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in step.problem.cost_names])
-    built.p.put(p, "mesh", built.transcription.check_mesh(None))
+    built.p.put(p, "mesh", built.transcription.check_mesh(mesh))
     built.p.put(p, "torque_limit", spec.torque_limit)
     built.p.put(p, "force_backoff", force_backoff(robot, tolerance))
     built.p.put(p, "smoothing", 0.0)
