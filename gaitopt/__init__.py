@@ -8,7 +8,8 @@ The pieces, in the order data flows through them:
 - :mod:`gaitopt.transcription` — collocation schemes (trapezoidal, Hermite–Simpson, LGR);
 - :mod:`gaitopt.problem` — the periodic hybrid gait problem (phase, impact, periodicity), with
   :mod:`gaitopt.kinematics` (feet and hip), :mod:`gaitopt.costs` and :mod:`gaitopt.guess`;
-- :mod:`gaitopt.solver` — IPOPT on that problem, warm starts;
+- :mod:`gaitopt.solver` — IPOPT on that problem, warm starts; :mod:`gaitopt.stride` — turning
+  gaits, periodic over two steps;
 - :mod:`gaitopt.gait` — the result and its file format; :mod:`gaitopt.verify` checks it;
 - :mod:`gaitopt.library` and :mod:`gaitopt.sweep` — many gaits, stored; :mod:`gaitopt.metrics`
   describes them, :mod:`gaitopt.styles` names their styles; ``viz`` (a sibling package) shows them.
@@ -29,12 +30,15 @@ __all__ = [
     "Library",
     "Robot",
     "RobotError",
+    "Stride",
+    "StrideSolver",
     "SymbolicDynamics",
     "load_model",
     "load_robot",
     "refine",
     "shipped_robots",
     "solve",
+    "solve_stride",
     "sweep",
     "symbolic_dynamics",
     "verify_gait",
@@ -52,6 +56,9 @@ _LAZY = {
     "solve": "gaitopt.solver",
     "refine": "gaitopt.solver",
     "verify_gait": "gaitopt.verify",
+    "Stride": "gaitopt.stride",
+    "StrideSolver": "gaitopt.stride",
+    "solve_stride": "gaitopt.stride",
     "Library": "gaitopt.library",
     "Grid": "gaitopt.sweep",
     "sweep": "gaitopt.sweep",

@@ -155,6 +155,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
         step_width=args.step_width,
         **bounds,
     )
+    if args.turning:  # a turning gait is a two-step stride: see gaitopt.stride
+        from gaitopt.stride import solve_command
+
+        return solve_command(solver, spec, args, tolerance, out)
     gait = solver.solve_spec(spec, step_time_guess=args.step_time_guess, tolerance=tolerance)
     if gait.success and not args.no_refine:
         gait = solver.refine(gait, tolerance)  # finer meshes keep the problem's style terms
@@ -222,6 +226,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=arg(inputs.number, "--step-width"),
         default=0.0,
         help="3D robots: W (m)",
+    )
+    solve.add_argument(
+        "--turning",
+        type=arg(inputs.number, "--turning"),
+        default=0.0,
+        help="3D robots: heading change per step (rad, + left); solves a two-step stride",
     )
     solve.add_argument(
         "--cost", default="effort", help="swing-angle, swing-velocity, constant or effort"

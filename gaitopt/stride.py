@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -85,6 +85,16 @@ class Stride:
     @property
     def stride_time(self) -> float:
         return float(sum(g.step_time for g in self.steps))
+
+
+def _turning(robot, turning) -> float:
+    """The turning angle as a float, refused (GaitError) where the robot cannot turn."""
+    psi = inputs.number(turning, "turning")
+    try:
+        check_turning(robot, psi if psi else 1.0)
+    except ValueError as exc:
+        raise GaitError(str(exc)) from None
+    return psi
 
 
 def step_b_to_world(base_xyzquat: np.ndarray, step_length, step_width, turning) -> pin.SE3:
@@ -209,29 +219,35 @@ class StrideSolver:
         is solved first — with ``refine``, refined until it meets ``tolerance`` — and the stride
         is solved on its mesh, warm from it (at ψ = 0 it solves the stride NLP). The stride itself
         is not refined further: its verification says whether it meets ``tolerance``."""
-        psi = inputs.number(turning, "turning")
-        try:
-            check_turning(self.robot, psi if psi else 1.0)
-        except ValueError as exc:
-            raise GaitError(str(exc)) from None
+        psi = _turning(self.robot, turning)
+        spec = self.step_solver.spec(step_length, cost, step_width=step_width, **bounds)
+        return self.solve_spec(
+            spec, psi, guess=guess, verify=verify, refine=refine, tolerance=tolerance
+        )
+
+    def solve_spec(
+        self,
+        spec: GaitSpec,
+        turning: float,
+        *,
+        guess: Stride | Gait | None = None,
+        verify: bool = True,
+        refine: bool = True,
+        tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+    ) -> Stride:
+        """:meth:`solve` for a validated one-step ``spec`` (see :meth:`GaitSolver.spec`)."""
+        psi = _turning(self.robot, turning)
         tolerance = as_tolerance(tolerance)
-        self.step_solver.spec(step_length, cost, step_width=step_width, **bounds)  # validate first
         if guess is None:
-            guess = self.step_solver.solve(
-                step_length,
-                cost,
-                step_width=step_width,
-                verify=refine,
-                refine=refine,
-                tolerance=tolerance,
-                **bounds,
-            )
+            guess = self.step_solver.solve_spec(spec, verify=refine, tolerance=tolerance)
+            if refine and guess.success:
+                guess = self.step_solver.refine(guess, tolerance)
         solver, mesh = self, None
         reference = guess.steps[0] if isinstance(guess, Stride) else guess
         if reference.spec.scheme == self.problem.scheme:
             solver = self.on_mesh(reference.spec.intervals, reference.spec.degree or None)
             mesh = reference.mesh
-        spec = solver.step_solver.spec(step_length, cost, step_width=step_width, **bounds)
+            spec = replace(spec, intervals=reference.spec.intervals, degree=reference.spec.degree)
         return solver._solve(spec, psi, guess, mesh, verify, tolerance)
 
     def _solve(self, spec, psi, guess, mesh, verify, tolerance) -> Stride:
@@ -407,6 +423,46 @@ def simulated_end(robot, contact: ContactModel, gait: Gait) -> tuple[np.ndarray,
         raise RuntimeError(f"simulation of the step's last interval failed: {sim.message}")
     x = sim.y[:, -1]
     return pin.integrate(model, q_s, x[:nv]), x[nv:]
+
+
+def solve_command(solver: GaitSolver, spec: GaitSpec, args, tolerance: Tolerance, out) -> int:
+    """``gaitopt solve --turning PSI``: solve and verify a stride, save its steps as
+    ``OUT.A.npz`` and ``OUT.B.npz`` (each an ordinary gait file), print them; exit status 0 if
+    verified (or solved, with ``--no-refine``), else 1."""
+    import json
+
+    from gaitopt.cli import EXIT_FAILED, print_summary
+    from gaitopt.gait import jsonable
+
+    if args.html or args.png:
+        raise GaitError("--turning draws no views yet: leave out --html and --png")
+    _turning(solver.problem.robot, args.turning)  # refused before any solve
+    stride = StrideSolver(solver).solve_spec(
+        spec, args.turning, refine=not args.no_refine, tolerance=tolerance
+    )
+    saved = []
+    if out:
+        stem = str(out)[: -len(".npz")] if str(out).endswith(".npz") else str(out)
+        saved = [g.save(f"{stem}.{name}.npz") for name, g in zip("AB", stride.steps, strict=True)]
+    if args.json:
+        summary = {**stride.verification, "turning": stride.turning, "success": stride.success}
+        summary["steps"] = [g.summary() for g in stride.steps]
+        print(json.dumps(jsonable(summary, nonfinite=str)))
+    else:
+        links = stride.verification.get("link_errors", {})
+        print(
+            f"stride turning {stride.turning:g} rad per step: heading change "
+            f"{stride.heading_change:.6g} rad, {stride.iterations} iterations, "
+            f"{stride.solve_seconds:.3g} s, verified {stride.verified}; link errors "
+            + ", ".join(f"{k[0]}->{k[1]} {v:.3g}" for k, v in links.items())
+        )
+        for name, gait in zip("AB", stride.steps, strict=True):
+            print(f"step {name}: ", end="")
+            print_summary(gait)
+        for path in saved:
+            print(f"  saved             {path}")
+    ok = stride.success and (args.no_refine or bool(stride.verified))
+    return 0 if ok else EXIT_FAILED
 
 
 def solve_stride(

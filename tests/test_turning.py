@@ -191,3 +191,25 @@ def test_planar_robots_cannot_turn():
         relabel(compass, np.zeros(compass.nq), 0.5, 0.0, 0.1)
     with pytest.raises(GaitError, match="no free-flyer base, so no yaw to turn"):
         StrideSolver(GaitProblem(compass)).solve(0.5, 0.1)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--turning", "0.1"], "'compass' has no free-flyer base"),
+        (["--turning", "nan"], "argument --turning: must be a finite number"),
+        (["--robot", "bolt", "--turning", "0.1", "--html", "x.html"], "--turning draws no views"),
+    ],
+)
+def test_cli_refuses_bad_turning_in_one_line(argv, message, capsys, tmp_path, monkeypatch):
+    from gaitopt.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    try:
+        status = main(["solve", *argv])
+    except SystemExit as exc:  # the parser's own refusal
+        status = exc.code
+    assert status == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())  # nothing written
