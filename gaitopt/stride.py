@@ -38,6 +38,7 @@ from scipy.integrate import solve_ivp
 from gaitopt import inputs
 from gaitopt.configuration import check_turning, relabel
 from gaitopt.gait import Gait, GaitSpec
+from gaitopt.mesh import LADDER, Budget, Mesh, propose
 from gaitopt.problem import GaitProblem
 from gaitopt.solver import WARM_START, GaitError, GaitSolver, as_tolerance, velocity_backoff
 from gaitopt.verify import DEFAULT_TOLERANCE, ContactModel, Tolerance, mark
@@ -217,8 +218,8 @@ class StrideSolver:
         ``guess``: a stride (warm start with its multipliers, on its mesh), a one-step gait of the
         same scheme (used for both steps, on its mesh), or None: then the straight one-step gait
         is solved first — with ``refine``, refined until it meets ``tolerance`` — and the stride
-        is solved on its mesh, warm from it (at ψ = 0 it solves the stride NLP). The stride itself
-        is not refined further: its verification says whether it meets ``tolerance``."""
+        is solved on its mesh, warm from it (at ψ = 0 it solves the stride NLP). With ``refine``
+        and ``verify``, a stride that misses ``tolerance`` is then refined (:meth:`refine`)."""
         psi = _turning(self.robot, turning)
         spec = self.step_solver.spec(step_length, cost, step_width=step_width, **bounds)
         return self.solve_spec(
@@ -248,7 +249,10 @@ class StrideSolver:
             solver = self.on_mesh(reference.spec.intervals, reference.spec.degree or None)
             mesh = reference.mesh
             spec = replace(spec, intervals=reference.spec.intervals, degree=reference.spec.degree)
-        return solver._solve(spec, psi, guess, mesh, verify, tolerance)
+        stride = solver._solve(spec, psi, guess, mesh, verify, tolerance)
+        if verify and refine and stride.success and not stride.verified:
+            stride = solver.refine(stride, tolerance)
+        return stride
 
     def _solve(self, spec, psi, guess, mesh, verify, tolerance) -> Stride:
         args, warm = self._arguments(spec, psi, guess, tolerance, mesh)
@@ -278,8 +282,10 @@ class StrideSolver:
             if guess.warm["x"].size == args["lbx"].size:
                 w = guess.warm
                 args.update(x0=w["x"], lam_x0=w["lam_x"], lam_g0=w["lam_g"])
-                return args, True
-            guess = guess.steps[0]
+            else:
+                args.update(self._from_other_mesh(guess, mesh))
+            args["x0"] = np.clip(args["x0"], args["lbx"], args["ubx"])
+            return args, True
         if guess.warm is None or guess.warm["x"].size != built.x.size:
             guess = step.solve_spec(spec, guess=guess, mesh=mesh, verify=False)
         args.update(self._from_step(guess))
@@ -300,6 +306,59 @@ class StrideSolver:
             "lam_x0": np.concatenate([w["lam_x"], w["lam_x"]]),
             "lam_g0": np.concatenate([w["lam_g"][rows], w["lam_g"][rows], periodic, periodic]),
         }
+
+    def _from_other_mesh(self, stride: Stride, mesh) -> dict[str, np.ndarray]:
+        """A warm start from a stride on another mesh: each step resampled onto this one, its
+        multipliers transferred (:func:`gaitopt.guess.transfer_multipliers`); the links are the
+        same rows on every mesh, so theirs are copied."""
+        from gaitopt.guess import resample_gait, transfer_multipliers
+
+        built, rows = self.step_solver.built, self.nlp["rows"]
+        fractions = built.transcription.check_mesh(mesh)
+        x0, lam_x0, lam_g0 = [], [], []
+        for step in stride.steps:
+            old = self.on_mesh(step.spec.intervals, step.spec.degree or None).step_solver.built
+            lam_x, lam_g = transfer_multipliers(old, step, built, fractions)
+            x0.append(resample_gait(built, step, None, fractions))
+            lam_x0.append(lam_x)
+            lam_g0.append(lam_g[rows])
+        lam_g0.append(stride.warm["lam_g"][-2 * self.nlp["n_links"] :])
+        return {
+            "x0": np.concatenate(x0),
+            "lam_x0": np.concatenate(lam_x0),
+            "lam_g0": np.concatenate(lam_g0),
+        }
+
+    def refine(
+        self,
+        stride: Stride,
+        tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+        budget: Budget | None = None,
+    ) -> Stride:
+        """``stride`` (verified) re-solved on finer meshes until it meets ``tolerance`` or
+        ``budget`` ends. Both steps share one mesh: the union of the breaks that
+        :func:`gaitopt.mesh.propose` asks for each step (it refines where an interval's error
+        or violation is too large). Returns the last stride that solved."""
+        tolerance, budget = as_tolerance(tolerance), budget or Budget()
+        rounds, seconds, stopped = 0, 0.0, ""
+        while not stride.verified:
+            if rounds >= budget.rounds or seconds >= budget.seconds:
+                stopped = "refinement budget used up"
+                break
+            mesh = shared_mesh(stride, self.robot, tolerance, budget)
+            if mesh is None:
+                stopped = f"no finer mesh within {budget.max_intervals} intervals is proposed"
+                break
+            solver = self.on_mesh(mesh.intervals, mesh.degree)
+            spec = replace(stride.steps[0].spec, intervals=mesh.intervals, degree=mesh.degree)
+            finer = solver._solve(spec, stride.turning, stride, mesh.fractions, True, tolerance)
+            rounds, seconds = rounds + 1, seconds + finer.solve_seconds
+            if not finer.success:
+                stopped = f"the stride on {mesh.intervals} intervals did not solve ({finer.status})"
+                break
+            stride = finer
+        stride.verification["refinement"] = {"rounds": rounds, "stopped": stopped}
+        return stride
 
     def _stride(self, spec, psi, sol, p, stats, seconds, mesh) -> Stride:
         n, built = self.step_solver.built.x.size, self.step_solver.built
@@ -349,6 +408,34 @@ class StrideSolver:
             "verified": stride.verified,
         }
         return stride
+
+
+def shared_mesh(stride: Stride, robot, tolerance: Tolerance, budget: Budget) -> Mesh | None:
+    """One mesh for both steps of ``stride``: the union of the breaks :func:`propose` asks for
+    each step (the current mesh for a step that needs none), the highest degree asked, padded
+    to a :data:`~gaitopt.mesh.LADDER` size by halving the largest intervals; None if neither step
+    asks for a finer mesh or it would exceed ``budget.max_intervals``."""
+    current = stride.steps[0].mesh
+    proposals = [propose(step, robot, tolerance, budget) for step in stride.steps]
+    if all(p is None for p in proposals):
+        return None
+    breaks = np.unique(
+        np.round(
+            np.concatenate(
+                [[0.0], *[np.cumsum(current if p is None else p.fractions) for p in proposals]]
+            ),
+            12,
+        )
+    )
+    breaks[-1] = 1.0
+    degree = max(p.degree for p in proposals if p is not None)
+    size = next((n for n in LADDER if n >= len(breaks) - 1), None)
+    if size is None or size > budget.max_intervals:
+        return None
+    while len(breaks) - 1 < size:  # halve the largest interval
+        k = int(np.argmax(np.diff(breaks)))
+        breaks = np.insert(breaks, k + 1, 0.5 * (breaks[k] + breaks[k + 1]))
+    return Mesh(np.diff(breaks), degree)
 
 
 def _step_numbers(step: GaitSolver, spec: GaitSpec, tolerance: Tolerance, mesh=None):

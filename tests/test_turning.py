@@ -113,7 +113,7 @@ def test_symbolic_heading_matches_numbers(bolt, configs):
 def strides(bolt):
     solver = StrideSolver(GaitProblem(bolt, "lgr", 8, 4))
     straight = solver.step_solver.solve(STEP, "effort", step_width=WIDTH, refine=False)
-    turning = solver.solve(STEP, PSI, "effort", step_width=WIDTH, guess=straight)
+    turning = solver.solve(STEP, PSI, "effort", step_width=WIDTH, guess=straight, refine=False)
     return straight, turning, solver
 
 
@@ -213,3 +213,20 @@ def test_cli_refuses_bad_turning_in_one_line(argv, message, capsys, tmp_path, mo
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_both_steps_refine_on_one_mesh_with_every_break_either_asks_for(strides, bolt):
+    from gaitopt.mesh import LADDER, Budget, propose
+    from gaitopt.stride import shared_mesh
+    from gaitopt.verify import DEFAULT_TOLERANCE
+
+    _, stride, _ = strides
+    mesh = shared_mesh(stride, bolt, DEFAULT_TOLERANCE, Budget())
+    assert mesh.intervals in LADDER and mesh.fractions.sum() == pytest.approx(1.0)
+    breaks = np.cumsum(mesh.fractions)
+    for step in stride.steps:
+        asked = propose(step, bolt, DEFAULT_TOLERANCE, Budget())
+        assert asked is not None  # the coarse mesh misses the tolerance (see the errors above)
+        assert mesh.degree >= asked.degree
+        for b in np.cumsum(asked.fractions):
+            assert np.min(np.abs(breaks - b)) < 1e-9
