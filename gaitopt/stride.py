@@ -121,8 +121,7 @@ class StrideSolver:
 
     def __init__(self, problem: GaitProblem | GaitSolver, ipopt_options=None) -> None:
         self.step_solver = problem if isinstance(problem, GaitSolver) else GaitSolver(problem)
-        if ipopt_options:
-            self.step_solver.options.update(ipopt_options)
+        self.options = {**self.step_solver.options, **(ipopt_options or {})}
         self.problem = self.step_solver.problem
         self.robot = self.problem.robot
         self._nlp: dict[str, Any] | None = None
@@ -181,7 +180,7 @@ class StrideSolver:
 
     def _solver(self, warm: bool) -> ca.Function:
         if warm not in self._solvers:
-            opts = {**self.step_solver.options, **(WARM_START if warm else {})}
+            opts = {**self.options, **(WARM_START if warm else {})}
             self._solvers[warm] = ca.nlpsol("stride", "ipopt", self.nlp["nlp"], opts)
         return self._solvers[warm]
 
@@ -196,7 +195,7 @@ class StrideSolver:
             getattr(step.problem.transcription, "degree", 0),
         )
         if key not in self._family:
-            self._family[key] = StrideSolver(step)
+            self._family[key] = StrideSolver(step, self.options)
             self._family[key]._family = self._family
         return self._family[key]
 
