@@ -7,9 +7,12 @@ iterations and time per iteration, NLP size, and the verified errors (forward si
 Pinocchio on the manifold). The core-actuated prototype (0.3 m, 0.2 m wide) and the compass are
 printed beside it. Targets (issue 10): Bolt from the default guess <= 5 s, warm <= 0.5 s, on this
 2-core machine. ``--dynamics`` prints the graph sizes of ABA and its derivatives (Bolt, Talos) and
-ABA's sensitivity to a quaternion off unit norm.
+ABA's sensitivity to a quaternion off unit norm. ``--strides`` prints Bolt's turning strides
+(0.15 m, 0.2 m wide, ψ per step): each verified, warm from the previous one. ``--warm-mu MU`` sets
+IPOPT's initial barrier parameter of warm starts (the solver's default is 1e-5).
 
 Run: python bench/bench_3d.py [--robots bolt core_biped compass] [--repeats N] [--dynamics] [--gaits]
+     [--strides [PSI ...]] [--warm-mu MU]
 """
 
 import argparse
@@ -124,6 +127,29 @@ def bolt_gaits(points=((0.10, 0.2), (0.15, 0.2), (0.20, 0.2), (0.15, 0.15), (0.1
         )
 
 
+def bolt_strides(turns=(0.1, 0.2, 0.3)) -> None:
+    """Bolt's turning strides, each verified (refined if need be), warm from the previous one."""
+    from gaitopt.stride import StrideSolver
+
+    strides = StrideSolver(GaitProblem("bolt", "lgr"))
+    previous = None
+    for psi in turns:
+        start = time.perf_counter()
+        s = strides.solve(0.15, psi, "effort", step_width=0.2, guess=previous)
+        wall = time.perf_counter() - start
+        if s.success:
+            previous = s
+        errors = [g.verification.get("max_state_error", float("nan")) for g in s.steps]
+        links = s.verification.get("link_errors", {})
+        print(
+            f"bolt stride psi {psi:.2f}: success {s.success}, verified {s.verified}, heading change "
+            f"{s.heading_change:.4f} rad, {s.steps[0].spec.intervals} intervals, {s.iterations} it "
+            f"({1e3 * s.solve_seconds / max(s.iterations, 1):.0f} ms each), IPOPT {s.solve_seconds:.2f}"
+            f" s, wall {wall:.1f} s, state errors {errors[0]:.1e}/{errors[1]:.1e}, link errors "
+            + "/".join(f"{v:.1e}" for v in links.values())
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=list(CASES), choices=list(CASES))
@@ -132,7 +158,16 @@ def main() -> None:
         "--dynamics", action="store_true", help="only the ABA graph sizes (bolt, talos)"
     )
     parser.add_argument("--gaits", action="store_true", help="only Bolt at several TL and W")
+    parser.add_argument("--strides", type=float, nargs="*", help="only Bolt's turning strides")
+    parser.add_argument("--warm-mu", type=float, help="IPOPT mu_init of warm starts")
     args = parser.parse_args()
+    if args.warm_mu:
+        from gaitopt import solver
+
+        solver.WARM_START["ipopt.mu_init"] = args.warm_mu
+    if args.strides is not None:
+        bolt_strides(tuple(args.strides) or (0.1, 0.2, 0.3))
+        return
     if args.gaits:
         bolt_gaits()
         return
