@@ -334,11 +334,15 @@ class StrideSolver:
         tolerance: Tolerance | float = DEFAULT_TOLERANCE,
         budget: Budget | None = None,
     ) -> Stride:
-        """``stride`` (verified) re-solved on finer meshes until it meets ``tolerance`` or
+        """``stride`` re-solved on finer meshes until it meets ``tolerance`` or
         ``budget`` ends. Both steps share one mesh: the union of the breaks that
         :func:`gaitopt.mesh.propose` asks for each step (it refines where an interval's error
         or violation is too large). Returns the last stride that solved."""
         tolerance, budget = as_tolerance(tolerance), budget or Budget()
+        if stride.verified is None or any(
+            g.verification.get("tolerance") != tolerance.to_dict() for g in stride.steps
+        ):
+            stride = self.verify(stride, tolerance)  # refinement reads each interval's errors
         rounds, seconds, stopped = 0, 0.0, ""
         while not stride.verified:
             if rounds >= budget.rounds or seconds >= budget.seconds:
