@@ -286,25 +286,8 @@ class GaitSolver:
         other gait is resampled onto the mesh as a primal guess, and, given the built problem it
         was solved on (``guess_problem``, same scheme), its multipliers are transferred too."""
         built = self.built
-        tr = built.transcription
-        fractions = tr.check_mesh(mesh)
-        robot = self.problem.robot
-        margin = velocity_backoff(tolerance)
-        v_bounds = robot.velocity_bounds(spec.velocity_limit)
-        v_bounds = (v_bounds[0] + margin, v_bounds[1] - margin)
-        q_bounds = robot.position_bounds(spec.position_bounds)
-        q_bounds = (q_bounds[0] + margin, q_bounds[1] - margin)
-        lbx, ubx = self._bounds(spec, q_bounds, v_bounds)
-        p = np.zeros(built.p.size)
-        built.p.put(p, "step_length", spec.step_length)
-        built.p.put(p, "friction", spec.friction)
-        built.p.put(p, "step_width", spec.step_width)
-        built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
-        built.p.put(p, "mesh", fractions)
-        built.p.put(p, "torque_limit", spec.torque_limit)
-        built.p.put(p, "force_backoff", force_backoff(robot, tolerance))
-        built.p.put(p, "smoothing", smoothing)
-        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse)
+        fractions = built.transcription.check_mesh(mesh)
+        p, lbx, ubx, lbg, ubg = self.numbers(spec, tolerance, fractions, smoothing, coarse)
         args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         warm = guess is not None and _same_mesh(guess, built, fractions)
         if warm:
@@ -329,6 +312,39 @@ class GaitSolver:
         if verify:
             self.verify(gait, engine, tolerance)
         return gait
+
+    def numbers(
+        self,
+        spec: GaitSpec,
+        tolerance: Tolerance = DEFAULT_TOLERANCE,
+        mesh: np.ndarray | None = None,
+        smoothing: float = 0.0,
+        coarse: bool = False,
+    ) -> tuple[np.ndarray, ...]:
+        """What one solve of ``spec`` gives IPOPT besides its guess: parameters ``p``, variable
+        bounds and constraint bounds (``p, lbx, ubx, lbg, ubg``) on ``mesh`` (uniform if None).
+
+        Points are held inside their bounds and cones by back-offs derived from ``tolerance``
+        (see :func:`velocity_backoff`, :func:`force_backoff`)."""
+        built, robot = self.built, self.problem.robot
+        fractions = built.transcription.check_mesh(mesh)
+        margin = velocity_backoff(tolerance)
+        v_bounds = robot.velocity_bounds(spec.velocity_limit)
+        v_bounds = (v_bounds[0] + margin, v_bounds[1] - margin)
+        q_bounds = robot.position_bounds(spec.position_bounds)
+        q_bounds = (q_bounds[0] + margin, q_bounds[1] - margin)
+        lbx, ubx = self._bounds(spec, q_bounds, v_bounds)
+        p = np.zeros(built.p.size)
+        built.p.put(p, "step_length", spec.step_length)
+        built.p.put(p, "friction", spec.friction)
+        built.p.put(p, "step_width", spec.step_width)
+        built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
+        built.p.put(p, "mesh", fractions)
+        built.p.put(p, "torque_limit", spec.torque_limit)
+        built.p.put(p, "force_backoff", force_backoff(robot, tolerance))
+        built.p.put(p, "smoothing", smoothing)
+        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse)
+        return p, lbx, ubx, lbg, ubg
 
     def verify(self, gait: Gait, engine: str = "pinocchio", tolerance=DEFAULT_TOLERANCE) -> Gait:
         """Verify ``gait`` (see :func:`gaitopt.verify.verify_gait`) and mark it against
