@@ -110,9 +110,18 @@ def _check_step_width(robot, step_length: float, step_width: float, reach: float
 class GaitSolver:
     """Solves a :class:`GaitProblem` again and again with different numbers."""
 
-    def __init__(self, problem: GaitProblem, ipopt_options: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        problem: GaitProblem,
+        ipopt_options: dict[str, Any] | None = None,
+        warm_options: dict[str, Any] | None = None,
+    ) -> None:
+        """``ipopt_options`` override :data:`IPOPT_DEFAULTS` for every solve; ``warm_options``
+        override :data:`WARM_START` for warm starts (e.g. ``{"ipopt.mu_init": 3e-6}``, which
+        Bolt's warm starts prefer to the compass grid's 1e-5)."""
         self.problem = problem
         self.options = {**IPOPT_DEFAULTS, **(ipopt_options or {})}
+        self.warm_options = {**WARM_START, **(warm_options or {})}
         self._solvers: dict[bool, ca.Function] = {}
         #: Solvers of the same problem on other mesh sizes (shared by the whole family).
         self._family: dict[tuple[int, int], GaitSolver] = {}
@@ -124,7 +133,7 @@ class GaitSolver:
 
     def _solver(self, warm: bool) -> ca.Function:
         if warm not in self._solvers:
-            opts = {**self.options, **(WARM_START if warm else {})}
+            opts = {**self.options, **(self.warm_options if warm else {})}
             self._solvers[warm] = ca.nlpsol("gait", "ipopt", self.built.nlp, opts)
         return self._solvers[warm]
 
@@ -259,7 +268,7 @@ class GaitSolver:
         key = (int(intervals), int(degree))
         if key not in self._family:
             problem = self.problem.with_mesh(intervals, degree or None)
-            self._family[key] = GaitSolver(problem, self.options)
+            self._family[key] = GaitSolver(problem, self.options, self.warm_options)
             self._family[key]._family = self._family
         return self._family[key]
 

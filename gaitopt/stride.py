@@ -40,7 +40,7 @@ from gaitopt.configuration import check_turning, relabel
 from gaitopt.gait import Gait, GaitSpec
 from gaitopt.mesh import LADDER, Budget, Mesh, propose
 from gaitopt.problem import GaitProblem
-from gaitopt.solver import WARM_START, GaitError, GaitSolver, as_tolerance
+from gaitopt.solver import GaitError, GaitSolver, as_tolerance
 from gaitopt.verify import DEFAULT_TOLERANCE, ContactModel, Tolerance, mark
 
 #: The one-step rows a stride replaces by its links.
@@ -180,7 +180,7 @@ class StrideSolver:
 
     def _solver(self, warm: bool) -> ca.Function:
         if warm not in self._solvers:
-            opts = {**self.options, **(WARM_START if warm else {})}
+            opts = {**self.options, **(self.step_solver.warm_options if warm else {})}
             self._solvers[warm] = ca.nlpsol("stride", "ipopt", self.nlp["nlp"], opts)
         return self._solvers[warm]
 

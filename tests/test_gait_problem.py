@@ -297,3 +297,12 @@ def test_slow_effort_branch_matches_the_independent_implementation(compass):
     assert fine.verification["max_state_error"] <= 1e-3
     assert fine.cost == pytest.approx(0.87, abs=0.03)
     assert fine.step_time == pytest.approx(2.64, abs=0.1)
+
+
+def test_warm_start_options_can_be_chosen_and_reach_refined_meshes(effort_gait):
+    solver = GaitSolver(GaitProblem("compass"), warm_options={"ipopt.mu_init": 3e-6})
+    assert solver.warm_options["ipopt.mu_init"] == 3e-6
+    assert solver.warm_options["ipopt.warm_start_init_point"] == "yes"  # the rest kept
+    assert solver.on_mesh(16).warm_options == solver.warm_options
+    warm = solver.solve(0.51, "effort", guess=effort_gait, verify=False)
+    assert warm.success
