@@ -12,10 +12,10 @@ violation between the points ``r_k`` (as a fraction of its margin). With ``need_
 
 - **h (split)**: an interval with ``need_k > 1`` is cut into ``ceil(need_k^(1/(d+1)))`` parts
   (2 to 6), since the error inside an LGR interval of degree d falls as h^(d+1);
-- **switches**: where the torque saturates (or a position or velocity is at its bound) at some of
-  an interval's nodes and not at others, the cuts go at the estimated switching time and close
-  around it, so the continuous control ramps from one bound to the other in a short interval
-  (bang-bang gaits then verify within their torque limits, state-bound arcs within their bounds);
+- **switches**: where the torque saturates at some of an interval's nodes and not at others, the
+  cuts go at the estimated switching time and close around it, so the continuous control ramps
+  from one bound to the other in a short interval (bang-bang gaits then verify within their
+  torque limits);
 - **p (degree)**: when most intervals need refinement and none switches, the solution is smooth
   and the error evenly spread: the degree is raised instead (up to :data:`MAX_DEGREE`);
 - **coarsen**: adjacent intervals whose errors are far below the tolerance (``need < 2^-(d+2)``)
@@ -98,11 +98,11 @@ def propose(
     need = interval_needs(gait, robot, tolerance)
     if np.all(need <= 1.0):
         return None
-    active = constrained_points(gait, robot, tolerance)
+    saturated = np.any(np.abs(gait.u) >= SATURATED * spec.torque_limit, axis=1)
     switching = [
-        _switch_split(gait, tr, k, active) if need[k] > 1.0 else None for k in range(len(need))
+        _switch_split(gait, tr, k, saturated) if need[k] > 1.0 else None for k in range(len(need))
     ]
-    if _raise_degree(spec.scheme, need, degree, bool(active.any())):
+    if _raise_degree(spec.scheme, need, degree, bool(saturated.any())):
         return Mesh(fractions, degree + 2)  # p: smooth, evenly spread error
     breaks = _split(fractions, need, degree, switching)
     if coarsen:
@@ -125,29 +125,16 @@ def _raise_degree(scheme: str, need: np.ndarray, degree: int, saturates: bool) -
     return bool(np.mean(need > 1.0) > 0.8 and np.max(need) <= (degree + 1) ** 2)
 
 
-def constrained_points(gait, robot, tolerance: Tolerance) -> np.ndarray:
-    """Whether, at each point, a torque saturates or a position or velocity is at its bound.
+def _switch_split(gait, tr, k: int, saturated: np.ndarray) -> float | None:
+    """Normalized time between interval k's last saturated node (``saturated``: per point) and
+    the first that is not (or the reverse): an estimate of a switching time inside it; None if
+    the torque does not both saturate and not saturate there.
 
-    Why both: the motion switches where such an arc begins or ends (the torque jumps, or the
-    acceleration does as a state leaves its bound), and a polynomial through a switch overshoots
-    between the points however small the interval; a cut at the switch removes it."""
-    spec = gait.spec
-    active = np.any(np.abs(gait.u) >= SATURATED * spec.torque_limit, axis=1)
-    near = 2.0 * tolerance.state  # the points are held half a tolerance inside their bounds
-    for values, (lo, hi) in (
-        (gait.q, robot.position_bounds(spec.position_bounds)),
-        (gait.v, robot.velocity_bounds(spec.velocity_limit)),
-    ):
-        active |= np.any((values <= lo + near) | (values >= hi - near), axis=1)
-    return active
-
-
-def _switch_split(gait, tr, k: int, active: np.ndarray) -> float | None:
-    """Normalized time between interval k's last constrained node (torque saturated, or a state
-    at its bound: :func:`constrained_points`) and the first that is not (or the reverse): an
-    estimate of a switching time inside it; None if there is no such change there."""
+    Measured and left out: cutting likewise where a position or velocity arc at its bound begins
+    or ends made the study's swing-angle line slower (meshes of 80–128 intervals instead of 64)
+    and continuation fall onto other branches."""
     nodes = tr.nodes_of(k, control=True)
-    saturated = active[nodes]
+    saturated = saturated[nodes]
     if saturated.all() or not saturated.any():
         return None
     change = int(np.flatnonzero(saturated[1:] != saturated[:-1])[0])
@@ -161,14 +148,11 @@ def _split(fractions, need, degree, switching) -> np.ndarray:
     breaks = [0.0]
     for k, f in enumerate(fractions):
         a, b = starts[k], starts[k + 1]
-        n = int(np.clip(math.ceil(need[k] ** (1.0 / (degree + 1))), 2, 6)) if need[k] > 1 else 1
         if need[k] > 1.0 and switching[k] is not None:
             s, w = switching[k], 0.1 * f  # a short interval around the switch
-            left, right = max(a + w, s - w), min(b - w, s + w)
-            m = max(1, n // 2)  # far from resolved: the pieces beside it are split as well
-            breaks += list(a + (left - a) * np.arange(1, m + 1) / m)
-            breaks += list(right + (b - right) * np.arange(0, m + 1) / m)
+            breaks += [max(a + w, s - w), min(b - w, s + w), b]
         elif need[k] > 1.0:
+            n = int(np.clip(math.ceil(need[k] ** (1.0 / (degree + 1))), 2, 6))
             breaks += list(a + f * np.arange(1, n + 1) / n)
         else:
             breaks.append(b)
@@ -325,16 +309,10 @@ class _Run:
 
         Why: errors are not local (moving one boundary changes the whole solution), so a split
         here and a merge there can bring back a mesh that failed, and the run would cycle."""
-        mesh = propose(self.gait, self.robot, self.tolerance, self.budget, self.coarsening())
+        mesh = propose(self.gait, self.robot, self.tolerance, self.budget)
         if mesh is not None and any(_same(mesh, tried) for tried in self.tried):
             mesh = propose(self.gait, self.robot, self.tolerance, self.budget, coarsen=False)
         return mesh
-
-    def coarsening(self) -> bool:
-        """Whether the next mesh may merge intervals: not once a round failed to halve the
-        worst need (a merge may have undone what the split did)."""
-        needs = [m["need"] for m in self.log.meshes if m.get("need") is not None]
-        return all(b < 0.5 * a for a, b in zip(needs, needs[1:], strict=False))
 
     def _solve(self, mesh: Mesh, smoothing: float):
         spec = replace(self.gait.spec, intervals=mesh.intervals, degree=mesh.degree)

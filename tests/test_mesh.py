@@ -126,22 +126,6 @@ def test_a_switching_interval_is_cut_at_the_switch(compass):
     assert mesh.degree == 4  # a saturating gait is not smooth: no degree raise
 
 
-def test_an_interval_where_a_velocity_arc_begins_is_cut_where_it_begins(compass):
-    # the torque never saturates; a joint speed sits at its bound until t/T = 0.33, then leaves
-    gait = _gait_with_errors(
-        [1e-4, 1e-4, 1e-4, 2e-2, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4],
-        u=lambda t: np.full((t.size, 1), 10.0),
-    )
-    v_high = compass.velocity_bounds(None)[1][-1]
-    gait.v = np.zeros_like(gait.v)
-    gait.v[:, -1] = np.where(gait.times / gait.times[-1] < 0.33, v_high - 5e-4, 0.5 * v_high)
-    mesh = propose(gait, compass, Tolerance())
-    breaks = np.concatenate([[0.0], np.cumsum(mesh.fractions)])
-    k = int(np.searchsorted(breaks, 0.33)) - 1
-    assert breaks[k] < 0.33 < breaks[k + 1] and breaks[k + 1] - breaks[k] <= 0.025
-    assert mesh.degree == 4  # a gait on a bound arc is not smooth there: no degree raise
-
-
 def test_nothing_to_do_and_out_of_budget_are_none(compass):
     assert propose(_gait_with_errors([1e-5] * 10), compass, Tolerance()) is None
     huge = _gait_with_errors([1.0] * 10, u=lambda t: np.full((t.size, 1), 50.0))

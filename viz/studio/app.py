@@ -316,10 +316,11 @@ class Studio:
                 with _IPOPT_LOCK:
                     job.started = time.time()
                     job.state = "running"
-                    gait = slot.solver.solve_spec(spec, guess=guess)
+                    # the plain problem first, then refinement, as GaitSolver.solve does
+                    gait = slot.solver.solve_spec(spec, guess=guess, coarse=True)
                     start = "cold" if guess is None else "warm"
                     if guess is not None and not gait.success:
-                        gait = slot.solver.solve_spec(spec)
+                        gait = slot.solver.solve_spec(spec, coarse=True)
                         start = "warm, then cold"
                 if gait.success:
                     slot.last = gait  # the next solve warm-starts from this mesh's gait
