@@ -16,6 +16,7 @@ import argparse
 import os
 import tempfile
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -26,7 +27,8 @@ def one_pass(grid: Grid, workers: int) -> float:
     pool = make_executor("local", workers)
     try:
         # the sweep's own unit of work: segments of ~20 step lengths, each a continuation path
-        lines = [part for line in grid.lines() for part in _segments(line, 20)]
+        # (the plain problem of the coarse path, as sweep(..., refine=False) solves it)
+        lines = [replace(p, plain=True) for line in grid.lines() for p in _segments(line, 20)]
         # warm every worker's problem cache so the figure is the pass, not the build
         warmup = [pool.submit(run_pass, lines[i % len(lines)], 0.64, False) for i in range(workers)]
         list(pool.as_completed(warmup))

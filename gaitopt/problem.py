@@ -139,6 +139,7 @@ class GaitProblem:
         regularization: float = 0.0,
         control_samples: int = 8,
         path_midpoints: bool = False,
+        continuous_control: bool = True,
     ) -> None:
         inputs.structure(scheme, intervals, degree)  # before any work, one message per input
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
@@ -161,6 +162,9 @@ class GaitProblem:
         #: refinement resolves the violations verification finds between the points by splitting
         #: the intervals that have them (smaller meshes overall, measured on the study grid).
         self.path_midpoints = bool(path_midpoints)
+        #: Whether LGR controls are continuous across intervals (see ``_control_jumps``); off,
+        #: with ``control_samples=0``, is the plain collocation problem of coarse sweeps.
+        self.continuous_control = bool(continuous_control)
         self.costs: dict[str, Callable[[Point], ca.SX]] = dict(BUILTIN_COSTS)
         self.user_constraints: list[UserConstraint] = []
         self._built = None
@@ -184,6 +188,7 @@ class GaitProblem:
             regularization=self.regularization,
             control_samples=self.control_samples,
             path_midpoints=self.path_midpoints,
+            continuous_control=self.continuous_control,
         )
         other.costs = dict(self.costs)
         other.user_constraints = list(self.user_constraints)
@@ -335,7 +340,7 @@ class BuiltProblem:
         small intervals around them instead (see :mod:`gaitopt.mesh`)."""
         tr = self.transcription
         weights = tr.start_control_weights()
-        if weights is None or tr.intervals < 2:
+        if weights is None or tr.intervals < 2 or not self.problem.continuous_control:
             return
         for k in range(1, tr.intervals):
             start = U[:, tr.nodes_of(k, control=True)] @ ca.DM(weights)

@@ -129,11 +129,15 @@ class Line:
     structure: tuple[str, int | None, int, bool]
     solve: dict[str, Any]
     step_lengths: tuple[float, ...]
+    #: The plain collocation problem (no control rows between nodes or intervals): coarse sweeps
+    #: (``refine=False``), whose gaits are not refined, solve it for speed.
+    plain: bool = False
 
     @property
     def group(self) -> tuple:
         """Lines of a group share one built problem."""
-        return (self.robot, tuple(sorted(self.robot_parameters.items())), self.structure)
+        robot = (self.robot, tuple(sorted(self.robot_parameters.items())))
+        return (*robot, self.structure, self.plain)
 
 
 # --- worker side: one solver per group and process ---------------------------------------------
@@ -152,7 +156,10 @@ def _solver(line: Line):
     if key not in _SOLVERS:
         scheme, intervals, degree, impact_validity = line.structure
         robot = load_robot(line.robot, **line.robot_parameters)
-        problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
+        plain = {"control_samples": 0, "continuous_control": False} if line.plain else {}
+        problem = GaitProblem(
+            robot, scheme, intervals, degree, impact_validity=impact_validity, **plain
+        )
         _SOLVERS[key] = GaitSolver(add_terms(problem) if styled else problem)
     return _SOLVERS[key]
 
@@ -442,7 +449,7 @@ def sweep(
     executor = inputs.choice(executor, "executor", ("local", "serial", "dask"))
     if workers is not None:
         workers = inputs.integer(workers, "workers", inputs.WORKERS)
-    lines = list(grid.lines())
+    lines = [replace(line, plain=not refine) for line in grid.lines()]
     for line in lines:  # every request is checked before a file is touched or a solve is run
         for step_length in line.step_lengths:
             _spec_of(line, step_length)

@@ -220,3 +220,13 @@ def test_a_coarse_solve_frees_only_the_control_rows_between_nodes_and_intervals(
     assert np.all(np.isinf(lbc[freed]) & np.isinf(ubc[freed]))
     assert np.array_equal(lbc[~freed], lbg[~freed]) and np.array_equal(ubc[~freed], ubg[~freed])
     assert np.all(np.isfinite(lbg[freed]) | np.isfinite(ubg[freed]))  # bounded unless coarse
+
+
+def test_the_plain_problem_of_coarse_sweeps_has_no_control_rows(compass):
+    plain = GaitProblem(compass, "lgr", control_samples=0, continuous_control=False).built
+    full = GaitProblem(compass, "lgr").built
+    blocks = {b.split("[")[0] for b, _, _ in plain.g.names}
+    assert not blocks & {"control_bound", "control_jump"}
+    assert {"control_bound", "control_jump"} <= {b.split("[")[0] for b, _, _ in full.g.names}
+    refined = GaitProblem(compass, "lgr", continuous_control=False).with_mesh(16)
+    assert refined.continuous_control is False  # a refined mesh keeps the problem's options
