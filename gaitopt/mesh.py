@@ -220,7 +220,11 @@ def refine_to(
     gait still verifies, so the gait returned is as close to the study's problem as verification
     allows (``relax=False`` keeps the gait's smoothing, e.g. one continued from a neighbour whose
     smoothing was relaxed already). The gait returned is the last verified one, else the last that solved; its
-    ``verification["refinement"]`` says what was done (meshes, smoothing, why it stopped)."""
+    ``verification["refinement"]`` says what was done (meshes, smoothing, why it stopped).
+
+    Rounds are verified with :data:`ROUND_ENGINE`; a gait it verifies is verified again with
+    ``engine`` (refinement goes on with that engine if it does not), so the verdict is always
+    ``engine``'s."""
     run = _Run(
         gait, robot, solver_for, tolerance, budget, engine if gait.verified else ROUND_ENGINE
     )

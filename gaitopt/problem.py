@@ -160,7 +160,8 @@ class GaitProblem:
         #: Off by default: the rows double IPOPT's time per iteration (measured: 48 intervals,
         #: 25 vs 11 ms) and tighten the optimum where a bound is active over an arc, while
         #: refinement resolves the violations verification finds between the points by splitting
-        #: the intervals that have them (smaller meshes overall, measured on the study grid).
+        #: the intervals that have them (measured on the study's swing-velocity line, TL 0.40 to
+        #: 0.59: verified meshes of 16 to 32 intervals instead of 24 to 48).
         self.path_midpoints = bool(path_midpoints)
         #: Whether LGR controls are continuous across intervals (see ``_control_jumps``); off,
         #: with ``control_samples=0``, is the plain collocation problem of coarse sweeps.
@@ -381,8 +382,8 @@ class BuiltProblem:
 
         ``coarse``: the plain collocation problem, the control bounded at its nodes only and free
         to jump between intervals (those rows unbounded). Why: on a coarse mesh these rows only
-        slow continuation down (measured: +55 % IPOPT iterations on the study grid's minimum-time
-        line) for a gait that verification rejects anyway; the refined solves restore them."""
+        slow continuation down (measured on one pass of the study grid: +61 % IPOPT iterations
+        on the minimum-time line, +22 % on the swing-angle line) for a gait that verification rejects anyway; the refined solves restore them."""
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
         names = {block for block, _, _ in self.g.names}
         if coarse:
