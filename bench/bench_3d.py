@@ -25,11 +25,11 @@ from gaitopt.solver import GaitSolver
 CASES = {"bolt": (0.15, 0.2), "core_biped": (0.3, 0.2), "compass": (0.5, 0.0)}
 
 
-def measure(robot: str, repeats: int) -> dict:
+def measure(robot: str, repeats: int, warm_options: dict | None = None) -> dict:
     step, width = CASES[robot]
     t0 = time.perf_counter()
     problem = GaitProblem(robot, "lgr")
-    solver = GaitSolver(problem)
+    solver = GaitSolver(problem, warm_options=warm_options)
     first = solver.solve(step, "effort", step_width=width)  # builds the NLP and the solver
     build = time.perf_counter() - t0 - first.solve_seconds
     neighbour = solver.solve(step - 0.01, "effort", step_width=width, verify=False)
@@ -161,7 +161,8 @@ def main() -> None:
     parser.add_argument("--strides", type=float, nargs="*", help="only Bolt's turning strides")
     parser.add_argument("--warm-mu", type=float, help="IPOPT mu_init of warm starts")
     args = parser.parse_args()
-    if args.warm_mu:
+    warm_options = {"ipopt.mu_init": args.warm_mu} if args.warm_mu else None
+    if args.warm_mu:  # the strides and gaits below read the module's warm-start options
         from gaitopt import solver
 
         solver.WARM_START["ipopt.mu_init"] = args.warm_mu
@@ -175,7 +176,7 @@ def main() -> None:
         for name in ("bolt", "talos"):
             print(dynamics_figures(name))
         return
-    rows = [measure(robot, args.repeats) for robot in args.robots]
+    rows = [measure(robot, args.repeats, warm_options) for robot in args.robots]
     for key in rows[0]:
         cells = [f"{r[key]:.3g}" if isinstance(r[key], float) else str(r[key]) for r in rows]
         print(f"{key:>18}  " + "  ".join(f"{c:>12}" for c in cells))

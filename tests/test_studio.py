@@ -401,7 +401,7 @@ def make_driver(offline: bool = False):
     options.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     driver._studio_profile = profile
-    driver.set_page_load_timeout(30)
+    driver.set_page_load_timeout(60)  # software WebGL on a busy 2-core machine: 30 s was hit
     if offline:
         driver.execute_cdp_cmd("Network.enable", {})
         driver.execute_cdp_cmd(
