@@ -107,11 +107,14 @@ def dynamics_figures(name: str) -> dict:
     }
 
 
-def bolt_gaits(points=((0.10, 0.2), (0.15, 0.2), (0.20, 0.2), (0.15, 0.15), (0.15, 0.25))):
+def bolt_gaits(
+    points=((0.10, 0.2), (0.15, 0.2), (0.20, 0.2), (0.15, 0.15), (0.15, 0.25)),
+    warm_options: dict | None = None,
+):
     """Bolt at several step lengths and widths (each warm from the previous), verified."""
     from gaitopt.metrics import lateral_sway
 
-    solver = GaitSolver(GaitProblem("bolt", "lgr"))
+    solver = GaitSolver(GaitProblem("bolt", "lgr"), warm_options=warm_options)
     previous = None
     for step, width in points:
         g = solver.solve(step, "effort", step_width=width, guess=previous)
@@ -127,11 +130,11 @@ def bolt_gaits(points=((0.10, 0.2), (0.15, 0.2), (0.20, 0.2), (0.15, 0.15), (0.1
         )
 
 
-def bolt_strides(turns=(0.1, 0.2, 0.3)) -> None:
+def bolt_strides(turns=(0.1, 0.2, 0.3), warm_options: dict | None = None) -> None:
     """Bolt's turning strides, each verified (refined if need be), warm from the previous one."""
     from gaitopt.stride import StrideSolver
 
-    strides = StrideSolver(GaitProblem("bolt", "lgr"))
+    strides = StrideSolver(GaitSolver(GaitProblem("bolt", "lgr"), warm_options=warm_options))
     previous = None
     for psi in turns:
         start = time.perf_counter()
@@ -162,15 +165,11 @@ def main() -> None:
     parser.add_argument("--warm-mu", type=float, help="IPOPT mu_init of warm starts")
     args = parser.parse_args()
     warm_options = {"ipopt.mu_init": args.warm_mu} if args.warm_mu else None
-    if args.warm_mu:  # the strides and gaits below read the module's warm-start options
-        from gaitopt import solver
-
-        solver.WARM_START["ipopt.mu_init"] = args.warm_mu
     if args.strides is not None:
-        bolt_strides(tuple(args.strides) or (0.1, 0.2, 0.3))
+        bolt_strides(tuple(args.strides) or (0.1, 0.2, 0.3), warm_options)
         return
     if args.gaits:
-        bolt_gaits()
+        bolt_gaits(warm_options=warm_options)
         return
     if args.dynamics:
         for name in ("bolt", "talos"):
