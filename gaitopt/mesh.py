@@ -63,7 +63,9 @@ class Mesh:
 class Budget:
     """How far refinement may go for one gait before it is stored as not verified."""
 
-    rounds: int = 8
+    #: Why 12: a cold start (10 intervals, state error ~2) of the singular swing-angle gait takes
+    #: 8-9 rounds to reach the 64-96 intervals it needs; 8 left two study-grid points unverified.
+    rounds: int = 12
     max_intervals: int = LADDER[-1]
     seconds: float = 60.0
 
@@ -222,6 +224,10 @@ def refine_to(
     smoothing was relaxed already). The gait returned is the last verified one, else the last that solved; its
     ``verification["refinement"]`` says what was done (meshes, smoothing, why it stopped).
 
+    A round that makes the worst need larger is backed off: the next mesh is the best round's,
+    split only (see :meth:`_Run.back_off`); a proposal equal (or nearly, :func:`_same`) to a mesh
+    tried already is made split-only, so refinement does not cycle.
+
     Rounds are verified with :data:`ROUND_ENGINE`; a gait it verifies is verified again with
     ``engine`` (refinement goes on with that engine if it does not), so the verdict is always
     ``engine``'s."""
@@ -247,7 +253,7 @@ def _refine(run: _Run, robot, budget: Budget, relax: bool) -> None:
         if run.smoothing == 0.0 and (run.log.rounds >= PLAIN_ROUNDS or run.stalled()):
             run.smooth(SMOOTHING)
             continue
-        proposal = run.propose()
+        proposal = run.propose(coarsen=not run.back_off())
         if proposal is None:
             if run.smoothing == 0.0:
                 run.smooth(SMOOTHING)
@@ -284,6 +290,7 @@ class _Run:
         self.log = Refinement()
         self.log.meshes.append(_mesh_entry(gait, self.smoothing, self._need(gait)))
         self.tried: list[Mesh] = [self._here()]
+        self.best = gait  # the round of least need at the current smoothing (see back_off)
 
     def _need(self, gait) -> float | None:
         """The worst interval need of ``gait`` (None when its report has no per-interval data)."""
@@ -299,6 +306,27 @@ class _Run:
             return False  # a degree raise is no h-refinement: it need not cut the error 4x
         return not meshes[-1]["max_state_error"] * STALLED < meshes[-2]["max_state_error"]
 
+    def back_off(self) -> bool:
+        """Go back to the best round at this smoothing if the last one made the need worse, and
+        split it only (no coarsening); False if there is nothing to go back to, or if that
+        split-only mesh was tried already (then the next mesh comes from the last round).
+
+        Why: errors are not local; a split here and a merge there can make a mesh worse, and a
+        proposal from the worse round tends to bring back the better one (measured on the
+        swing-angle line, TL 0.43-0.49: 2-cycles between two nearly equal 80-interval meshes
+        until the round budget ran out)."""
+        need, best = self._need(self.gait), self._need(self.best)
+        if need is None or best is None or self.best is self.gait or need <= best:
+            return False
+        if verified_smoothing(self.best) != self.smoothing:
+            return False
+        mesh = propose(self.best, self.robot, self.tolerance, self.budget, coarsen=False)
+        if mesh is None or any(_same(mesh, tried) for tried in self.tried):
+            return False
+        self.gait = self.best
+        self.log.meshes[-1]["backed_off"] = True
+        return True
+
     def within_budget(self) -> bool:
         if self.log.rounds >= self.budget.rounds:
             self.log.stopped = self.log.stopped or f"{self.budget.rounds} refinement rounds"
@@ -308,13 +336,14 @@ class _Run:
             return False
         return True
 
-    def propose(self) -> Mesh | None:
-        """The next mesh; split-only if coarsening would return to a mesh tried already.
+    def propose(self, coarsen: bool = True) -> Mesh | None:
+        """The next mesh; split-only if coarsening would return to a mesh tried already (or
+        ``coarsen`` is False).
 
         Why: errors are not local (moving one boundary changes the whole solution), so a split
         here and a merge there can bring back a mesh that failed, and the run would cycle."""
-        mesh = propose(self.gait, self.robot, self.tolerance, self.budget)
-        if mesh is not None and any(_same(mesh, tried) for tried in self.tried):
+        mesh = propose(self.gait, self.robot, self.tolerance, self.budget, coarsen=coarsen)
+        if coarsen and mesh is not None and any(_same(mesh, tried) for tried in self.tried):
             mesh = propose(self.gait, self.robot, self.tolerance, self.budget, coarsen=False)
         return mesh
 
@@ -347,6 +376,8 @@ class _Run:
         if not trial.success:
             self.log.stopped = f"the solve on {mesh.intervals} intervals failed ({trial.status})"
             return False
+        if smoothing != self.smoothing or _less_need(self._need(trial), self._need(self.best)):
+            self.best = trial
         self.gait, self.smoothing = trial, smoothing
         self.log.meshes.append(_mesh_entry(trial, smoothing, self._need(trial)))
         return True
@@ -400,12 +431,18 @@ class _Run:
         return self.gait
 
 
+def _less_need(a: float | None, b: float | None) -> bool:
+    return a is not None and (b is None or a < b)
+
+
 def _same(a: Mesh, b: Mesh) -> bool:
-    return (
-        a.degree == b.degree
-        and a.intervals == b.intervals
-        and bool(np.allclose(a.fractions, b.fractions, atol=1e-9))
-    )
+    """Whether two meshes are the same for refinement: equal sizes and degrees, and breakpoints
+    within a tenth of the smallest interval of each other (a proposal from a nearly equal
+    solution moves breakpoints by rounding noise only)."""
+    if a.degree != b.degree or a.intervals != b.intervals:
+        return False
+    gap = 0.1 * min(a.fractions.min(), b.fractions.min())
+    return bool(np.max(np.abs(np.cumsum(a.fractions) - np.cumsum(b.fractions))) <= gap)
 
 
 def verified_smoothing(gait) -> float:

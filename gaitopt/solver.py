@@ -285,18 +285,21 @@ class GaitSolver:
         engine: str = "pinocchio",
         tolerance: Tolerance = DEFAULT_TOLERANCE,
         coarse: bool = False,
+        backoff: bool = True,
     ) -> Gait:
         """Solve one gait posed by ``spec`` on this solver's intervals, spaced by ``mesh`` (the
         interval fractions; uniform if None); with ``verify``, verify it and mark it verified (or
         not, with reasons) against ``tolerance``. ``coarse``: the plain collocation problem, for
-        first solves and continuation (see :meth:`BuiltProblem.constraint_bounds`).
+        first solves and continuation (see :meth:`BuiltProblem.constraint_bounds`). ``backoff``:
+        hold the points inside their bounds by ``tolerance``'s back-offs (see :meth:`numbers`);
+        False for gaits that are not refined (a coarse sweep's), whose mesh errors dwarf them.
 
         A guess from this solver on the same mesh warm-starts IPOPT with its multipliers too; any
         other gait is resampled onto the mesh as a primal guess, and, given the built problem it
         was solved on (``guess_problem``, same scheme), its multipliers are transferred too."""
         built = self.built
         fractions = built.transcription.check_mesh(mesh)
-        p, lbx, ubx, lbg, ubg = self.numbers(spec, tolerance, fractions, smoothing, coarse)
+        p, lbx, ubx, lbg, ubg = self.numbers(spec, tolerance, fractions, smoothing, coarse, backoff)
         args: dict[str, Any] = {"p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         warm = guess is not None and _same_mesh(guess, built, fractions)
         if warm:
@@ -316,7 +319,7 @@ class GaitSolver:
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start
-        stats = {**solver.stats(), "coarse": coarse}
+        stats = {**solver.stats(), "coarse": coarse, "backoff": backoff}
         gait = self._gait(spec, sol, args["p"], stats, seconds, fractions, smoothing)
         if verify:
             self.verify(gait, engine, tolerance)
@@ -329,15 +332,19 @@ class GaitSolver:
         mesh: np.ndarray | None = None,
         smoothing: float = 0.0,
         coarse: bool = False,
+        backoff: bool = True,
     ) -> tuple[np.ndarray, ...]:
         """What one solve of ``spec`` gives IPOPT besides its guess: parameters ``p``, variable
         bounds and constraint bounds (``p, lbx, ubx, lbg, ubg``) on ``mesh`` (uniform if None).
 
         Points are held inside their bounds and cones by back-offs derived from ``tolerance``
-        (see :func:`velocity_backoff`, :func:`force_backoff`)."""
+        (see :func:`velocity_backoff`, :func:`force_backoff`), unless ``backoff`` is False.
+
+        Why the back-offs cost: on one pass of the study grid's swing-angle line they add 258 IPOPT
+        iterations of 1695 (measured), so coarse sweeps, which do not refine, go without."""
         built, robot = self.built, self.problem.robot
         fractions = built.transcription.check_mesh(mesh)
-        margin = velocity_backoff(tolerance)
+        margin = velocity_backoff(tolerance) if backoff else 0.0
         v_bounds = robot.velocity_bounds(spec.velocity_limit)
         v_bounds = (v_bounds[0] + margin, v_bounds[1] - margin)
         q_bounds = robot.position_bounds(spec.position_bounds)
@@ -350,7 +357,7 @@ class GaitSolver:
         built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
         built.p.put(p, "mesh", fractions)
         built.p.put(p, "torque_limit", spec.torque_limit)
-        built.p.put(p, "force_backoff", force_backoff(robot, tolerance))
+        built.p.put(p, "force_backoff", force_backoff(robot, tolerance) if backoff else 0.0)
         built.p.put(p, "smoothing", smoothing)
         lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse)
         return p, lbx, ubx, lbg, ubg
@@ -414,6 +421,7 @@ class GaitSolver:
                 "t_wall_total": stats.get("t_wall_total"),
                 "smoothing": smoothing,
                 "coarse": bool(stats.get("coarse", False)),  # the plain problem: see solve_spec
+                "backoff": bool(stats.get("backoff", True)),  # points held inside their bounds
             },
             warm={
                 "x": w,

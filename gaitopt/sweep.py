@@ -178,14 +178,18 @@ def run_pass(line: Line, step_time_guess: float | None, descending: bool) -> lis
         spec = solver.spec(step_length, **_solve_kwargs(line))
         gait = None
         if previous is not None and previous.success:
-            gait = solver.solve_spec(spec, guess=previous, verify=False, coarse=True)
+            gait = solver.solve_spec(spec, guess=previous, **_pass_kwargs(line))
         if gait is None or not gait.success:
-            gait = solver.solve_spec(
-                spec, step_time_guess=step_time_guess, verify=False, coarse=True
-            )
+            gait = solver.solve_spec(spec, step_time_guess=step_time_guess, **_pass_kwargs(line))
         previous = gait
         out.append(_strip(gait))
     return out
+
+
+def _pass_kwargs(line: Line) -> dict[str, bool]:
+    """A pass solves the plain problem, unverified; a plain line's (a coarse sweep's, never
+    refined) also without the tolerance's back-offs."""
+    return {"verify": False, "coarse": True, "backoff": not line.plain}
 
 
 def retry_point(line: Line, spec: GaitSpec, neighbours: list[Gait]) -> Gait:
@@ -193,7 +197,7 @@ def retry_point(line: Line, spec: GaitSpec, neighbours: list[Gait]) -> Gait:
     solver = _solver(line)
     gait = None
     for neighbour in neighbours:
-        gait = solver.solve_spec(spec, guess=neighbour, verify=False, coarse=True)
+        gait = solver.solve_spec(spec, guess=neighbour, **_pass_kwargs(line))
         if gait.success:
             break
     return _strip(gait)

@@ -12,8 +12,8 @@ import pytest
 
 import gaitopt
 from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitError, GaitSolver, refine
-from gaitopt.verify import ContactModel
+from gaitopt.solver import GaitError, GaitSolver, refine, velocity_backoff
+from gaitopt.verify import DEFAULT_TOLERANCE, ContactModel
 
 
 @pytest.fixture(scope="module")
@@ -306,3 +306,16 @@ def test_warm_start_options_can_be_chosen_and_reach_refined_meshes(effort_gait):
     assert solver.on_mesh(16).warm_options == solver.warm_options
     warm = solver.solve(0.51, "effort", guess=effort_gait, verify=False)
     assert warm.success
+
+
+def test_points_are_held_inside_velocity_bounds_by_the_back_off_unless_asked_not_to(solver):
+    """Back-offs keep the simulated motion inside the bounds the points touch (half the state
+    tolerance); a coarse sweep's gaits, never refined, go without them."""
+    spec = solver.spec(0.5, "constant", velocity_limit=2.0)  # minimum time: |v| on its bound
+    held = solver.solve_spec(spec, verify=False, coarse=True)
+    free = solver.solve_spec(spec, verify=False, coarse=True, backoff=False)
+    assert held.success and free.success
+    margin = velocity_backoff(DEFAULT_TOLERANCE)
+    assert np.abs(held.v).max() == pytest.approx(2.0 - margin, abs=1e-6)
+    assert np.abs(free.v).max() == pytest.approx(2.0, abs=1e-6)
+    assert held.solver_stats["backoff"] and not free.solver_stats["backoff"]

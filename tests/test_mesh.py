@@ -16,7 +16,7 @@ from library_fixtures import compass_gait
 
 from gaitopt.gait import GaitSpec
 from gaitopt.library import Library
-from gaitopt.mesh import LADDER, Budget, Mesh, _Run, propose
+from gaitopt.mesh import LADDER, Budget, Mesh, _Run, _same, propose
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import load_robot
 from gaitopt.solver import GaitSolver, as_tolerance
@@ -111,6 +111,31 @@ def test_a_refinement_that_would_return_to_a_tried_mesh_only_splits(compass):
     split_only = propose(run.gait, compass, Tolerance(), coarsen=False)
     assert np.allclose(second.fractions, split_only.fractions)
     assert second.fractions.max() <= 0.1 + 1e-12  # no interval merged
+
+
+def test_a_round_that_makes_the_need_worse_is_backed_off_and_split_only(compass):
+    """The next mesh comes from the best round, split only, unless that mesh was tried."""
+    good = _gait_with_errors([1e-6] * 4 + [5e-3] + [1e-6] * 5)
+    worse = _gait_with_errors([1e-6] * 4 + [6e-3] + [1e-6] * 5)
+    run = _Run(good, compass, None, Tolerance(), Budget(), "casadi")
+    run._solve = lambda mesh, smoothing: worse  # a round whose mesh made the gait worse
+    coarsened = run.propose()
+    assert coarsened.fractions.max() >= 0.1 - 1e-12  # it merged quiet intervals
+    assert run.step(coarsened, 0.0) and run.gait is worse
+    assert run.back_off() and run.gait is good and run.log.meshes[-1]["backed_off"]
+    split_only = propose(good, compass, Tolerance(), coarsen=False)
+    assert np.allclose(run.propose(coarsen=False).fractions, split_only.fractions)
+    # that split-only mesh solved, worse again: going back would repeat it, so the run goes on
+    run.tried.append(split_only)
+    assert run.step(split_only, 0.0) and not run.back_off() and run.gait is worse
+
+
+def test_nearly_equal_meshes_count_as_the_same_mesh():
+    mesh = Mesh(np.full(10, 0.1), 4)
+    nudged = Mesh(mesh.fractions + np.r_[1e-4, -1e-4, [0.0] * 8], 4)
+    moved = Mesh(mesh.fractions + np.r_[0.03, -0.03, [0.0] * 8], 4)
+    assert _same(mesh, nudged) and not _same(mesh, moved)
+    assert not _same(mesh, Mesh(mesh.fractions, 6))
 
 
 def test_a_switching_interval_is_cut_at_the_switch(compass):
