@@ -65,7 +65,7 @@ class Budget:
 
     #: Why 12: a cold start (10 intervals, state error ~2) of the singular swing-angle gait takes
     #: 8-9 rounds to reach the 64-96 intervals it needs; 8 left two study-grid points unverified.
-    rounds: int = 12
+    rounds: int = 16
     max_intervals: int = LADDER[-1]
     seconds: float = 60.0
 
@@ -273,7 +273,11 @@ PLAIN_ROUNDS = 3
 STALLED = 4.0
 #: The smoothing weight switched on for gaits that do not converge, and the least one tried.
 SMOOTHING = 1e-7
-SMOOTHING_MIN = 1e-9
+SMOOTHING_MIN = 1e-8
+#: Refinement rounds a relaxed smoothing gets to verify again. Why 3: at TL 0.5 the swing-angle
+#: gait relaxed from 1e-7 to 1e-8 (cost -3.0158 -> -3.044) left state errors 3.4e-2, then 2.4e-2
+#: after one round: one round was not enough to keep the better gait.
+RELAX_ROUNDS = 6
 #: Relaxing stops once a tenfold smaller smoothing changes the cost by less than this fraction.
 RELAXED = 1e-3
 
@@ -388,18 +392,20 @@ class _Run:
             self.smoothing = weight  # refine on with it regardless
 
     def relax(self) -> bool:
-        """Try a tenfold smaller smoothing (then none) on the current mesh, refining once if
-        needed; keep it if it still verifies."""
+        """Try a tenfold smaller smoothing (then none) on the current mesh, refining up to
+        :data:`RELAX_ROUNDS` times if needed; keep it if it then verifies."""
         weight = self.smoothing / 10.0
         weight = weight if weight >= SMOOTHING_MIN else 0.0
         verified = self.gait
         if not self.step(self._here(), weight):
             self.gait, self.smoothing = verified, verified_smoothing(verified)
             return False
-        if not self.gait.verified and self.within_budget():
-            proposal = self.propose()
-            if proposal is not None:
-                self.step(proposal, weight)
+        for _ in range(RELAX_ROUNDS):
+            if self.gait.verified or not self.within_budget():
+                break
+            proposal = self.propose(coarsen=not self.back_off())
+            if proposal is None or not self.step(proposal, weight):
+                break
         if not self.gait.verified:
             self.gait = verified
             self.smoothing = verified_smoothing(verified)

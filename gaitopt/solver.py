@@ -54,6 +54,11 @@ WARM_START = {
     "ipopt.warm_start_slack_bound_frac": 1e-9,
     "ipopt.warm_start_mult_bound_push": 1e-9,
 }
+#: Warm starts of refined solves (``coarse=False``: refinement rounds, and continuation on a
+#: neighbour's refined mesh) start IPOPT's barrier higher. Measured on the swing-angle line, TL
+#: 0.40-0.49: 987 refinement iterations against 1679 with 1e-5, the same costs (1e-3: costlier
+#: optima); the other costs within ±7 %. The passes keep 1e-5 (1e-4 there: +10 % iterations).
+REFINED_WARM_START = {"ipopt.mu_init": 1e-4}
 
 
 def _same_mesh(guess: Gait, built, fractions: np.ndarray) -> bool:
@@ -117,12 +122,14 @@ class GaitSolver:
         warm_options: dict[str, Any] | None = None,
     ) -> None:
         """``ipopt_options`` override :data:`IPOPT_DEFAULTS` for every solve; ``warm_options``
-        override :data:`WARM_START` for warm starts (e.g. ``{"ipopt.mu_init": 3e-6}``, which
-        Bolt's warm starts prefer to the compass grid's 1e-5)."""
+        override :data:`WARM_START` and :data:`REFINED_WARM_START` for warm starts (e.g.
+        ``{"ipopt.mu_init": 3e-6}``, which Bolt's warm starts prefer to the compass grid's)."""
         self.problem = problem
         self.options = {**IPOPT_DEFAULTS, **(ipopt_options or {})}
-        self.warm_options = {**WARM_START, **(warm_options or {})}
-        self._solvers: dict[bool, ca.Function] = {}
+        self._warm = dict(warm_options or {})  # the caller's: they win over both defaults
+        self.warm_options = {**WARM_START, **self._warm}
+        self.refined_warm_options = {**WARM_START, **REFINED_WARM_START, **self._warm}
+        self._solvers: dict[str, ca.Function] = {}
         #: Solvers of the same problem on other mesh sizes (shared by the whole family).
         self._family: dict[tuple[int, int], GaitSolver] = {}
         self._reach = 2.0 * leg_length(problem.robot)
@@ -131,11 +138,15 @@ class GaitSolver:
     def built(self):
         return self.problem.built
 
-    def _solver(self, warm: bool) -> ca.Function:
-        if warm not in self._solvers:
-            opts = {**self.options, **(self.warm_options if warm else {})}
-            self._solvers[warm] = ca.nlpsol("gait", "ipopt", self.built.nlp, opts)
-        return self._solvers[warm]
+    def _solver(self, warm: bool, coarse: bool = True) -> ca.Function:
+        """The IPOPT solver of a cold start, a warm start, or a refined warm start (built on
+        first use: each kind is one ``nlpsol`` of this problem)."""
+        kind = "warm" if warm and coarse else "refined" if warm else "cold"
+        if kind not in self._solvers:
+            warm_options = {"cold": {}, "warm": self.warm_options}
+            opts = {**self.options, **warm_options.get(kind, self.refined_warm_options)}
+            self._solvers[kind] = ca.nlpsol("gait", "ipopt", self.built.nlp, opts)
+        return self._solvers[kind]
 
     # --- one solve ---------------------------------------------------------------------------
     def spec(
@@ -268,7 +279,7 @@ class GaitSolver:
         key = (int(intervals), int(degree))
         if key not in self._family:
             problem = self.problem.with_mesh(intervals, degree or None)
-            self._family[key] = GaitSolver(problem, self.options, self.warm_options)
+            self._family[key] = GaitSolver(problem, self.options, self._warm)
             self._family[key]._family = self._family
         return self._family[key]
 
@@ -315,7 +326,7 @@ class GaitSolver:
             T0 = float(np.clip(T0, *spec.step_time))
             args["x0"] = default_guess(built, spec.step_length, T0, spec.step_width, fractions)
         args["x0"] = np.clip(args["x0"], lbx, ubx)
-        solver = self._solver(warm)
+        solver = self._solver(warm, coarse)
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start

@@ -304,6 +304,8 @@ def test_warm_start_options_can_be_chosen_and_reach_refined_meshes(effort_gait):
     assert solver.warm_options["ipopt.mu_init"] == 3e-6
     assert solver.warm_options["ipopt.warm_start_init_point"] == "yes"  # the rest kept
     assert solver.on_mesh(16).warm_options == solver.warm_options
+    assert solver.refined_warm_options["ipopt.mu_init"] == 3e-6  # the caller's win everywhere
+    assert GaitSolver(GaitProblem("compass")).refined_warm_options["ipopt.mu_init"] == 1e-4
     warm = solver.solve(0.51, "effort", guess=effort_gait, verify=False)
     assert warm.success
 
