@@ -38,6 +38,9 @@ class GaitSpec:
     step_length: float = 0.5
     #: Lateral distance between the footprints (m); 0 for planar robots.
     step_width: float = 0.0
+    #: Heading change per step (rad, positive to the left); 0 walks straight. A turning gait is a
+    #: two-step stride (:mod:`gaitopt.stride`): both of its steps carry the stride's turning.
+    turning: float = 0.0
     cost: dict[str, float] = field(default_factory=lambda: {"effort": 1.0})
     friction: float = 0.7
     torque_limit: float = 50.0
@@ -61,8 +64,9 @@ class GaitSpec:
         d = asdict(self)
         d["step_time"] = list(self.step_time)
         d["position_bounds"] = {k: list(v) for k, v in sorted(self.position_bounds.items())}
-        if not self.step_width:  # planar gaits keep the files and library keys they had
-            del d["step_width"]
+        for name in ("step_width", "turning"):  # older gaits keep their files and library keys
+            if not d[name]:
+                del d[name]
         return d
 
     @classmethod
@@ -135,9 +139,10 @@ class Gait:
         return (self.verification.get("tolerance") or {}).get("state")
 
     def summary(self) -> dict[str, Any]:
-        """The scalar results, as plain JSON-able values."""
+        """The scalar results, as plain JSON-able values (a stride's step adds ``turning`` and
+        ``stride``: its label, partner and the stride's own verification)."""
         ver = self.verification
-        return {
+        out = {
             "robot": self.spec.robot,
             "scheme": self.spec.scheme,
             "step_length": self.step_length,
@@ -167,6 +172,9 @@ class Gait:
             ),
             "dropped_branches": ver.get("dropped_branches"),
         }
+        if self.spec.turning or ver.get("stride"):
+            out.update(turning=self.spec.turning, stride=ver.get("stride"))
+        return out
 
     def coordinate(self, name: str) -> np.ndarray:
         """The trajectory of one named coordinate (e.g. ``"hip_b"``)."""
@@ -273,6 +281,8 @@ _SPEC_TYPES: dict[str, Callable[[Any], bool]] = {
     "intervals": lambda x: isinstance(x, int) and not isinstance(x, bool) and x > 0,
     "degree": lambda x: isinstance(x, int) and not isinstance(x, bool) and x >= 0,
     "step_length": _is_number,
+    "step_width": _is_number,
+    "turning": _is_number,
     "cost": _is_names_to(_is_number),
     "friction": _is_number,
     "torque_limit": _is_number,

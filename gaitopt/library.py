@@ -51,6 +51,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import pandas
 
     from gaitopt.robot import Robot
+    from gaitopt.stride import Stride
 
 FORMAT = "gaitopt.library"
 VERSION = 1
@@ -74,6 +75,8 @@ SPEC_COLUMNS = {
     "step_time_max": "REAL",
     "impact_validity": "INTEGER",
     "swing_clearance": "INTEGER",
+    # every gait made before turning walked straight: an old library's rows read as 0
+    "turning": "REAL DEFAULT 0.0",
 }
 RESULT_COLUMNS = {
     "success": "INTEGER",
@@ -88,6 +91,8 @@ RESULT_COLUMNS = {
     "verified": "INTEGER",
     "tolerance": "REAL",
     "added": "REAL",
+    # "A" / "B" for the two steps of a turning stride (Library.add_stride), else NULL
+    "stride_step": "TEXT",
 }
 METRIC_COLUMNS = {name: "REAL" for name in METRICS}
 #: Style descriptors (:mod:`gaitopt.styles.descriptors`), stored like metrics.
@@ -185,6 +190,10 @@ class LibraryEntry:
     def gait(self) -> Gait:
         """The full gait (trajectories included), read from the library now."""
         return self._library.load_gait(self.id)
+
+    def stride(self) -> Stride:
+        """The turning stride this gait is a step of (see :meth:`Library.stride`)."""
+        return self._library.stride(self.id)
 
 
 # --- the library -----------------------------------------------------------------------------
@@ -380,6 +389,41 @@ class Library:
             )
             return self._id_of(key, branch)
 
+    def add_stride(
+        self,
+        stride: Stride,
+        robot: Robot | None = None,
+        branch: int = 0,
+        *,
+        replace: bool = False,
+        point: GaitSpec | str | None = None,
+    ) -> tuple[int, int]:
+        """Store both steps of a turning stride (:class:`gaitopt.stride.Stride`) in one
+        transaction, as branch ``branch``; their ids (A, B).
+
+        Step A is filed under the stride's point (``point``, by default its spec's key: the
+        spec carries the turning), step B under :func:`stride_partner_point` of it, so a point
+        counts a stride once. Each step's ``verification["stride"]`` records its label, its
+        partner's (point, branch) and the stride's own verification (link errors, heading
+        change, verified: both steps and their links); :meth:`stride` reads the stride back."""
+        key_a = point_key(stride.steps[0].spec if point is None else point)
+        keys = (key_a, stride_partner_point(key_a))
+        ids = [self._id_of(k, branch) for k in keys]
+        if not replace and None not in ids:
+            return ids[0], ids[1]
+        steps = linked_steps(stride, keys, int(branch))
+        rows = [self._row(g, robot, k, int(branch)) for g, k in zip(steps, keys, strict=True)]
+        with self._transaction() as conn:
+            for key, row in zip(keys, rows, strict=True):
+                if replace:
+                    conn.execute("DELETE FROM gaits WHERE point = ? AND branch = ?", (key, branch))
+                conn.execute(
+                    f"INSERT OR IGNORE INTO gaits ({', '.join(row)}) "
+                    f"VALUES ({', '.join('?' * len(row))})",
+                    tuple(row.values()),
+                )
+            return self._id_of(keys[0], branch), self._id_of(keys[1], branch)
+
     def _id_of(self, key: str, branch: int) -> int | None:
         found = (
             self._connection()
@@ -407,6 +451,8 @@ class Library:
             "step_time_max": float(spec.step_time[1]),
             "impact_validity": int(spec.impact_validity),
             "swing_clearance": int(spec.swing_clearance),
+            "turning": float(spec.turning),
+            "stride_step": (gait.verification.get("stride") or {}).get("step"),
             "success": int(bool(gait.success)),
             "status": gait.status,
             "objective": float(gait.cost),
@@ -518,6 +564,33 @@ class Library:
                 f"{self.path}: gait {id} has unreadable trajectories ({exc})"
             ) from exc
 
+    def stride(self, id: int) -> Stride:
+        """The turning stride whose step A or B is stored under ``id`` (see :meth:`add_stride`):
+        both steps loaded, ``turning`` from their spec, its ``verification`` and
+        ``heading_change`` (measured on the stored trajectories) as when it was solved. Needs
+        the solver's modules (CasADi); ``LibraryError`` if the gait is not a stride's step or its
+        partner is missing."""
+        from gaitopt.stride import Stride
+
+        gait = self.load_gait(id)
+        link = gait.verification.get("stride") or {}
+        partner = link.get("partner") or {}
+        other_id = self._id_of(str(partner.get("point")), int(partner.get("branch", 0)))
+        if other_id is None:
+            what = "its partner step is missing" if link else "it is not a step of a stride"
+            raise LibraryError(f"{self.path}: gait {id} has no stride: {what}")
+        other = self.load_gait(other_id)
+        a, b = (gait, other) if link.get("step") == "A" else (other, gait)
+        return Stride(
+            steps=(a, b),
+            turning=float(a.spec.turning),
+            success=bool(a.success and b.success),
+            status=a.status,
+            iterations=int(a.iterations),
+            solve_seconds=float(a.solve_seconds),
+            verification={k: v for k, v in link.items() if k not in _STRIDE_LINK},
+        )
+
     def _entry(self, row: tuple) -> LibraryEntry:
         values = dict(zip(_ENTRY_COLUMNS, row, strict=True))
         return LibraryEntry(
@@ -608,6 +681,43 @@ _SUMMARY_RESULTS = (
     "verified",
     "tolerance",
 )
+#: What ``verification["stride"]`` of a stored stride's step says about the step, not the stride.
+_STRIDE_LINK = ("step", "partner", "turning", "success")
+
+
+def stride_partner_point(point: GaitSpec | str) -> str:
+    """The point key step B of a stride is filed under: step A's key marked ``"stride_step":
+    "B"`` (still canonical JSON), so that A's point holds the stride once and B never collides
+    with a gait of its own spec."""
+    return _canonical_json({**json.loads(point_key(point)), "stride_step": "B"})
+
+
+def point_flag(summary: dict[str, Any], kind: str) -> bool:
+    """``success`` or ``verified`` of a stored gait's point, from its summary: for a stride's
+    step the stride's (both steps and their links), for any other gait its own."""
+    stride = summary.get("stride")
+    return bool(stride.get(kind) if stride else summary.get(kind))
+
+
+def linked_steps(stride: Stride, keys: tuple[str, str], branch: int) -> list[Gait]:
+    """Copies of ``stride``'s steps whose ``verification["stride"]`` links each to the other
+    (their labels, the partner's point and branch) and holds the stride's own results."""
+    from dataclasses import replace
+
+    shared = {
+        **stride.verification,
+        "turning": float(stride.turning),
+        "success": bool(stride.success),
+        "heading_change": float(stride.heading_change),
+        "verified": stride.verified,
+    }
+    out = []
+    for i, (step, label) in enumerate(zip(stride.steps, "AB", strict=True)):
+        link = {"step": label, "partner": {"point": keys[1 - i], "branch": branch}, **shared}
+        out.append(replace(step, verification={**step.verification, "stride": link}))
+    return out
+
+
 #: Free disk space a library write needs before a sweep starts.
 MIN_FREE_BYTES = 20_000_000
 

@@ -235,13 +235,18 @@ class StrideSolver:
         refine: bool = True,
         tolerance: Tolerance | float = DEFAULT_TOLERANCE,
     ) -> Stride:
-        """:meth:`solve` for a validated one-step ``spec`` (see :meth:`GaitSolver.spec`)."""
+        """:meth:`solve` for a validated one-step ``spec`` (see :meth:`GaitSolver.spec`; its
+        ``turning``, if any, is replaced by ``turning``). The stride's steps carry ``turning`` in
+        their spec; ``verification["solves"]`` counts the iterations it took (the straight
+        step's, when it started from none; the first stride solve's; all of them)."""
         psi = _turning(self.robot, turning)
         tolerance = as_tolerance(tolerance)
+        spec, straight = replace(spec, turning=0.0), 0
         if guess is None:
             guess = self.step_solver.solve_spec(spec, verify=refine, tolerance=tolerance)
             if refine and guess.success:
                 guess = self.step_solver.refine(guess, tolerance)
+            straight = int(guess.summary()["total_iterations"])
         solver, mesh = self, None
         reference = guess.steps[0] if isinstance(guess, Stride) else guess
         if reference.spec.scheme == self.problem.scheme:
@@ -249,8 +254,16 @@ class StrideSolver:
             mesh = reference.mesh
             spec = replace(spec, intervals=reference.spec.intervals, degree=reference.spec.degree)
         stride = solver._solve(spec, psi, guess, mesh, verify, tolerance)
+        first, more = stride.iterations, 0
         if verify and refine and stride.success and not stride.verified:
             stride = solver.refine(stride, tolerance)
+            more = stride.verification["refinement"]["iterations"]
+        stride.verification["solves"] = {
+            "start": "stride" if isinstance(guess, Stride) else "step",
+            "straight_iterations": straight,
+            "first_iterations": first,
+            "iterations": straight + first + more,
+        }
         return stride
 
     def _solve(self, spec, psi, guess, mesh, verify, tolerance) -> Stride:
@@ -343,7 +356,7 @@ class StrideSolver:
             g.verification.get("tolerance") != tolerance.to_dict() for g in stride.steps
         ):
             stride = self.verify(stride, tolerance)  # refinement reads each interval's errors
-        rounds, seconds, stopped = 0, 0.0, ""
+        rounds, seconds, stopped, iterations = 0, 0.0, "", 0
         while not stride.verified:
             if rounds >= budget.rounds or seconds >= budget.seconds:
                 stopped = "refinement budget used up"
@@ -356,11 +369,17 @@ class StrideSolver:
             spec = replace(stride.steps[0].spec, intervals=mesh.intervals, degree=mesh.degree)
             finer = solver._solve(spec, stride.turning, stride, mesh.fractions, True, tolerance)
             rounds, seconds = rounds + 1, seconds + finer.solve_seconds
+            iterations += finer.iterations
             if not finer.success:
                 stopped = f"the stride on {mesh.intervals} intervals did not solve ({finer.status})"
                 break
             stride = finer
-        stride.verification["refinement"] = {"rounds": rounds, "stopped": stopped}
+        stride.verification["refinement"] = {
+            "rounds": rounds,
+            "stopped": stopped,
+            "iterations": iterations,
+            "solve_seconds": seconds,
+        }
         return stride
 
     def _stride(self, spec, psi, sol, p, stats, seconds, mesh) -> Stride:
@@ -375,7 +394,8 @@ class StrideSolver:
                 i * kept : (i + 1) * kept
             ]  # the links' multipliers stay with the stride
             part = {"x": x[i * n : (i + 1) * n], "lam_x": lam_x[i * n : (i + 1) * n], "lam_g": full}
-            gait = self.step_solver._gait(spec, part, p[:-1], stats, seconds, mesh, 0.0)
+            step_spec = replace(spec, turning=psi)  # both steps: the stride's turn per step
+            gait = self.step_solver._gait(step_spec, part, p[:-1], stats, seconds, mesh, 0.0)
             gait.solver_stats["stride"] = {"step": "AB"[i], "turning": heading}
             steps.append(gait)
         return Stride(

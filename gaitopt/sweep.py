@@ -80,6 +80,9 @@ class Grid:
     robot_parameters: dict[str, tuple[float, ...]] = field(default_factory=dict)
     #: Lateral distances between footprints (m), for 3D robots.
     step_width: tuple[float, ...] = (0.0,)
+    #: Heading changes per step (rad, positive to the left), for free-flyer robots: a line with
+    #: a non-zero turning solves two-step strides (see :mod:`gaitopt.stride_sweep`).
+    turning: tuple[float, ...] = (0.0,)
     scheme: str = "lgr"
     intervals: int | None = None
     degree: int = 4
@@ -94,7 +97,7 @@ class Grid:
         variants = itertools.product(*(self.robot_parameters[n] for n in names))
         for values in variants:
             params = dict(zip(names, (float(v) for v in values), strict=True))
-            for cost, mu, torque, step_time, velocity, positions, width in itertools.product(
+            for *axes, turning in itertools.product(
                 self.cost,
                 self.friction,
                 self.torque_limit,
@@ -102,7 +105,9 @@ class Grid:
                 self.velocity_limit,
                 self.position_bounds,
                 self.step_width,
+                self.turning,
             ):
+                cost, mu, torque, step_time, velocity, positions, width = axes
                 yield Line(
                     robot=self.robot,
                     robot_parameters=params,
@@ -117,6 +122,7 @@ class Grid:
                         "step_width": float(width) or None,
                     },
                     step_lengths=tuple(sorted(float(s) for s in self.step_length)),
+                    turning=float(turning),
                 )
 
 
@@ -132,6 +138,8 @@ class Line:
     #: The plain collocation problem (no control rows between nodes or intervals): coarse sweeps
     #: (``refine=False``), whose gaits are not refined, solve it for speed.
     plain: bool = False
+    #: Heading change per step (rad); non-zero: a line of strides (:mod:`gaitopt.stride_sweep`).
+    turning: float = 0.0
 
     @property
     def group(self) -> tuple:
@@ -497,7 +505,14 @@ def _line_done(store, line: Line) -> bool:
 
 def _spec_of(line: Line, step_length: float) -> GaitSpec:
     """The spec a point will have (to find it in the library when resuming)."""
-    return _solver(line).spec(step_length, **_solve_kwargs(line))
+    spec = _solver(line).spec(step_length, **_solve_kwargs(line))
+    return _turning_spec(line, spec) if line.turning else spec
+
+
+def _turning_spec(line: Line, spec: GaitSpec) -> GaitSpec:
+    from gaitopt.stride_sweep import turning_spec
+
+    return turning_spec(_solver(line), spec, line.turning)
 
 
 def _pipeline(
@@ -507,15 +522,23 @@ def _pipeline(
 
     A gait that cannot be stored (disk full, a damaged file) is counted in ``unstored`` with its
     error and the sweep goes on: one storage error never costs the other gaits."""
+    from gaitopt.stride_sweep import solve_line, store_line
+
     runs: dict[int, list[list[Gait]]] = defaultdict(list)
     jobs = {}
     for i, part in enumerate(parts):
+        if part.turning:  # a line of strides: one job solves, refines and verifies it
+            jobs[pool.submit(solve_line, part, *checking)] = ("strides", i)
+            continue
         for guess, descending in starts:
             jobs[pool.submit(run_pass, part, guess, descending)] = ("pass", i)
     while jobs:
         for future in pool.wait_any(list(jobs)):
             kind, i = jobs.pop(future)
-            if kind == "pass":
+            if kind == "strides":
+                store_line(store, parts[i], future.result(), unstored)
+                bar.update(len(parts[i].step_lengths))
+            elif kind == "pass":
                 runs[i].append(future.result())
                 if len(runs[i]) == len(starts):
                     candidates = {s: _distinct(g) or [g[0]] for s, g in _by_point(runs[i]).items()}
@@ -611,7 +634,7 @@ def _by_point(runs: list[list[Gait]]) -> dict[float, list[Gait]]:
 def _report(
     store, grid: Grid, skipped: int, seconds: float, path, unstored: list[str] | None = None
 ) -> SweepReport:
-    from gaitopt.library import point_key
+    from gaitopt.library import point_flag, point_key  # a stride's step answers for its stride
 
     counts: dict[str, dict[str, int]] = {"success": {}, "verified": {}}
     n_gaits = n_verified_gaits = n_dropped = 0
@@ -620,10 +643,10 @@ def _report(
         for s in line.step_lengths:
             entries = store.query(point=point_key(_spec_of(line, s)))
             n_gaits += len(entries)
-            n_verified_gaits += sum(bool(e.summary.get("verified")) for e in entries)
+            n_verified_gaits += sum(point_flag(e.summary, "verified") for e in entries)
             n_dropped += sum(int(e.summary.get("dropped_branches") or 0) for e in entries)
             for kind in counts:
-                ok = any(e.summary.get(kind) for e in entries)
+                ok = any(point_flag(e.summary, kind) for e in entries)
                 counts[kind][name] = counts[kind].get(name, 0) + ok
     return SweepReport(
         n_total=len(grid),
@@ -711,6 +734,8 @@ def validate_grid(grid: Grid) -> None:
     for window in grid.step_time:
         if window is not None:
             inputs.step_time(window, "step_time")
+    for turning in grid.turning:  # a robot that cannot turn is refused with the first spec
+        inputs.number(turning, "turning")
 
 
 def grid_from_args(args) -> Grid:
@@ -737,6 +762,7 @@ def grid_from_args(args) -> Grid:
         position_bounds=(position_overrides(args.position_bound) or None,),
         robot_parameters=robot_parameters,
         step_width=_floats(args.step_width) if args.step_width else (0.0,),
+        turning=_floats(args.turning, "--turning") if args.turning else (0.0,),
         scheme=args.scheme,
         intervals=args.intervals,
         degree=args.degree,
@@ -747,14 +773,16 @@ def grid_from_args(args) -> Grid:
 def summary_table(library: str | os.PathLike) -> str:
     """Per cost: points, verified points ("solved": solved *and* verified), gaits stored, verified
     gaits, and the range of step times of the verified gaits, as text."""
-    from gaitopt.library import Library
+    from gaitopt.library import Library, point_flag
 
     rows: dict[str, dict[str, Any]] = {}
     for e in Library(library, create=False).query():
+        if (e.summary.get("stride") or {}).get("step") == "B":
+            continue  # a stride counts once, by its step A
         r = rows.setdefault(e.spec.cost_name, {"points": set(), "solved": set(), "n": 0, "T": []})
         r["points"].add(e.point)
         r["n"] += 1
-        if e.summary.get("success") and e.summary.get("verified"):
+        if point_flag(e.summary, "success") and point_flag(e.summary, "verified"):
             r["solved"].add(e.point)
             r["T"].append(e.summary["step_time"])
     head = f"{'cost':<16}{'points':>8}{'solved':>8}{'gaits':>8}{'verified':>10}   step time (s)"
@@ -880,6 +908,9 @@ def register_cli(sub) -> None:
     p.add_argument("--friction", default=None, help="values to sweep (range or list)")
     p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")
     p.add_argument("--step-width", default=None, help="step widths to sweep, m (3D robots)")
+    p.add_argument(
+        "--turning", default=None, help="heading changes per step to sweep, rad (free-flyers)"
+    )
     p.add_argument("--velocity-limit", default=None, help="joint velocity limits to sweep")
     p.add_argument(
         "--position-bound",
