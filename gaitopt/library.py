@@ -19,6 +19,10 @@ table ``gaits`` has one row per gait with
   :mod:`gaitopt.metrics`, the full spec and summary as JSON, and ``trajectories``: the bytes of the
   gait's own ``.gait.npz`` file (:meth:`Gait.save`), loaded only when asked for.
 
+A turning stride (:mod:`gaitopt.stride`) is stored as its two steps, each an ordinary gait with
+the stride's ``turning`` in its spec, column ``stride_step`` "A" or "B" and a link to its partner
+in ``verification["stride"]`` (:meth:`Library.add_stride`, :meth:`Library.stride`).
+
 Failed solves are stored too (``success`` = 0), so a resumed sweep does not retry them; filter with
 ``success=True``. Reading a library imports neither CasADi nor the solver (metrics are computed
 when a gait is added, with numeric Pinocchio). Keep the file on a local disk: SQLite's WAL mode
