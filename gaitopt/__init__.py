@@ -11,7 +11,8 @@ The pieces, in the order data flows through them:
 - :mod:`gaitopt.solver` — IPOPT on that problem, warm starts; :mod:`gaitopt.stride` — turning
   gaits, periodic over two steps;
 - :mod:`gaitopt.gait` — the result and its file format; :mod:`gaitopt.verify` checks it;
-- :mod:`gaitopt.library` and :mod:`gaitopt.sweep` — many gaits, stored; :mod:`gaitopt.metrics`
+- :mod:`gaitopt.library` and :mod:`gaitopt.sweep` — many gaits, stored (turning lines of a sweep:
+  :mod:`gaitopt.stride_sweep`); :mod:`gaitopt.metrics`
   describes them, :mod:`gaitopt.styles` names their styles; ``viz`` (a sibling package) shows them.
 """
 

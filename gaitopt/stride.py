@@ -420,7 +420,10 @@ class StrideSolver:
             (b, a, -stride.turning, "BA"),
         ):
             self.step_solver.verify(step, tolerance=tolerance)
-            error = link_error(robot, contact, step, other, heading)
+            try:
+                error = link_error(robot, contact, step, other, heading)
+            except RuntimeError:  # a step that cannot be simulated does not link: not verified
+                error = math.inf
             step.verification["periodicity_error"] = error
             step.verification["periodic_with"] = "the other step of its stride"
             mark(step.verification, step.spec, robot, tolerance, step.success)

@@ -14,8 +14,9 @@ one-step gaits: each of its points is a two-step stride. This module solves such
 - both steps are stored, linked to each other, by :meth:`gaitopt.library.Library.add_stride`:
   step A under the point's key, so the sweep's reports count a stride point once.
 
-Why one start: a stride solve costs about ten one-step solves (two steps, on the refined mesh),
-and its first point is already a continuation from the straight step's optimum.
+Why one start: a stride is the expensive solve of a sweep (measured on Bolt's refined
+24-interval mesh: 21–24 s of IPOPT per stride, ~6 s for a straight step on it), and its first
+point already continues from the straight step's optimum.
 """
 
 from __future__ import annotations

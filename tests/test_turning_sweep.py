@@ -107,6 +107,8 @@ def test_partner_links_are_consistent(lib):
             asked = json.loads(entry.point)
             assert asked["turning"] == PSI and asked["step_length"] == entry.spec.step_length
             assert partner[0].point == stride_partner_point(entry.point)
+            # storing the stride again changes nothing: the same two rows
+            assert lib.add_stride(entry.stride(), point=entry.point) == (entry.id, partner[0].id)
         # either step gives the same stride back
         a, b = entry.stride().steps
         a2, b2 = partner[0].stride().steps
