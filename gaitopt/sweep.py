@@ -808,6 +808,8 @@ def heat_map(library: str | os.PathLike, path: str | os.PathLike, metric: str = 
 
     best: dict[tuple[str, float], tuple[float, float]] = {}
     for e in Library(library, create=False).query(success=True):
+        if (e.summary.get("stride") or {}).get("step") == "B":
+            continue  # a stride is shown by its step A
         key = (e.spec.cost_name, round(e.spec.step_length, 6))
         value = e.summary.get(metric, e.metrics.get(metric))
         if key not in best or e.summary["cost"] < best[key][0]:
