@@ -272,6 +272,9 @@ PLAIN_ROUNDS = 3
 #: A refinement round that cuts the state error by less than this factor has stalled.
 STALLED = 4.0
 #: The smoothing weight switched on for gaits that do not converge, and the least one tried.
+#: Why the least is 1e-8 (measured on the swing-angle line, TL 0.40-0.49, serial): relaxing to 1e-9
+#: lowered the ten costs by 0.1 % in all but took 2.5x as long (meshes of 128-200 intervals, one
+#: gait out of its time budget); stopping at 1e-7 left them 0.4 % higher than 1e-8 does.
 SMOOTHING = 1e-7
 SMOOTHING_MIN = 1e-8
 #: Refinement rounds a relaxed smoothing gets to verify again. Why 3: at TL 0.5 the swing-angle
