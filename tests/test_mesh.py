@@ -16,7 +16,7 @@ from library_fixtures import compass_gait
 
 from gaitopt.gait import GaitSpec
 from gaitopt.library import Library
-from gaitopt.mesh import LADDER, Budget, Mesh, _Run, _same, propose
+from gaitopt.mesh import LADDER, RELAX_ROUNDS, Budget, Mesh, _Run, _same, propose
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import load_robot
 from gaitopt.solver import GaitSolver, as_tolerance
@@ -128,6 +128,33 @@ def test_a_round_that_makes_the_need_worse_is_backed_off_and_split_only(compass)
     # that split-only mesh solved, worse again: going back would repeat it, so the run goes on
     run.tried.append(split_only)
     assert run.step(split_only, 0.0) and not run.back_off() and run.gait is worse
+
+
+def _marked(errors, verified: bool, smoothing: float, cost: float):
+    gait = _gait_with_errors(errors)
+    gait.verification["verified"] = verified
+    gait.solver_stats = {"smoothing": smoothing}
+    gait.cost = cost
+    return gait
+
+
+def test_a_relaxed_smoothing_gets_several_rounds_to_verify_again(compass):
+    """Relaxing 1e-7 -> 1e-8 is kept once a later round verifies; a run that never verifies
+    again goes back to the smoothed gait it had."""
+    smoothed = _marked([1e-4] * 10, True, 1e-7, -3.00)
+    rounds = iter(
+        [_marked([2e-2] * 10, False, 1e-8, -3.05)]  # the relaxed solve on the same mesh
+        + [_marked([e] * 10, False, 1e-8, -3.04) for e in (9e-3, 4e-3)]  # refined, not yet
+        + [_marked([3e-4] * 10, True, 1e-8, -3.03)]  # verified on the third round
+    )
+    run = _Run(smoothed, compass, None, Tolerance(), Budget(), "casadi")
+    run._solve = lambda mesh, smoothing: next(rounds)
+    assert run.relax() and run.gait.verified and run.smoothing == 1e-8
+    assert run.gait.cost == -3.03 and len(run.log.meshes) == 1 + 4  # relaxed, then 3 rounds
+    never = iter([_marked([2e-2] * 10, False, 1e-9, -3.1)] * (RELAX_ROUNDS + 1))
+    run._solve = lambda mesh, smoothing: next(never)
+    verified = run.gait
+    assert not run.relax() and run.gait is verified and run.smoothing == 1e-8
 
 
 def test_nearly_equal_meshes_count_as_the_same_mesh():
