@@ -67,7 +67,9 @@ class Budget:
     #: 8-9 rounds to reach the 64-96 intervals it needs; 8 left two study-grid points unverified.
     rounds: int = 16
     max_intervals: int = LADDER[-1]
-    seconds: float = 60.0
+    #: A safety net behind ``rounds``: on a loaded machine 60 s cut a cold swing-angle gait off
+    #: at its 8th round, two rounds before it verified (measured).
+    seconds: float = 120.0
 
     def __post_init__(self) -> None:
         if not (int(self.rounds) >= 1 and int(self.max_intervals) >= 1 and self.seconds > 0):
@@ -164,18 +166,29 @@ def _split(fractions, need, degree, switching) -> np.ndarray:
 
 
 def _coarsen(breaks, need, fractions, degree) -> np.ndarray:
-    """Merge pairs of adjacent old intervals whose errors are far below the tolerance."""
+    """Merge pairs of adjacent old intervals whose errors are far below the tolerance: the
+    quietest pairs, at most one interval in :data:`MERGE_SHARE` per round.
+
+    Why a cap: errors are not local, and merging every quiet pair at once made a verified
+    neighbour's mesh too coarse for the next step length (swing-angle, 160 -> 96 intervals and
+    back up), a wasted round per point; meshes then ratcheted up to 200 intervals by TL 0.47."""
     starts = np.concatenate([[0.0], np.cumsum(fractions)])
     low = need < 2.0 ** -(degree + 2)
-    drop = set()
+    pairs = []
     k = 0
     while k + 1 < len(fractions):
         if low[k] and low[k + 1]:
-            drop.add(round(float(starts[k + 1]), 12))
+            pairs.append((max(need[k], need[k + 1]), k))
             k += 2
         else:
             k += 1
+    pairs = sorted(pairs)[: max(1, len(fractions) // MERGE_SHARE)]
+    drop = {round(float(starts[k + 1]), 12) for _, k in pairs}
     return np.array([b for b in breaks if round(float(b), 12) not in drop])
+
+
+#: At most one interval in this many is merged away per round (see :func:`_coarsen`).
+MERGE_SHARE = 8
 
 
 def _pad(breaks, size: int) -> np.ndarray:

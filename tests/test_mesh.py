@@ -16,7 +16,17 @@ from library_fixtures import compass_gait
 
 from gaitopt.gait import GaitSpec
 from gaitopt.library import Library
-from gaitopt.mesh import LADDER, RELAX_ROUNDS, Budget, Mesh, _Run, _same, propose
+from gaitopt.mesh import (
+    LADDER,
+    MERGE_SHARE,
+    RELAX_ROUNDS,
+    Budget,
+    Mesh,
+    _coarsen,
+    _Run,
+    _same,
+    propose,
+)
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import load_robot
 from gaitopt.solver import GaitSolver, as_tolerance
@@ -87,6 +97,17 @@ def test_intervals_far_above_the_tolerance_are_split_and_far_below_merged(compas
     assert inside.sum() >= 2
     # the quiet intervals were merged in pairs before padding: the widest is wider than 1/10
     assert mesh.fractions.max() >= 0.1 - 1e-12
+
+
+def test_a_round_merges_at_most_an_eighth_of_the_intervals_the_quietest_first():
+    fractions = np.full(64, 1 / 64)
+    breaks = np.concatenate([[0.0], np.cumsum(fractions)])
+    need = np.full(64, 1e-6)
+    need[:16] = 1e-3  # quiet, but less so
+    kept = _coarsen(breaks, need, fractions, degree=4)
+    assert len(breaks) - len(kept) == 64 // MERGE_SHARE
+    dropped = np.setdiff1d(np.round(breaks, 12), np.round(kept, 12))
+    assert np.all(dropped > 16 / 64)  # the quietest pairs went first
 
 
 def test_a_smooth_gait_with_evenly_spread_errors_raises_the_degree(compass):
