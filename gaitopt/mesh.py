@@ -409,7 +409,8 @@ class _Run:
 
     def relax(self) -> bool:
         """Try a tenfold smaller smoothing (then none) on the current mesh, refining up to
-        :data:`RELAX_ROUNDS` times if needed; keep it if it then verifies."""
+        :data:`RELAX_ROUNDS` times if needed; keep it if it then verifies, unless it is the same
+        gait to :data:`RELAXED` on a larger mesh."""
         weight = self.smoothing / 10.0
         weight = weight if weight >= SMOOTHING_MIN else 0.0
         verified = self.gait
@@ -428,6 +429,13 @@ class _Run:
             return False
         # relaxing further would change the cost by less than the tolerance resolves
         settled = abs(self.gait.cost - verified.cost) <= RELAXED * (1.0 + abs(verified.cost))
+        if settled and self.gait.spec.intervals > verified.spec.intervals:
+            # the same gait to the tolerance, on a larger mesh: keep the smaller one, which its
+            # neighbours in a sweep continue from (measured: minimum-time meshes of 48 instead
+            # of 20 intervals over the study grid, for costs equal to 1e-3)
+            self.gait, self.smoothing = verified, verified_smoothing(verified)
+            self.log.meshes[-1]["discarded"] = "the same cost on a larger mesh"
+            return False
         return weight > 0.0 and not settled
 
     def confirm(self, engine: str) -> bool:

@@ -178,6 +178,17 @@ def test_a_relaxed_smoothing_gets_several_rounds_to_verify_again(compass):
     assert not run.relax() and run.gait is verified and run.smoothing == 1e-8
 
 
+def test_a_relaxed_gait_of_the_same_cost_on_a_larger_mesh_is_not_kept(compass):
+    """Neighbours in a sweep continue from the gait kept: the smaller mesh, when the costs agree
+    to RELAXED."""
+    smoothed = _marked([1e-4] * 10, True, 1e-7, 55.1)
+    rounds = iter([_marked([2e-2] * 10, False, 1e-8, 55.1), _marked([1e-4] * 20, True, 1e-8, 55.1)])
+    run = _Run(smoothed, compass, None, Tolerance(), Budget(), "casadi")
+    run._solve = lambda mesh, smoothing: next(rounds)
+    assert not run.relax() and run.gait is smoothed and run.smoothing == 1e-7
+    assert run.log.meshes[-1]["discarded"]
+
+
 def test_nearly_equal_meshes_count_as_the_same_mesh():
     mesh = Mesh(np.full(10, 0.1), 4)
     nudged = Mesh(mesh.fractions + np.r_[1e-4, -1e-4, [0.0] * 8], 4)
