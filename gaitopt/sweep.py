@@ -242,9 +242,8 @@ def verify_many(
 
 def _continue(solver, coarse: Gait, neighbours, tolerance) -> Gait | None:
     """``coarse``'s point re-solved on the mesh of its nearest verified neighbour (in step time,
-    within 20 %), then refined from there; None if there is none or that solve fails."""
-    from gaitopt.mesh import verified_smoothing
-
+    within 20 %), then refined from there (:meth:`GaitSolver.continue_from`); None if there is
+    none or that solve fails."""
     near = [
         g
         for g in neighbours
@@ -255,19 +254,7 @@ def _continue(solver, coarse: Gait, neighbours, tolerance) -> Gait | None:
     if not near:
         return None
     guide = min(near, key=lambda g: abs(g.step_time - coarse.step_time))
-    family = solver.on_mesh(guide.spec.intervals, guide.spec.degree)
-    spec = replace(coarse.spec, intervals=guide.spec.intervals, degree=guide.spec.degree)
-    gait = family.solve_spec(
-        spec,
-        guess=guide,
-        mesh=guide.mesh,
-        smoothing=verified_smoothing(guide),
-        engine="casadi",
-        tolerance=tolerance,
-    )
-    if not gait.success:
-        return None
-    return family.refine(gait, tolerance, engine="casadi", relax=False)
+    return solver.continue_from(coarse.spec, guide, tolerance, engine="casadi")
 
 
 def _solve_kwargs(line: Line) -> dict[str, Any]:

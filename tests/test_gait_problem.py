@@ -321,3 +321,16 @@ def test_points_are_held_inside_velocity_bounds_by_the_back_off_unless_asked_not
     assert np.abs(held.v).max() == pytest.approx(2.0 - margin, abs=1e-6)
     assert np.abs(free.v).max() == pytest.approx(2.0, abs=1e-6)
     assert held.solver_stats["backoff"] and not free.solver_stats["backoff"]
+
+
+def test_a_solve_from_a_verified_neighbour_starts_on_its_mesh(solver, effort_gait):
+    """Continuation as in the sweep: one solve on the neighbour's verified mesh, not a first
+    solve on the default mesh and a refinement again."""
+    assert (
+        effort_gait.verified and effort_gait.spec.intervals != solver.built.transcription.intervals
+    )
+    gait = solver.solve(0.51, "effort", guess=effort_gait)
+    assert gait.verified and gait.step_length == 0.51
+    first = gait.verification["refinement"]["meshes"][0]
+    assert first["intervals"] == effort_gait.spec.intervals
+    assert first["iterations"] < effort_gait.verification["refinement"]["iterations"]
