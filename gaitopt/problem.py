@@ -22,7 +22,7 @@ re-solves it without rebuilding.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -56,6 +56,22 @@ class UserConstraint:
 def _is_zero(value) -> bool:
     """A quadrature weight that is exactly zero (numeric, or a structurally zero symbol)."""
     return (float(value) == 0.0) if isinstance(value, int | float) else bool(value.is_zero())
+
+
+def _builtin_costs(names: Sequence[str] | None) -> dict[str, Callable[[Point], ca.SX]]:
+    """The built-in cost terms named by ``names`` (all of them if None), in the order given."""
+    if names is None:
+        return dict(BUILTIN_COSTS)
+    if isinstance(names, str):
+        names = (names,)
+    unknown = [n for n in names if n not in BUILTIN_COSTS]
+    if unknown or not names:
+        got = ", ".join(map(repr, unknown)) if unknown else "none"
+        raise ValueError(
+            f"costs must name built-in cost terms, got {got}; choose from "
+            f"{', '.join(BUILTIN_COSTS)} (add others with add_cost)"
+        )
+    return {n: BUILTIN_COSTS[n] for n in dict.fromkeys(names)}
 
 
 class Layout:
@@ -140,8 +156,10 @@ class GaitProblem:
         control_samples: int = 8,
         path_midpoints: bool = False,
         continuous_control: bool = True,
+        costs: Sequence[str] | None = None,
     ) -> None:
         inputs.structure(scheme, intervals, degree)  # before any work, one message per input
+        chosen = _builtin_costs(costs)  # before loading the robot, like the other inputs
         self.robot = load_robot(robot) if not isinstance(robot, Robot) else robot
         self.transcription: Transcription = make_transcription(
             scheme, intervals or DEFAULT_INTERVALS[scheme], degree
@@ -166,7 +184,12 @@ class GaitProblem:
         #: Whether LGR controls are continuous across intervals (see ``_control_jumps``); off,
         #: with ``control_samples=0``, is the plain collocation problem of coarse sweeps.
         self.continuous_control = bool(continuous_control)
-        self.costs: dict[str, Callable[[Point], ca.SX]] = dict(BUILTIN_COSTS)
+        #: The running-cost terms the NLP is built with. All four built-in terms by default, so
+        #: one build serves every cost mix of a sweep by weight parameters; ``costs=("effort",)``
+        #: builds only those named. Why: a zero-weight term still sits in the exact Hessian
+        #: (measured on Bolt: the built-ins other than effort are 0.50M of its 1.93M
+        #: instructions); a problem that solves one cost need not evaluate the others.
+        self.costs: dict[str, Callable[[Point], ca.SX]] = chosen
         self.user_constraints: list[UserConstraint] = []
         self._built = None
 
@@ -191,7 +214,7 @@ class GaitProblem:
             path_midpoints=self.path_midpoints,
             continuous_control=self.continuous_control,
         )
-        other.costs = dict(self.costs)
+        other.costs = dict(self.costs)  # the same terms, built-in subset and user terms alike
         other.user_constraints = list(self.user_constraints)
         return other
 

@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -306,3 +307,33 @@ def test_warm_start_options_can_be_chosen_and_reach_refined_meshes(effort_gait):
     assert solver.on_mesh(16).warm_options == solver.warm_options
     warm = solver.solve(0.51, "effort", guess=effort_gait, verify=False)
     assert warm.success
+
+
+def test_a_problem_built_with_only_its_cost_finds_the_same_gait(compass, effort_gait):
+    """``costs=("effort",)`` leaves the other terms out of the NLP (a smaller objective graph),
+    and finds the gait the full build finds with their weights at zero; refinement keeps it."""
+    problem = GaitProblem(compass, costs=("effort",))
+    assert problem.cost_names == ["effort"]
+    solver = GaitSolver(problem)
+    g = solver.solve(0.5, "effort")
+    assert g.success and g.verified
+    assert g.cost == pytest.approx(effort_gait.cost, rel=1e-6)
+    assert g.step_time == pytest.approx(effort_gait.step_time, rel=1e-6)
+    if g.q.shape == effort_gait.q.shape:
+        assert np.allclose(g.q, effort_gait.q, atol=1e-5)
+    assert solver.on_mesh(16).problem.cost_names == ["effort"]
+    full = GaitProblem(compass).built
+
+    def objective_size(built):
+        return ca.Function("f", [built.nlp["x"], built.nlp["p"]], [built.nlp["f"]]).n_instructions()
+
+    assert objective_size(problem.built) < objective_size(full)
+    with pytest.raises(GaitError, match="unknown cost 'swing-angle'; choose from effort"):
+        solver.spec(0.5, "swing-angle")
+
+
+def test_costs_must_name_built_in_terms():
+    with pytest.raises(ValueError, match="'speed'.*choose from swing-angle"):
+        GaitProblem("compass", costs=("effort", "speed"))
+    with pytest.raises(ValueError, match="got none"):
+        GaitProblem("compass", costs=())
