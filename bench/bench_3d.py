@@ -3,16 +3,21 @@
 Bolt (ODRI, quaternion free-flyer, 3D point contacts) at a step length of 0.15 m and a step width
 of 0.2 m with the effort cost, at the default LGR resolution: solve time from the default guess
 (IPOPT only, and with the guess's IK), warm-started from the neighbouring gait at 0.14 m, IPOPT
-iterations and time per iteration, NLP size, and the verified errors (forward simulation with numeric
-Pinocchio on the manifold). The core-actuated prototype (0.3 m, 0.2 m wide) and the compass are
-printed beside it. Targets (issue 10): Bolt from the default guess <= 5 s, warm <= 0.5 s, on this
+iterations and time per iteration (of a warm solve: evaluating the NLP's functions and derivatives,
+and the rest, IPOPT's own, mostly its linear solver), NLP size (variables, constraints, nonzeros of
+the constraint Jacobian and the Lagrangian's Hessian, instructions of the Hessian), and the warm
+gait verified as it is (forward simulation with numeric Pinocchio on the manifold) at the default
+tolerance; ``first_verified`` is the first solve's gait after refinement. The core-actuated
+prototype (0.3 m, 0.2 m wide) and the compass are printed beside it. Each problem is built with
+only the effort term (``GaitProblem(costs=("effort",))``); ``--all-costs`` builds all four, as a
+sweep does. Targets (issue 10): Bolt from the default guess <= 5 s, warm <= 0.5 s, on this
 2-core machine. ``--dynamics`` prints the graph sizes of ABA and its derivatives (Bolt, Talos) and
 ABA's sensitivity to a quaternion off unit norm. ``--strides`` prints Bolt's turning strides
 (0.15 m, 0.2 m wide, ψ per step): each verified, warm from the previous one. ``--warm-mu MU`` sets
-IPOPT's initial barrier parameter of warm starts (the solver's default is 1e-5).
+IPOPT's initial barrier parameter of warm starts (the solver's default is 3e-6).
 
 Run: python bench/bench_3d.py [--robots bolt core_biped compass] [--repeats N] [--dynamics] [--gaits]
-     [--strides [PSI ...]] [--warm-mu MU]
+     [--strides [PSI ...]] [--warm-mu MU] [--all-costs]
 """
 
 import argparse
@@ -25,15 +30,18 @@ from gaitopt.solver import GaitSolver
 CASES = {"bolt": (0.15, 0.2), "core_biped": (0.3, 0.2), "compass": (0.5, 0.0)}
 
 
-def measure(robot: str, repeats: int, warm_options: dict | None = None) -> dict:
+def measure(
+    robot: str, repeats: int, warm_options: dict | None = None, all_costs: bool = False
+) -> dict:
     step, width = CASES[robot]
     t0 = time.perf_counter()
-    problem = GaitProblem(robot, "lgr")
+    # only the effort term is built (GaitProblem(costs=...)) unless all_costs: the sweep's build
+    problem = GaitProblem(robot, "lgr", costs=None if all_costs else ("effort",))
     solver = GaitSolver(problem, warm_options=warm_options)
     first = solver.solve(step, "effort", step_width=width)  # builds the NLP and the solver
     build = time.perf_counter() - t0 - first.solve_seconds
     neighbour = solver.solve(step - 0.01, "effort", step_width=width, verify=False)
-    cold, total, warm = [], [], []
+    cold, total, warm, functions = [], [], [], []
     for _ in range(repeats):
         start = time.perf_counter()
         g = solver.solve(step, "effort", step_width=width, verify=False)
@@ -41,14 +49,23 @@ def measure(robot: str, repeats: int, warm_options: dict | None = None) -> dict:
         cold.append(g.solve_seconds)
         w = solver.solve(step, "effort", step_width=width, guess=neighbour, verify=False)
         warm.append(w.solve_seconds)
-    ver = first.verification
+        functions.append(w.solver_stats["t_wall_functions"] / max(w.iterations, 1))
+    solver.verify(w)  # the coarse warm gait as it is, at the default tolerance (no refinement)
+    mesh = on_verified_mesh(solver, step, width, repeats)
+    ver = mesh["gait"].verification
     built = problem.built
+    ipopt = solver._solver(True)  # the warm solver: its derivative functions' sizes
+    hess, jac = ipopt.get_function("nlp_hess_l"), ipopt.get_function("nlp_jac_g")
+    ms_warm = 1e3 * statistics.median(warm) / max(w.iterations, 1)
     return {
         "robot": robot,
         "nq/nv/nu": f"{problem.robot.nq}/{problem.robot.nv}/{problem.robot.nu}",
         "intervals": problem.transcription.intervals,
         "variables": built.x.size,
         "constraints": len(built.lbg),
+        "jacobian_nnz": jac.sparsity_out("jac_g_x").nnz(),
+        "hessian_nnz": hess.sparsity_out("triu_hess_gamma_x_x").nnz(),
+        "hessian_instr": hess.n_instructions(),
         "build_s": build,
         "cold_s": statistics.median(cold),
         "cold_with_guess_s": statistics.median(total),
@@ -56,14 +73,64 @@ def measure(robot: str, repeats: int, warm_options: dict | None = None) -> dict:
         "ms_per_iter": 1e3 * statistics.median(cold) / max(g.iterations, 1),
         "warm_s": statistics.median(warm),
         "warm_iter": w.iterations,
-        "T": first.step_time,
-        "cost": first.cost,
-        "success": first.success,
+        "warm_ms_per_iter": ms_warm,
+        " functions_ms": 1e3 * statistics.median(functions),
+        " ipopt_linsol_ms": ms_warm - 1e3 * statistics.median(functions),
+        "warm_verified": w.verified,
+        "warm_state_error": w.verification["max_state_error"],
+        "verified_mesh": mesh["mesh"],
+        "mesh_variables": mesh["variables"],
+        "mesh_constraints": mesh["constraints"],
+        "mesh_warm_s": mesh["warm_s"],
+        "mesh_warm_iter": mesh["gait"].iterations,
+        "mesh_ms_per_iter": mesh["ms_per_iter"],
+        " mesh_functions_ms": mesh["functions_ms"],
+        "mesh_verify_s": mesh["verify_s"],
+        "mesh_warm_verified": mesh["gait"].verified,
+        "T": mesh["gait"].step_time,
+        "cost": mesh["gait"].cost,
+        "success": mesh["gait"].success,
         "position_error": ver["max_position_error"],
         "state_error": ver["max_state_error"],
         "periodicity_error": ver["periodicity_error"],
         "max_violation": ver["max_violation"],
         "impact_valid": ver["impact_valid"],
+        "first_verified": first.verified,
+        "first_intervals": first.spec.intervals,
+    }
+
+
+def on_verified_mesh(solver: GaitSolver, step: float, width: float, repeats: int) -> dict:
+    """Warm from the verified neighbour (step - 0.01 m) on its own refined mesh, with its
+    multipliers, as a verified sweep continues (see :func:`gaitopt.sweep._continue`); then the
+    gait verified as it is. Why: the default mesh does not verify Bolt's gait (state error ~2e-2),
+    so a verified warm start is a solve on the refined mesh, not on the default one."""
+    from gaitopt.mesh import verified_smoothing
+
+    neighbour = solver.solve(step - 0.01, "effort", step_width=width)  # verified, refined
+    family = solver.on_mesh(neighbour.spec.intervals, neighbour.spec.degree)
+    spec = family.spec(step, "effort", step_width=width)
+    smoothing = verified_smoothing(neighbour)
+    runs = [
+        family.solve_spec(
+            spec, guess=neighbour, mesh=neighbour.mesh, smoothing=smoothing, verify=False
+        )
+        for _ in range(repeats)
+    ]
+    gait = sorted(runs, key=lambda g: g.solve_seconds)[len(runs) // 2]
+    start = time.perf_counter()
+    family.verify(gait)
+    verify_s = time.perf_counter() - start
+    its = max(gait.iterations, 1)
+    return {
+        "gait": gait,
+        "mesh": f"{neighbour.spec.intervals}x{neighbour.spec.degree}",
+        "variables": family.built.x.size,
+        "constraints": len(family.built.lbg),
+        "warm_s": gait.solve_seconds,
+        "ms_per_iter": 1e3 * gait.solve_seconds / its,
+        "functions_ms": 1e3 * gait.solver_stats["t_wall_functions"] / its,
+        "verify_s": verify_s,
     }
 
 
@@ -163,6 +230,9 @@ def main() -> None:
     parser.add_argument("--gaits", action="store_true", help="only Bolt at several TL and W")
     parser.add_argument("--strides", type=float, nargs="*", help="only Bolt's turning strides")
     parser.add_argument("--warm-mu", type=float, help="IPOPT mu_init of warm starts")
+    parser.add_argument(
+        "--all-costs", action="store_true", help="build all four cost terms (a sweep's build)"
+    )
     args = parser.parse_args()
     warm_options = {"ipopt.mu_init": args.warm_mu} if args.warm_mu else None
     if args.strides is not None:
@@ -175,7 +245,7 @@ def main() -> None:
         for name in ("bolt", "talos"):
             print(dynamics_figures(name))
         return
-    rows = [measure(robot, args.repeats, warm_options) for robot in args.robots]
+    rows = [measure(r, args.repeats, warm_options, args.all_costs) for r in args.robots]
     for key in rows[0]:
         cells = [f"{r[key]:.3g}" if isinstance(r[key], float) else str(r[key]) for r in rows]
         print(f"{key:>18}  " + "  ".join(f"{c:>12}" for c in cells))

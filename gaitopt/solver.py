@@ -47,12 +47,18 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 }
 WARM_START = {
     "ipopt.warm_start_init_point": "yes",
-    "ipopt.mu_init": 1e-5,  # measured: fewest iterations over the study grid (1e-6: +18%)
+    # Measured on one continuation pass of the compass study grid (324 points, the plain
+    # problem) and on 12 neighbouring Bolt pairs (TL 0.12-0.17 m, W 0.18-0.22 m), total IPOPT
+    # iterations: mu_init 1e-5 with multipliers pushed to 1e-9: 4365 and 297; mu_init 3e-6: 3933
+    # and 222; mu_init 3e-6 with multipliers pushed to 1e-5 (these): 4082 and 197.
+    "ipopt.mu_init": 3e-6,
     "ipopt.warm_start_bound_push": 1e-9,
     "ipopt.warm_start_bound_frac": 1e-9,
     "ipopt.warm_start_slack_bound_push": 1e-9,
     "ipopt.warm_start_slack_bound_frac": 1e-9,
-    "ipopt.warm_start_mult_bound_push": 1e-9,
+    # Why 1e-5: the multiplier of a bound the neighbour left inactive (~0) starts near its value
+    # on the central path, mu / slack for slacks of order 0.1-1, instead of far below it.
+    "ipopt.warm_start_mult_bound_push": 1e-5,
 }
 
 
@@ -412,6 +418,9 @@ class GaitSolver:
             coordinate_names=list(self.problem.robot.coordinate_names),
             solver_stats={
                 "t_wall_total": stats.get("t_wall_total"),
+                # of it, evaluating the NLP's functions and derivatives (the rest is IPOPT's,
+                # mostly the linear solver): where a solve's time goes
+                "t_wall_functions": sum(v for k, v in stats.items() if k.startswith("t_wall_nlp")),
                 "smoothing": smoothing,
                 "coarse": bool(stats.get("coarse", False)),  # the plain problem: see solve_spec
             },
