@@ -7,7 +7,9 @@ iterations and time per iteration (of a warm solve: evaluating the NLP's functio
 and the rest, IPOPT's own, mostly its linear solver), NLP size (variables, constraints, nonzeros of
 the constraint Jacobian and the Lagrangian's Hessian, instructions of the Hessian), and the warm
 gait verified as it is (forward simulation with numeric Pinocchio on the manifold) at the default
-tolerance; ``first_verified`` is the first solve's gait after refinement. The core-actuated
+tolerance. ``mesh_*``: the same warm start on the verified neighbour's refined mesh, the one that
+verifies (the default mesh does not, for Bolt or the compass); ``cold_verified_s`` is ``solve()`` from the default guess with its refinement until
+verified (its problems built), ``first_verified`` the first such solve's gait. The core-actuated
 prototype (0.3 m, 0.2 m wide) and the compass are printed beside it. Each problem is built with
 only the effort term (``GaitProblem(costs=("effort",))``); ``--all-costs`` builds all four, as a
 sweep does. Targets (issue 10): Bolt from the default guess <= 5 s, warm <= 0.5 s, on this
@@ -40,6 +42,9 @@ def measure(
     solver = GaitSolver(problem, warm_options=warm_options)
     first = solver.solve(step, "effort", step_width=width)  # builds the NLP and the solver
     build = time.perf_counter() - t0 - first.solve_seconds
+    start = time.perf_counter()
+    again = solver.solve(step, "effort", step_width=width)  # its problems built: solve + refine
+    verified_s = time.perf_counter() - start
     neighbour = solver.solve(step - 0.01, "effort", step_width=width, verify=False)
     cold, total, warm, functions = [], [], [], []
     for _ in range(repeats):
@@ -70,6 +75,8 @@ def measure(
         "cold_s": statistics.median(cold),
         "cold_with_guess_s": statistics.median(total),
         "cold_iter": g.iterations,
+        "cold_verified_s": verified_s,
+        "cold_verified": again.verified,
         "ms_per_iter": 1e3 * statistics.median(cold) / max(g.iterations, 1),
         "warm_s": statistics.median(warm),
         "warm_iter": w.iterations,
