@@ -47,18 +47,17 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 }
 WARM_START = {
     "ipopt.warm_start_init_point": "yes",
-    # Measured on one continuation pass of the compass study grid (324 points, the plain
-    # problem) and on 12 neighbouring Bolt pairs (TL 0.12-0.17 m, W 0.18-0.22 m), total IPOPT
-    # iterations: mu_init 1e-5 with multipliers pushed to 1e-9: 4365 and 297; mu_init 3e-6: 3933
-    # and 222; mu_init 3e-6 with multipliers pushed to 1e-5 (these): 4082 and 197.
+    # Measured, total IPOPT iterations of warm starts: one continuation pass of the compass study
+    # grid (324 points, the plain problem), 12 neighbouring Bolt pairs (TL 0.12-0.17 m, W
+    # 0.18-0.22 m) and 4 core-prototype pairs (TL 0.28-0.31 m), each at 10x4: mu_init 1e-5:
+    # 4365, 297 and 138; 3e-6: 3933, 222 and 109. Pushing the bound multipliers to 1e-5 instead
+    # of 1e-9 helps Bolt (197) but breaks the core prototype (1305: one pair fails at 1000).
     "ipopt.mu_init": 3e-6,
     "ipopt.warm_start_bound_push": 1e-9,
     "ipopt.warm_start_bound_frac": 1e-9,
     "ipopt.warm_start_slack_bound_push": 1e-9,
     "ipopt.warm_start_slack_bound_frac": 1e-9,
-    # Why 1e-5: the multiplier of a bound the neighbour left inactive (~0) starts near its value
-    # on the central path, mu / slack for slacks of order 0.1-1, instead of far below it.
-    "ipopt.warm_start_mult_bound_push": 1e-5,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
 }
 
 
