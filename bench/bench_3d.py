@@ -16,7 +16,9 @@ sweep does. Targets (issue 10): Bolt from the default guess <= 5 s, warm <= 0.5 
 2-core machine. ``--dynamics`` prints the graph sizes of ABA and its derivatives (Bolt, Talos) and
 ABA's sensitivity to a quaternion off unit norm. ``--strides`` prints Bolt's turning strides
 (0.15 m, 0.2 m wide, ψ per step): each verified, warm from the previous one. ``--warm-mu MU`` sets
-IPOPT's initial barrier parameter of warm starts (the solver's default is 3e-6).
+IPOPT's initial barrier parameter of warm starts, here 3e-6 unless given (the solver's default is
+1e-5; measured with it: Bolt warm 25 iterations on 10x4 and 41 on the verified 20x4 mesh instead of
+20 and 18, and 6.9 s instead of 4.0 s to the verified gait from the default guess).
 
 Run: python bench/bench_3d.py [--robots bolt core_biped compass] [--repeats N] [--dynamics] [--gaits]
      [--strides [PSI ...]] [--warm-mu MU] [--all-costs]
@@ -236,7 +238,9 @@ def main() -> None:
     )
     parser.add_argument("--gaits", action="store_true", help="only Bolt at several TL and W")
     parser.add_argument("--strides", type=float, nargs="*", help="only Bolt's turning strides")
-    parser.add_argument("--warm-mu", type=float, help="IPOPT mu_init of warm starts")
+    parser.add_argument(
+        "--warm-mu", type=float, default=3e-6, help="IPOPT mu_init of warm starts (3e-6)"
+    )
     parser.add_argument(
         "--all-costs", action="store_true", help="build all four cost terms (a sweep's build)"
     )

@@ -50,9 +50,12 @@ WARM_START = {
     # Measured, total IPOPT iterations of warm starts: one continuation pass of the compass study
     # grid (324 points, the plain problem), 12 neighbouring Bolt pairs (TL 0.12-0.17 m, W
     # 0.18-0.22 m) and 4 core-prototype pairs (TL 0.28-0.31 m), each at 10x4: mu_init 1e-5:
-    # 4365, 297 and 138; 3e-6: 3933, 222 and 109. Pushing the bound multipliers to 1e-5 instead
-    # of 1e-9 helps Bolt (197) but breaks the core prototype (1305: one pair fails at 1000).
-    "ipopt.mu_init": 3e-6,
+    # 4365, 297 and 138; 3e-6: 3933, 222 and 109. It stays 1e-5: at 3e-6 the warm start of a
+    # style term (tests/test_styles_synthesis.py, "bound=0.2") leaves its guess's optimum for
+    # another one. Pass ``GaitSolver(warm_options={"ipopt.mu_init": 3e-6})`` for continuation
+    # where that cannot matter. Pushing the bound multipliers to 1e-5 instead of 1e-9 helps Bolt
+    # (197) but breaks the core prototype (1305: one pair fails at 1000).
+    "ipopt.mu_init": 1e-5,
     "ipopt.warm_start_bound_push": 1e-9,
     "ipopt.warm_start_bound_frac": 1e-9,
     "ipopt.warm_start_slack_bound_push": 1e-9,
