@@ -96,6 +96,8 @@ def measure(
         " mesh_functions_ms": mesh["functions_ms"],
         "mesh_verify_s": mesh["verify_s"],
         "mesh_warm_verified": mesh["gait"].verified,
+        "solve_from_neighbour_s": mesh["solve_s"],  # solve(guess=...): solve, verify, refine
+        "solve_from_neighbour_verified": mesh["solve_verified"],
         "T": mesh["gait"].step_time,
         "cost": mesh["gait"].cost,
         "success": mesh["gait"].success,
@@ -130,6 +132,9 @@ def on_verified_mesh(solver: GaitSolver, step: float, width: float, repeats: int
     start = time.perf_counter()
     family.verify(gait)
     verify_s = time.perf_counter() - start
+    start = time.perf_counter()  # the user's path: GaitSolver.continue_from, verified
+    user = solver.solve(step, "effort", step_width=width, guess=neighbour)
+    solve_s = time.perf_counter() - start
     its = max(gait.iterations, 1)
     return {
         "gait": gait,
@@ -140,6 +145,8 @@ def on_verified_mesh(solver: GaitSolver, step: float, width: float, repeats: int
         "ms_per_iter": 1e3 * gait.solve_seconds / its,
         "functions_ms": 1e3 * gait.solver_stats["t_wall_functions"] / its,
         "verify_s": verify_s,
+        "solve_s": solve_s,
+        "solve_verified": user.verified,
     }
 
 

@@ -157,6 +157,7 @@ class GaitProblem:
         path_midpoints: bool = False,
         continuous_control: bool = True,
         costs: Sequence[str] | None = None,
+        smoothing_term: bool = True,
     ) -> None:
         inputs.structure(scheme, intervals, degree)  # before any work, one message per input
         chosen = _builtin_costs(costs)  # before loading the robot, like the other inputs
@@ -184,6 +185,10 @@ class GaitProblem:
         #: Whether LGR controls are continuous across intervals (see ``_control_jumps``); off,
         #: with ``control_samples=0``, is the plain collocation problem of coarse sweeps.
         self.continuous_control = bool(continuous_control)
+        #: Whether the NLP has refinement's control-smoothing term (weighted by the ``smoothing``
+        #: parameter, zero unless refinement switches it on). Off in the plain problem of coarse
+        #: sweeps, which never refine: a zero-weight term still costs its Hessian entries.
+        self.smoothing_term = bool(smoothing_term)
         #: The running-cost terms the NLP is built with. All four built-in terms by default, so
         #: one build serves every cost mix of a sweep by weight parameters; ``costs=("effort",)``
         #: builds only those named. Why: a zero-weight term still sits in the exact Hessian
@@ -213,6 +218,7 @@ class GaitProblem:
             control_samples=self.control_samples,
             path_midpoints=self.path_midpoints,
             continuous_control=self.continuous_control,
+            smoothing_term=self.smoothing_term,
         )
         other.costs = dict(self.costs)  # the same terms, built-in subset and user terms alike
         other.user_constraints = list(self.user_constraints)
@@ -322,7 +328,7 @@ class BuiltProblem:
             "p": p.vector(),
             "f": self.objective
             + problem.regularization * effort
-            + smoothing * self._control_rate(U, T * mesh),
+            + (smoothing * self._control_rate(U, T * mesh) if problem.smoothing_term else 0),
             "g": ca.vertcat(*g.exprs),
         }
         self.lbg, self.ubg = np.concatenate(g.lower), np.concatenate(g.upper)

@@ -398,6 +398,11 @@ class GaitSolver:
         Why the back-offs cost: on one pass of the study grid's swing-angle line they add 258 IPOPT
         iterations of 1695 (measured), so coarse sweeps, which do not refine, go without."""
         built, robot = self.built, self.problem.robot
+        if smoothing and not self.problem.smoothing_term:
+            raise GaitError(
+                f"this problem was built without the smoothing term, so smoothing={smoothing:g} "
+                "cannot be applied; build it with GaitProblem(..., smoothing_term=True) to refine"
+            )
         fractions = built.transcription.check_mesh(mesh)
         margin = velocity_backoff(tolerance) if backoff else 0.0
         v_bounds = robot.velocity_bounds(spec.velocity_limit)

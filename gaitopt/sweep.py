@@ -164,7 +164,8 @@ def _solver(line: Line):
     if key not in _SOLVERS:
         scheme, intervals, degree, impact_validity = line.structure
         robot = load_robot(line.robot, **line.robot_parameters)
-        plain = {"control_samples": 0, "continuous_control": False} if line.plain else {}
+        plain = {"control_samples": 0, "continuous_control": False, "smoothing_term": False}
+        plain = plain if line.plain else {}
         problem = GaitProblem(
             robot, scheme, intervals, degree, impact_validity=impact_validity, **plain
         )

@@ -29,7 +29,7 @@ from gaitopt.mesh import (
 )
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import load_robot
-from gaitopt.solver import GaitSolver, as_tolerance
+from gaitopt.solver import GaitError, GaitSolver, as_tolerance
 from gaitopt.transcription import Radau, make_transcription
 from gaitopt.verify import Tolerance
 
@@ -314,3 +314,24 @@ def test_the_plain_problem_of_coarse_sweeps_has_no_control_rows(compass):
     assert {"control_bound", "control_jump"} <= {b.split("[")[0] for b, _, _ in full.g.names}
     refined = GaitProblem(compass, "lgr", continuous_control=False).with_mesh(16)
     assert refined.continuous_control is False  # a refined mesh keeps the problem's options
+
+
+def test_the_plain_problem_has_no_smoothing_term_and_solves_the_same_gait(compass):
+    """Coarse sweeps build it without refinement's smoothing term: the same optimum as the full
+    problem at zero smoothing, and smoothing asked of it is refused with a way out."""
+    plain = GaitSolver(GaitProblem(compass, "lgr", smoothing_term=False))
+    full = GaitSolver(GaitProblem(compass, "lgr"))
+    spec = full.spec(0.5, "swing-velocity")
+    a = plain.solve_spec(spec, verify=False, coarse=True)
+    b = full.solve_spec(spec, verify=False, coarse=True)
+    assert a.success and b.success
+    assert a.cost == pytest.approx(b.cost, rel=1e-6)
+    assert a.step_time == pytest.approx(b.step_time, rel=1e-6)
+    for solver, term in ((plain, False), (full, True)):
+        nlp, mask = solver.built.nlp, np.zeros(solver.built.p.size)
+        solver.built.p.put(mask, "smoothing", 1.0)
+        weight = nlp["p"][int(np.flatnonzero(mask)[0])]
+        assert ca.depends_on(nlp["f"], weight) is term
+    assert plain.problem.with_mesh(16).smoothing_term is False
+    with pytest.raises(GaitError, match="smoothing_term=True"):
+        plain.solve_spec(spec, smoothing=1e-7, verify=False)
