@@ -63,8 +63,9 @@ class Mesh:
 class Budget:
     """How far refinement may go for one gait before it is stored as not verified."""
 
-    #: Why 12: a cold start (10 intervals, state error ~2) of the singular swing-angle gait takes
-    #: 8-9 rounds to reach the 64-96 intervals it needs; 8 left two study-grid points unverified.
+    #: Why 16: a cold start (10 intervals, state error ~2) of the singular swing-angle gait takes
+    #: 8-9 rounds to reach the 64-96 intervals it needs (8 left two study-grid points unverified),
+    #: and relaxing its smoothing takes up to RELAX_ROUNDS more.
     rounds: int = 16
     max_intervals: int = LADDER[-1]
     #: A safety net behind ``rounds``: on a loaded machine 60 s cut a cold swing-angle gait off
@@ -290,9 +291,9 @@ STALLED = 4.0
 #: gait out of its time budget); stopping at 1e-7 left them 0.4 % higher than 1e-8 does.
 SMOOTHING = 1e-7
 SMOOTHING_MIN = 1e-8
-#: Refinement rounds a relaxed smoothing gets to verify again. Why 3: at TL 0.5 the swing-angle
-#: gait relaxed from 1e-7 to 1e-8 (cost -3.0158 -> -3.044) left state errors 3.4e-2, then 2.4e-2
-#: after one round: one round was not enough to keep the better gait.
+#: Refinement rounds a relaxed smoothing gets to verify again. Why 6: at TL 0.5 the swing-angle
+#: gait relaxed from 1e-7 to 1e-8 left state errors 3.4e-2, then 2.4e-2 after one round, 1.9e-3
+#: after three; it verified on the fourth, at 96 intervals (cost -3.0158 -> -3.0298).
 RELAX_ROUNDS = 6
 #: Relaxing stops once a tenfold smaller smoothing changes the cost by less than this fraction.
 RELAXED = 1e-3

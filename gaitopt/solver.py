@@ -152,8 +152,8 @@ class GaitSolver:
         first use: each kind is one ``nlpsol`` of this problem)."""
         kind = "warm" if warm and coarse else "refined" if warm else "cold"
         if kind not in self._solvers:
-            warm_options = {"cold": {}, "warm": self.warm_options}
-            opts = {**self.options, **warm_options.get(kind, self.refined_warm_options)}
+            extra = {"cold": {}, "warm": self.warm_options, "refined": self.refined_warm_options}
+            opts = {**self.options, **extra[kind]}
             self._solvers[kind] = ca.nlpsol("gait", "ipopt", self.built.nlp, opts)
         return self._solvers[kind]
 
