@@ -121,6 +121,14 @@ def _check_step_width(robot, step_length: float, step_width: float, reach: float
         )
 
 
+def _neighbour(guess: Gait | None, spec: GaitSpec) -> bool:
+    """Whether ``guess`` is a verified neighbour of ``spec``: the same cost, so its mesh and
+    multipliers fit (a guess of another cost, e.g. a style recipe warm-started from an effort
+    gait, is a primal guess only: on its mesh and multipliers measured, it stayed at the effort
+    optimum)."""
+    return guess is not None and bool(guess.verified) and guess.spec.cost == spec.cost
+
+
 class GaitSolver:
     """Solves a :class:`GaitProblem` again and again with different numbers."""
 
@@ -250,7 +258,7 @@ class GaitSolver:
             step_width=step_width,
         )
         tolerance = as_tolerance(tolerance)
-        if verify and refine and guess is not None and guess.verified:
+        if verify and refine and _neighbour(guess, spec):
             gait = self.continue_from(spec, guess, tolerance, budget, engine)
             if gait is not None:
                 return gait
