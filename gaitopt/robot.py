@@ -304,6 +304,12 @@ class RobotDescription:
     summary: str = ""
     #: Coordinates of the guess's reference pose that are not zero (e.g. bent knees), by name.
     nominal: dict[str, float] = field(default_factory=dict)
+    #: Reflected rotor inertia (kg m²) added to each named joint's diagonal of the mass matrix
+    #: (Pinocchio's ``model.armature``). Why: a geared motor's rotor spins at the gear ratio, so
+    #: its inertia is felt at the joint; without it a link that is light about a joint axis (the
+    #: core prototype's pelvis about its pitch axis) leaves a nearly massless motion that chatters
+    #: between the collocation points.
+    armature: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotDescription:
@@ -359,7 +365,28 @@ class RobotDescription:
                 k: _Keys(get.table("nominal"), source, "nominal.").number(k)
                 for k in get.table("nominal")
             },
+            armature=_armature(data, get.strings("actuated"), source),
         )
+
+
+def _armature(data: dict, actuated: list[str], source: str) -> dict[str, float]:
+    """``armature``: one number for every actuated joint, or a table by joint name; kg m² >= 0."""
+    from gaitopt import inputs
+
+    value = data.get("armature", {})
+    if not isinstance(value, dict):
+        value = {name: value for name in actuated}
+    out = {}
+    for name, amount in value.items():
+        try:
+            out[name] = inputs.number(amount, f"{source}: armature.{name}")
+        except inputs.InputError as exc:
+            raise RobotError(str(exc)) from None
+        if out[name] < 0:
+            raise RobotError(
+                f"{source}: armature.{name} must be >= 0 (a rotor inertia in kg m²), got {amount}"
+            )
+    return out
 
 
 class _Keys:
@@ -464,6 +491,7 @@ class Robot:
         validate_urdf(self.urdf_xml, str(description.urdf))
         self.model = model_from_xml(self.urdf_xml, description.root_joint)
         self._check()
+        self._set_armature()
         try:
             check_physics(self.urdf_xml, str(description.urdf))
         except RobotError as exc:
@@ -471,6 +499,21 @@ class Robot:
             raise RobotError(f"{exc}{f' (given {given})' if given else ''}") from None
         self._check_legs()
         self._check_mass_matrix()
+
+    def _set_armature(self) -> None:
+        """The description's rotor inertias into ``model.armature`` (so every algorithm, numeric
+        and symbolic, sees them; the serialized model that keys the dynamics cache carries them)."""
+        model = self.model
+        for name, value in self.description.armature.items():
+            joint = model.getJointId(name) if model.existJointName(name) else model.njoints
+            if joint >= model.njoints or joint == 0:
+                joints = ", ".join(n for n in model.names[1:] if n != "root")
+                raise RobotError(
+                    f"robot {self.name!r}: armature names joint {name!r}, which is not in the "
+                    f"URDF; its joints are: {joints}"
+                )
+            first = model.joints[joint].idx_v
+            model.armature[first : first + model.joints[joint].nv] = value
 
     def _check_mass_matrix(self) -> None:
         """Massless links are fine (feet, frames), dynamics without a solution are not: the mass

@@ -13,11 +13,6 @@ from gaitopt.transcription import make_transcription
 
 
 @pytest.fixture(scope="module")
-def bolt():
-    return gaitopt.load_robot("bolt")
-
-
-@pytest.fixture(scope="module")
 def space(bolt):
     return ConfigurationSpace(bolt)
 

@@ -23,11 +23,6 @@ P = np.diag([1.0, -1.0, 1.0])  # the reflection y -> -y
 
 
 @pytest.fixture(scope="module")
-def bolt():
-    return gaitopt.load_robot("bolt")
-
-
-@pytest.fixture(scope="module")
 def configs(bolt):
     rng = np.random.default_rng(3)
     model = bolt.model

@@ -18,7 +18,6 @@ import pinocchio as pin
 import pytest
 from library_fixtures import compass_gait
 
-import gaitopt
 from gaitopt.gait import Gait
 from gaitopt.inputs import InputError
 from gaitopt.library import Library, LibraryError, point_key, stride_partner_point
@@ -33,11 +32,6 @@ GRID = Grid(
     robot="bolt", step_length=STEPS, cost=("effort",), step_width=(WIDTH,), turning=(0, PSI)
 )
 P = np.diag([1.0, -1.0, 1.0])  # the reflection y -> -y
-
-
-@pytest.fixture(scope="module")
-def bolt():
-    return gaitopt.load_robot("bolt")
 
 
 @pytest.fixture(scope="module")

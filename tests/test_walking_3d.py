@@ -17,11 +17,6 @@ STEP, WIDTH = 0.15, 0.2
 
 
 @pytest.fixture(scope="module")
-def bolt():
-    return gaitopt.load_robot("bolt")
-
-
-@pytest.fixture(scope="module")
 def solver(bolt):
     return GaitSolver(GaitProblem(bolt, "lgr", 8, 4))
 
