@@ -2,8 +2,8 @@
 against the same body with a passive core, over step length × the study's four costs.
 
 Both designs are swept into one library (resumable: a second run only prints), then
-:func:`gaitopt.compare.design_comparison` reports, per cost and design, the step lengths solved and
-the spread (min..max) of the style descriptors, lateral sway included.
+:func:`gaitopt.compare.design_comparison` reports, per cost and design, the step lengths walked with a
+verified gait and the spread (min..max) of their style descriptors, lateral sway included.
 
 Run: python bench/bench_core_comparison.py [--library core.sqlite] [--step-length 0.2,0.3,0.4]
 """
@@ -36,7 +36,8 @@ def main() -> None:
         start = time.perf_counter()
         report = sweep(grid, args.library, workers=args.workers, progress=False)
         print(
-            f"{robot}: {report.n_success}/{report.n_total} points solved, {report.n_gaits} gaits, "
+            f"{robot}: {report.n_verified}/{report.n_total} points verified "
+            f"({report.n_success} solved), {report.n_gaits} gaits, "
             f"{time.perf_counter() - start:.0f} s"
         )
     print(comparison_table(design_comparison(args.library, list(DESIGNS))))

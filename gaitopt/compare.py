@@ -3,8 +3,11 @@
 The study proposes finding the "functional advantages" of its core-actuated prototype "by comparing
 the range of walking styles admissible" against simpler designs. Here that is read off a gait
 library holding sweeps of each design over the same grid (step length × cost): for each design and
-cost, the step lengths it can walk at (solved points), and the spread (min, max) of each style
-descriptor over its solved gaits, plus lateral sway, which only a 3D body has.
+cost, the step lengths it can walk at, and the spread (min, max) of each style descriptor over those
+gaits, plus lateral sway, which only a 3D body has. A design walks at a step length only with a
+*verified* gait (a true motion of the robot, see :mod:`gaitopt.verify`): an unverified optimum is
+often an artifact of its mesh, so its descriptors would describe the artifact. Step lengths solved
+but never verified are listed apart.
 
     gaitopt sweep --robot core_biped --step-width 0.2 --library core.sqlite ...
     gaitopt sweep --robot core_biped_passive --step-width 0.2 --library core.sqlite ...
@@ -29,7 +32,9 @@ class DesignRange:
     robot: str
     cost: str
     points: list[float] = field(default_factory=list)  # step lengths tried
-    solved: list[float] = field(default_factory=list)  # step lengths with a successful gait
+    solved: list[float] = field(default_factory=list)  # step lengths with a verified gait
+    #: step lengths with a successful gait but no verified one (not in ``solved`` or ``spread``)
+    unverified: list[float] = field(default_factory=list)
     spread: dict[str, tuple[float, float]] = field(default_factory=dict)  # descriptor -> (lo, hi)
 
     @property
@@ -62,6 +67,10 @@ def design_comparison(
                 row.points.append(spec.step_length)
             if not entry.success:
                 continue
+            if not entry.verified:
+                if spec.step_length not in row.unverified:
+                    row.unverified.append(spec.step_length)
+                continue
             if spec.step_length not in row.solved:
                 row.solved.append(spec.step_length)
             for name in descriptors:
@@ -75,6 +84,7 @@ def design_comparison(
     for key, row in rows.items():
         row.points.sort()
         row.solved.sort()
+        row.unverified = sorted(set(row.unverified) - set(row.solved))
         row.spread = {n: (min(v), max(v)) for n, v in values[key].items() if v}
     return sorted(rows.values(), key=lambda r: (r.cost, r.robot))
 
@@ -82,13 +92,15 @@ def design_comparison(
 def comparison_table(rows: list[DesignRange]) -> str:
     """The comparison as text: one line per (cost, robot), descriptors as lo..hi."""
     names = sorted({n for r in rows for n in r.spread})
-    head = f"{'cost':<15}{'robot':<20}{'solved':>8}  {'step lengths':<13}"
+    head = f"{'cost':<15}{'robot':<20}{'verified':>8}  {'step lengths':<13}{'unverified':>11}"
     lines = [head + "".join(f"{n:>22}" for n in names)]
     for r in rows:
         span = "-" if r.feasible_range is None else _span(r.feasible_range, ".2f")
         cells = "".join(f"{_span(r.spread[n]) if n in r.spread else '-':>22}" for n in names)
         solved = f"{len(r.solved)}/{len(r.points)}"
-        lines.append(f"{r.cost:<15}{r.robot:<20}{solved:>8}  {span:<13}{cells}")
+        lines.append(
+            f"{r.cost:<15}{r.robot:<20}{solved:>8}  {span:<13}{len(r.unverified):>11}{cells}"
+        )
     return "\n".join(lines)
 
 

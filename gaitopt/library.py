@@ -187,6 +187,12 @@ class LibraryEntry:
         return bool(self.summary.get("success"))
 
     @property
+    def verified(self) -> bool:
+        """Whether the stored gait met its tolerance (False for a library written before
+        verification, whose gaits were never checked)."""
+        return bool(self.summary.get("verified"))
+
+    @property
     def cost(self) -> float:
         """The solver's objective value."""
         return float(self.summary.get("cost", math.nan))
