@@ -297,6 +297,14 @@ SMOOTHING_MIN = 1e-8
 RELAX_ROUNDS = 6
 #: Relaxing stops once a tenfold smaller smoothing changes the cost by less than this fraction.
 RELAXED = 1e-3
+#: A relaxed solve that does not verify on the current mesh is refined only if it changes the cost
+#: by more than this. Why: on an unresolved mesh the cost is lower than refinement confirms, and
+#: refining for less ends on a large mesh for the same cost, which is not kept. Measured on the
+#: swing-angle line's cold start at TL 0.40: 1e-8 -> 0 changed the cost by 0.18 % on 80
+#: intervals, 0.13 % after 6 rounds (80 -> 200 intervals, 20 s of the point's 56 s, most of the
+#: rest building those sizes), and then did not verify; no swing-angle gait of the study grid kept
+#: a smoothing of 0.
+RELAX_WORTH = 2 * RELAXED
 
 
 class _Run:
@@ -418,6 +426,12 @@ class _Run:
         if not self.step(self._here(), weight):
             self.gait, self.smoothing = verified, verified_smoothing(verified)
             return False
+        if not self.gait.verified and self._settled(verified, RELAX_WORTH):
+            # Unresolved and within RELAX_WORTH of the verified cost: refining it would end, at
+            # best, on a larger mesh for about the same cost (see RELAX_WORTH).
+            self.gait, self.smoothing = verified, verified_smoothing(verified)
+            self.log.meshes[-1]["discarded"] = "the same cost before refining"
+            return False
         for _ in range(RELAX_ROUNDS):
             if self.gait.verified or not self.within_budget():
                 break
@@ -429,7 +443,7 @@ class _Run:
             self.smoothing = verified_smoothing(verified)
             return False
         # relaxing further would change the cost by less than the tolerance resolves
-        settled = abs(self.gait.cost - verified.cost) <= RELAXED * (1.0 + abs(verified.cost))
+        settled = self._settled(verified)
         if settled and self.gait.spec.intervals > verified.spec.intervals:
             # the same gait to the tolerance, on a larger mesh: keep the smaller one, which its
             # neighbours in a sweep continue from (measured: minimum-time meshes of 48 instead
@@ -438,6 +452,10 @@ class _Run:
             self.log.meshes[-1]["discarded"] = "the same cost on a larger mesh"
             return False
         return weight > 0.0 and not settled
+
+    def _settled(self, verified, within: float = RELAXED) -> bool:
+        """Whether the current gait costs what ``verified`` does, to ``within``."""
+        return abs(self.gait.cost - verified.cost) <= within * (1.0 + abs(verified.cost))
 
     def confirm(self, engine: str) -> bool:
         """Verify the gait again with ``engine`` (the one asked for), which the rounds use from

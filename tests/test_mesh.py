@@ -20,6 +20,7 @@ from gaitopt.mesh import (
     LADDER,
     MERGE_SHARE,
     RELAX_ROUNDS,
+    RELAX_WORTH,
     Budget,
     Mesh,
     _coarsen,
@@ -187,6 +188,21 @@ def test_a_relaxed_gait_of_the_same_cost_on_a_larger_mesh_is_not_kept(compass):
     run._solve = lambda mesh, smoothing: next(rounds)
     assert not run.relax() and run.gait is smoothed and run.smoothing == 1e-7
     assert run.log.meshes[-1]["discarded"]
+
+
+def test_a_relaxed_gait_that_costs_the_same_before_refining_is_not_refined(compass):
+    """Refining it could only end on a larger mesh for the same cost: one solve, then back."""
+    smoothed = _marked([1e-4] * 10, True, 1e-8, -3.0)
+    solves = []
+    relaxed = _marked([2e-2] * 10, False, 0.0, -3.0 * (1 + 0.9 * RELAX_WORTH))
+    run = _Run(smoothed, compass, None, Tolerance(), Budget(), "casadi")
+    run._solve = lambda mesh, smoothing: solves.append(smoothing) or relaxed
+    assert not run.relax() and run.gait is smoothed and run.smoothing == 1e-8
+    assert solves == [0.0] and "before refining" in run.log.meshes[-1]["discarded"]
+    # a relaxed gait that costs less by more than RELAX_WORTH is refined on
+    cheaper = iter([_marked([2e-2] * 10, False, 0.0, -3.1), _marked([1e-4] * 20, True, 0.0, -3.1)])
+    run._solve = lambda mesh, smoothing: next(cheaper)
+    assert not run.relax() and run.gait.cost == -3.1 and run.smoothing == 0.0
 
 
 def test_nearly_equal_meshes_count_as_the_same_mesh():
