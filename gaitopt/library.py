@@ -81,7 +81,11 @@ SPEC_COLUMNS = {
     "swing_clearance": "INTEGER",
     # every gait made before turning walked straight: an old library's rows read as 0
     "turning": "REAL DEFAULT 0.0",
+    # filled from each row's stored spec when a library from before this column opens
+    "step_width": "REAL DEFAULT 0.0",
 }
+#: Columns added after libraries were made, backfilled from the stored spec (JSON) on opening.
+_FROM_SPEC = ("step_width",)
 RESULT_COLUMNS = {
     "success": "INTEGER",
     "status": "TEXT",
@@ -332,6 +336,11 @@ class Library:
             with self._transaction() as conn:
                 for name in missing:
                     conn.execute(f"ALTER TABLE gaits ADD COLUMN {name} {SCALAR_COLUMNS[name]}")
+                    if name in _FROM_SPEC:  # what each row's spec says, not the default
+                        conn.execute(
+                            f"UPDATE gaits SET {name} = "
+                            f"COALESCE(json_extract(spec, '$.{name}'), {name})"
+                        )
 
     # --- plumbing ----------------------------------------------------------------------------
     def _connection(self) -> sqlite3.Connection:
@@ -462,6 +471,7 @@ class Library:
             "impact_validity": int(spec.impact_validity),
             "swing_clearance": int(spec.swing_clearance),
             "turning": float(spec.turning),
+            "step_width": float(spec.step_width),
             "stride_step": (gait.verification.get("stride") or {}).get("step"),
             "success": int(bool(gait.success)),
             "status": gait.status,

@@ -169,6 +169,24 @@ def test_a_library_from_before_turning_opens_and_queries(tmp_path):
         assert lib.has(gait.spec)
 
 
+def test_step_width_is_a_column_and_a_library_from_before_it_reads_it_from_the_spec(tmp_path):
+    path = tmp_path / "widths.sqlite"
+    gait = compass_gait()
+    wide = replace(gait, spec=replace(gait.spec, step_width=WIDTH))
+    with Library(path, create=True) as lib:
+        lib.add(gait)
+        lib.add(wide)
+        assert [e.spec.step_width for e in lib.query(step_width=WIDTH)] == [WIDTH]
+        assert list(lib.to_dataframe()["step_width"]) == [0.0, WIDTH]
+    conn = sqlite3.connect(path)  # the schema before the column
+    conn.execute("ALTER TABLE gaits DROP COLUMN step_width")
+    conn.commit()
+    conn.close()
+    with Library(path) as lib:
+        (entry,) = lib.query(step_width=WIDTH)
+        assert entry.spec.step_width == WIDTH and len(lib.query(step_width=0.0)) == 1
+
+
 def test_gait_files_keep_step_width_and_turning(tmp_path):
     gait = compass_gait()
     turned = replace(gait, spec=replace(gait.spec, step_width=WIDTH, turning=PSI))
