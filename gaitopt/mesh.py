@@ -298,12 +298,13 @@ RELAX_ROUNDS = 6
 #: Relaxing stops once a tenfold smaller smoothing changes the cost by less than this fraction.
 RELAXED = 1e-3
 #: A relaxed solve that does not verify on the current mesh is refined only if it changes the cost
-#: by more than this. Why: on an unresolved mesh the cost is lower than refinement confirms, and
-#: refining for less ends on a large mesh for the same cost, which is not kept. Measured on the
-#: swing-angle line's cold start at TL 0.40: 1e-8 -> 0 changed the cost by 0.18 % on 80
-#: intervals, 0.13 % after 6 rounds (80 -> 200 intervals, 20 s of the point's 56 s, most of the
-#: rest building those sizes), and then did not verify; no swing-angle gait of the study grid kept
-#: a smoothing of 0.
+#: by more than this fraction of it. Why: on an unresolved mesh the cost is lower than refinement
+#: confirms, and refining for less ends on a large mesh for the same cost, which is not kept.
+#: Measured on the swing-angle line's cold start at TL 0.40: 1e-8 -> 0 changed the cost by 0.18 %
+#: on 80 intervals, 0.13 % after 6 rounds (80 -> 200 intervals, 20 s of the point's 56 s, most of
+#: the rest building those sizes), and then did not verify; no swing-angle gait of the study grid
+#: kept a smoothing of 0. Relative, not RELAXED's 1 + |cost|: the swing-velocity gait at TL 0.5
+#: (cost 0.33) gains 0.5 % from 1e-7 -> 1e-8, which that scale counted as nothing.
 RELAX_WORTH = 2 * RELAXED
 
 
@@ -426,7 +427,8 @@ class _Run:
         if not self.step(self._here(), weight):
             self.gait, self.smoothing = verified, verified_smoothing(verified)
             return False
-        if not self.gait.verified and self._settled(verified, RELAX_WORTH):
+        worth = RELAX_WORTH * abs(verified.cost)  # relative: the study's costs span 0.01-60
+        if not self.gait.verified and abs(self.gait.cost - verified.cost) <= worth:
             # Unresolved and within RELAX_WORTH of the verified cost: refining it would end, at
             # best, on a larger mesh for about the same cost (see RELAX_WORTH).
             self.gait, self.smoothing = verified, verified_smoothing(verified)
@@ -453,9 +455,9 @@ class _Run:
             return False
         return weight > 0.0 and not settled
 
-    def _settled(self, verified, within: float = RELAXED) -> bool:
-        """Whether the current gait costs what ``verified`` does, to ``within``."""
-        return abs(self.gait.cost - verified.cost) <= within * (1.0 + abs(verified.cost))
+    def _settled(self, verified) -> bool:
+        """Whether the current gait costs what ``verified`` does, to :data:`RELAXED`."""
+        return abs(self.gait.cost - verified.cost) <= RELAXED * (1.0 + abs(verified.cost))
 
     def confirm(self, engine: str) -> bool:
         """Verify the gait again with ``engine`` (the one asked for), which the rounds use from

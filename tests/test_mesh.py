@@ -205,6 +205,19 @@ def test_a_relaxed_gait_that_costs_the_same_before_refining_is_not_refined(compa
     assert not run.relax() and run.gait.cost == -3.1 and run.smoothing == 0.0
 
 
+def test_a_small_cost_is_relaxed_by_its_relative_change(compass):
+    """Swing-velocity at TL 0.5 costs 0.33: 0.5 % is worth refining for, though it is below
+    RELAX_WORTH x (1 + cost)."""
+    smoothed = _marked([1e-4] * 10, True, 1e-7, 0.32661)
+    rounds = iter(
+        [_marked([2e-2] * 10, False, 1e-8, 0.3250), _marked([1e-4] * 20, True, 1e-8, 0.32484)]
+    )
+    run = _Run(smoothed, compass, None, Tolerance(), Budget(), "casadi")
+    run._solve = lambda mesh, smoothing: next(rounds)
+    assert RELAX_WORTH * (1 + 0.32661) > 0.32661 - 0.3250
+    assert run.relax() and run.gait.cost == 0.32484 and run.smoothing == 1e-8
+
+
 def test_nearly_equal_meshes_count_as_the_same_mesh():
     mesh = Mesh(np.full(10, 0.1), 4)
     nudged = Mesh(mesh.fractions + np.r_[1e-4, -1e-4, [0.0] * 8], 4)
