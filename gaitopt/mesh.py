@@ -445,7 +445,7 @@ class _Run:
             self.smoothing = verified_smoothing(verified)
             return False
         # relaxing further would change the cost by less than the tolerance resolves
-        settled = self._settled(verified)
+        settled = abs(self.gait.cost - verified.cost) <= RELAXED * (1.0 + abs(verified.cost))
         if settled and self.gait.spec.intervals > verified.spec.intervals:
             # the same gait to the tolerance, on a larger mesh: keep the smaller one, which its
             # neighbours in a sweep continue from (measured: minimum-time meshes of 48 instead
@@ -454,10 +454,6 @@ class _Run:
             self.log.meshes[-1]["discarded"] = "the same cost on a larger mesh"
             return False
         return weight > 0.0 and not settled
-
-    def _settled(self, verified) -> bool:
-        """Whether the current gait costs what ``verified`` does, to :data:`RELAXED`."""
-        return abs(self.gait.cost - verified.cost) <= RELAXED * (1.0 + abs(verified.cost))
 
     def confirm(self, engine: str) -> bool:
         """Verify the gait again with ``engine`` (the one asked for), which the rounds use from

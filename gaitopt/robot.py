@@ -505,15 +505,14 @@ class Robot:
         and symbolic, sees them; the serialized model that keys the dynamics cache carries them)."""
         model = self.model
         for name, value in self.description.armature.items():
-            joint = model.getJointId(name) if model.existJointName(name) else model.njoints
-            if joint >= model.njoints or joint == 0:
+            if not model.existJointName(name) or model.getJointId(name) == 0:  # 0: universe
                 joints = ", ".join(n for n in model.names[1:] if n != "root")
                 raise RobotError(
                     f"robot {self.name!r}: armature names joint {name!r}, which is not in the "
                     f"URDF; its joints are: {joints}"
                 )
-            first = model.joints[joint].idx_v
-            model.armature[first : first + model.joints[joint].nv] = value
+            joint = model.joints[model.getJointId(name)]
+            model.armature[joint.idx_v : joint.idx_v + joint.nv] = value
 
     def _check_mass_matrix(self) -> None:
         """Massless links are fine (feet, frames), dynamics without a solution are not: the mass
