@@ -13,7 +13,7 @@ unless a line says otherwise.
 - ``gaitopt solve``'s work at TL = 0.5, effort (default tolerance, problems built): the median of
   several solves from the default guess; and the slow effort branch verified at 1e-4.
 
-Run: python bench/bench_verified.py [--grid] [--workers N]
+Run: python bench/bench_verified.py [--grid [--keep PATH]] [--workers N]
 """
 
 from __future__ import annotations
@@ -42,9 +42,11 @@ def _quantiles(values) -> str:
     return f"median {q[0]:.1e}, 90% {q[1]:.1e}, max {q[2]:.1e}"
 
 
-def grid(workers: int) -> None:
+def grid(workers: int, keep: str | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "study.sqlite")
+        path = keep or os.path.join(tmp, "study.sqlite")
+        if keep and os.path.exists(keep):
+            raise SystemExit(f"--keep {keep}: the file exists; name a new one (a sweep resumes)")
         report = sweep(Grid(), path, workers=workers)
         print(
             f"study grid, refined to the default tolerance, {workers} workers: "
@@ -126,11 +128,12 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--grid", action="store_true")
+    parser.add_argument("--keep", metavar="PATH", help="keep the grid's library at PATH")
     args = parser.parse_args()
     solve_speed()
     at_half_metre()
     if args.grid:
-        grid(args.workers)
+        grid(args.workers, args.keep)
 
 
 if __name__ == "__main__":

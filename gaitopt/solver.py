@@ -82,6 +82,29 @@ def _same_mesh(guess: Gait, built, fractions: np.ndarray) -> bool:
     return bool(np.allclose(tr.mesh_of(guess.times), fractions, rtol=0, atol=1e-12))
 
 
+#: The derivative functions of an NLP that every IPOPT solver of it can share.
+_DERIVATIVES = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
+
+
+def ipopt_solvers(name: str, nlp: dict, options: dict[str, Any]):
+    """``make(extra)``: IPOPT solvers of ``nlp`` with ``options`` updated by ``extra``, that share
+    one set of derivative functions (gradient, constraint Jacobian, Lagrangian Hessian).
+
+    Why: ``nlpsol`` differentiates the SX graph anew for every solver, and a gait problem has up
+    to three (cold, warm, refined warm start) per mesh size. Measured on the compass at 80×4
+    intervals: 1.05 s for the first, 0.25 s for each one that reuses its derivatives (160×4:
+    2.5 s against 0.75 s)."""
+    shared: dict[str, ca.Function] = {}
+
+    def make(extra: dict[str, Any]) -> ca.Function:
+        solver = ca.nlpsol(name, "ipopt", nlp, {**options, **extra, **shared})
+        if not shared:
+            shared.update({key: solver.get_function(fn) for key, fn in _DERIVATIVES.items()})
+        return solver
+
+    return make
+
+
 class GaitError(ValueError):
     """A gait request that cannot be posed (found before any solve); the message says why."""
 
@@ -147,6 +170,7 @@ class GaitSolver:
         self.warm_options = {**WARM_START, **self._warm}
         self.refined_warm_options = {**WARM_START, **REFINED_WARM_START, **self._warm}
         self._solvers: dict[str, ca.Function] = {}
+        self._make_solver = None  # ipopt_solvers of the built NLP, on first use
         #: Solvers of the same problem on other mesh sizes (shared by the whole family).
         self._family: dict[tuple[int, int], GaitSolver] = {}
         self._reach = 2.0 * leg_length(problem.robot)
@@ -160,9 +184,10 @@ class GaitSolver:
         first use: each kind is one ``nlpsol`` of this problem)."""
         kind = "warm" if warm and coarse else "refined" if warm else "cold"
         if kind not in self._solvers:
+            if self._make_solver is None:
+                self._make_solver = ipopt_solvers("gait", self.built.nlp, self.options)
             extra = {"cold": {}, "warm": self.warm_options, "refined": self.refined_warm_options}
-            opts = {**self.options, **extra[kind]}
-            self._solvers[kind] = ca.nlpsol("gait", "ipopt", self.built.nlp, opts)
+            self._solvers[kind] = self._make_solver(extra[kind])
         return self._solvers[kind]
 
     # --- one solve ---------------------------------------------------------------------------

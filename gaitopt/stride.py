@@ -40,7 +40,7 @@ from gaitopt.configuration import check_turning, relabel
 from gaitopt.gait import Gait, GaitSpec
 from gaitopt.mesh import LADDER, Budget, Mesh, propose
 from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitError, GaitSolver, as_tolerance
+from gaitopt.solver import GaitError, GaitSolver, as_tolerance, ipopt_solvers
 from gaitopt.verify import DEFAULT_TOLERANCE, ContactModel, Tolerance, mark
 
 #: The one-step rows a stride replaces by its links.
@@ -126,6 +126,7 @@ class StrideSolver:
         self.robot = self.problem.robot
         self._nlp: dict[str, Any] | None = None
         self._solvers: dict[bool, ca.Function] = {}
+        self._make_solver = None  # ipopt_solvers of the stride NLP, on first use
         #: Stride solvers of the same problem on other meshes (shared by the whole family).
         self._family: dict[tuple[int, int], StrideSolver] = {}
 
@@ -180,8 +181,10 @@ class StrideSolver:
 
     def _solver(self, warm: bool) -> ca.Function:
         if warm not in self._solvers:
-            opts = {**self.options, **(self.step_solver.warm_options if warm else {})}
-            self._solvers[warm] = ca.nlpsol("stride", "ipopt", self.nlp["nlp"], opts)
+            if self._make_solver is None:
+                self._make_solver = ipopt_solvers("stride", self.nlp["nlp"], self.options)
+            extra = self.step_solver.warm_options if warm else {}
+            self._solvers[warm] = self._make_solver(extra)
         return self._solvers[warm]
 
     # --- one solve -----------------------------------------------------------------------------
