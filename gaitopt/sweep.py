@@ -13,8 +13,10 @@ How a sweep runs, and why:
    (branches), lowest cost first.
 3. A point no start solved is retried from its nearest solved neighbours before it is called
    infeasible (and then stored as such).
-4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.verify`) and written to the
-   library as soon as its segment is finished. A restarted sweep skips the lines its library
+4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.verify`) and, unless the
+   sweep is coarse, its mesh refined until it is; the segments of a line are refined one after
+   the other, each from the refined gaits where the one before it ended (see :func:`_pipeline`).
+   A gait is written to the library as soon as its segment is finished. A restarted sweep skips the lines its library
    already holds whole, and never stores a point twice.
 
 Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process
@@ -228,23 +230,32 @@ def verify_many(
     and multipliers (continuation on the refined mesh: often one solve instead of a refinement)."""
     tolerance = tolerance or DEFAULT_TOLERANCE
     solver = _solver(line)
-    out = []
+    out, continued = [], {}
     for gait in gaits:
         solver.verify(gait, engine="casadi", tolerance=tolerance)
         before = gait.verification.get("max_state_error")
         if refine and gait.success and not gait.verified:
-            gait = _continue(solver, gait, neighbours, tolerance) or solver.refine(
-                gait, tolerance, engine="casadi"
-            )
+            guide = _guide(gait, neighbours)
+            if guide is not None and continued.get(id(guide)) is not None:
+                out.append(continued[id(guide)])  # the very solve an earlier candidate made
+                continue
+            refined = None if id(guide) in continued else _continue(solver, gait, guide, tolerance)
+            if guide is not None:
+                continued[id(guide)] = refined  # None: that continuation failed; refine instead
+            gait = refined or solver.refine(gait, tolerance, engine="casadi")
         gait.verification["first_mesh_error"] = before  # the sweep's first solve, on its mesh
         out.append(gait)
     return out
 
 
-def _continue(solver, coarse: Gait, neighbours, tolerance) -> Gait | None:
-    """``coarse``'s point re-solved on the mesh of its nearest verified neighbour (in step time,
-    within 20 %), then refined from there (:meth:`GaitSolver.continue_from`); None if there is
-    none or that solve fails."""
+def _guide(coarse: Gait, neighbours) -> Gait | None:
+    """The verified neighbour nearest to ``coarse`` in step time (within 20 %), if any.
+
+    Two candidates of a point with the same guide continue alike: the continued solve starts
+    from the guide's primal and multipliers on its mesh, not from the candidate. So the second
+    reuses the first's result instead of repeating it (measured on the swing-angle line, TL
+    0.52-0.59, where both passes give a coarse candidate: every point solved and refined twice
+    into the same gait)."""
     near = [
         g
         for g in neighbours
@@ -252,9 +263,14 @@ def _continue(solver, coarse: Gait, neighbours, tolerance) -> Gait | None:
         and g.warm is not None
         and abs(g.step_time - coarse.step_time) <= 0.2 * coarse.step_time
     ]
-    if not near:
+    return min(near, key=lambda g: abs(g.step_time - coarse.step_time)) if near else None
+
+
+def _continue(solver, coarse: Gait, guide: Gait | None, tolerance) -> Gait | None:
+    """``coarse``'s point re-solved on the mesh of ``guide`` (see :func:`_guide`), then refined
+    from there (:meth:`GaitSolver.continue_from`); None without a guide or if that solve fails."""
+    if guide is None:
         return None
-    guide = min(near, key=lambda g: abs(g.step_time - coarse.step_time))
     return solver.continue_from(coarse.spec, guide, tolerance, engine="casadi")
 
 
@@ -510,14 +526,31 @@ def _turning_spec(line: Line, spec: GaitSpec) -> GaitSpec:
 def _pipeline(
     pool, store, parts: list[Line], starts, bar, checking: tuple, unstored: list[str]
 ) -> None:
-    """Passes → (per segment, when all its passes are back) finish → store.
+    """Passes → (per segment, when all its passes are back and the segment before it on its line
+    is finished) finish → store.
+
+    Why wait for the segment before: its last point's refined, verified gaits start the next
+    segment's refinement (continuation on the refined mesh). Refined cold, a segment's first
+    point cost the swing-angle line most of its time (measured, study grid: 41-119 s at TL
+    0.10, 0.31, 0.51 and 0.71, against 0-7 s for a continued point). Lines still run in
+    parallel, and the passes of all segments at once.
 
     A gait that cannot be stored (disk full, a damaged file) is counted in ``unstored`` with its
     error and the sweep goes on: one storage error never costs the other gaits."""
     from gaitopt.stride_sweep import solve_line, store_line
 
     runs: dict[int, list[list[Gait]]] = defaultdict(list)
+    ready: dict[int, dict[float, list[Gait]]] = {}  # segments whose passes are all back
+    tails: dict[int, list[Gait]] = {}  # finished segments' last verified gaits, for the next
+    before = _segment_before(parts)
     jobs = {}
+
+    def submit_finish(i: int) -> None:
+        if i not in ready or (before[i] is not None and before[i] not in tails):
+            return
+        seed = tails.pop(before[i], []) if before[i] is not None else []
+        jobs[pool.submit(finish_segment, parts[i], ready.pop(i), *checking, seed)] = ("finish", i)
+
     for i, part in enumerate(parts):
         if part.turning:  # a line of strides: one job solves, refines and verifies it
             jobs[pool.submit(solve_line, part, *checking)] = ("strides", i)
@@ -533,18 +566,49 @@ def _pipeline(
             elif kind == "pass":
                 runs[i].append(future.result())
                 if len(runs[i]) == len(starts):
-                    candidates = {s: _distinct(g) or [g[0]] for s, g in _by_point(runs[i]).items()}
-                    job = pool.submit(finish_segment, parts[i], candidates, *checking)
-                    jobs[job] = ("finish", i)
+                    ready[i] = {
+                        s: _distinct(g) or [g[0]] for s, g in _by_point(runs.pop(i)).items()
+                    }
+                    submit_finish(i)
             else:
-                for step_length, gaits in future.result().items():
-                    point = _spec_of(parts[i], step_length)
-                    for branch, gait in enumerate(gaits):
-                        try:
-                            store.add(gait, branch=branch, point=point)
-                        except (sqlite3.Error, OSError, ValueError) as exc:
-                            unstored.append(f"{type(exc).__name__}: {exc}")
-                    bar.update(1)
+                finished = future.result()
+                tails[i] = finished.tail
+                _store_segment(store, parts[i], finished.points, bar, unstored)
+                if i + 1 < len(parts) and before[i + 1] == i:
+                    submit_finish(i + 1)
+
+
+def _segment_before(parts: list[Line]) -> list[int | None]:
+    """For each segment, the index of the one before it on the same line (None for a line's
+    first segment, and for stride lines, which are one job each)."""
+    out: list[int | None] = []
+    for i, part in enumerate(parts):
+        prev = parts[i - 1] if i else None
+        same = prev is not None and not part.turning and not prev.turning
+        same = same and replace(prev, step_lengths=()) == replace(part, step_lengths=())
+        out.append(i - 1 if same else None)
+    return out
+
+
+def _store_segment(store, part: Line, points: dict, bar, unstored: list[str]) -> None:
+    for step_length, gaits in points.items():
+        point = _spec_of(part, step_length)
+        for branch, gait in enumerate(gaits):
+            try:
+                store.add(gait, branch=branch, point=point)
+            except (sqlite3.Error, OSError, ValueError) as exc:
+                unstored.append(f"{type(exc).__name__}: {exc}")
+        bar.update(1)
+
+
+@dataclass
+class FinishedSegment:
+    """A refined segment: each point's kept branches (stripped, ready to store), and the
+    verified gaits of its last point with their solver state (``tail``: the next segment's
+    start)."""
+
+    points: dict[float, list[Gait]]
+    tail: list[Gait]
 
 
 def finish_segment(
@@ -552,14 +616,16 @@ def finish_segment(
     candidates: dict[float, list[Gait]],
     tolerance: Tolerance | float | None = None,
     refine: bool = True,
-) -> dict[float, list[Gait]]:
+    seed: list[Gait] = (),
+) -> FinishedSegment:
     """Retry the segment's unsolved points from their nearest solved neighbours, verify (and
     refine) every candidate, then keep each point's distinct optima *after* refinement.
 
     Why after: two coarse-mesh optima may refine to one gait, and a coarse optimum may be an
     artifact of its mesh that no refined mesh confirms. A point keeps its verified branches
     (distinct, lowest cost first); only if none verified does it keep its best unverified gait,
-    marked as such."""
+    marked as such. ``seed``: refined, verified gaits of the step length before the segment's
+    first (the previous segment's ``tail``), which its first point continues from."""
     from gaitopt.solver import as_tolerance
 
     tolerance = as_tolerance(tolerance) if tolerance is not None else DEFAULT_TOLERANCE
@@ -569,12 +635,71 @@ def finish_segment(
             continue
         nearest = sorted(solved, key=lambda t: abs(t - s))[:3]
         candidates[s] = [retry_point(line, kept[0].spec, [candidates[t][0] for t in nearest])]
-    out, previous = {}, []
+    refined, previous = {}, list(seed)
     for s in sorted(candidates):  # along the segment: each point continues from the last
-        gaits = verify_many(line, candidates[s], tolerance, refine, previous)
-        previous = [g for g in gaits if g.verified]
-        out[s] = keep_branches([_strip(g) for g in gaits])
-    return out
+        refined[s] = verify_many(line, candidates[s], tolerance, refine, previous)
+        previous = [g for g in refined[s] if g.verified]
+    if refine:
+        extend_back(line, refined, tolerance, _lowest_cost(seed))
+    out = {s: keep_branches([_strip(g) for g in gaits]) for s, gaits in refined.items()}
+    return FinishedSegment(out, [g for g in refined[max(refined)] if g.verified])
+
+
+#: A cost that falls by more than this many times its fall at the step before (plus a small
+#: absolute margin) marks a new, lower branch that :func:`extend_back` follows back.
+DROP = 2.0
+
+
+def extend_back(
+    line: Line, refined: dict[float, list[Gait]], tolerance: Tolerance, before: float | None
+) -> None:
+    """Follow a lower branch back along the segment: where the lowest verified cost drops
+    sharply from one step length to the next, that lower gait is continued to the step length
+    before, and kept there if it verifies lower than what that point has, then on back.
+
+    Why: continuation follows one branch up the line until it is worse than another, so the
+    point where the lower branch takes over is the first the sweep finds it at, not the first
+    it exists at. Measured on the study grid's swing-angle line: a branch that continuation
+    reached at TL 0.50 (-3.030, where TL 0.49 had -2.569) was followed back to TL 0.37 (TL 0.45:
+    -3.055 -> -3.316), another from TL 0.64 back to 0.58 (TL 0.63: -0.900 -> -2.125): 19 points
+    got a lower gait (study grid, 735 s -> 558 s with chained segments). The sharp drop (more than
+    :data:`DROP` times the drop before it) keeps the check to where a branch changes: along one
+    branch, costs change smoothly and no solve is spent. ``before``: the lowest cost of the
+    step length before the segment (None if unknown)."""
+    solver, steps = _solver(line), sorted(refined)
+    for k in range(len(steps) - 1, 0, -1):
+        here, back = _lowest(refined[steps[k]]), _lowest(refined[steps[k - 1]])
+        if here is None or here.warm is None:
+            continue
+        earlier = _lowest_cost(refined[steps[k - 2]]) if k >= 2 else before
+        if back is not None and not _dropped(back.cost, here.cost, earlier):
+            continue
+        point = refined[steps[k - 1]]
+        spec = _spec_of(line, steps[k - 1])
+        gait = solver.continue_from(spec, here, tolerance, engine="casadi")
+        if gait is not None and gait.verified and (back is None or gait.cost < back.cost):
+            # the point's first solve on the default mesh is still the sweep's pass
+            gait.verification["first_mesh_error"] = point[0].verification.get("first_mesh_error")
+            gait.verification["continued_back_from"] = steps[k]
+            point.insert(0, gait)
+
+
+def _dropped(back: float, here: float, earlier: float | None) -> bool:
+    """Whether the cost falls from ``back`` to ``here`` by more than DROP times its fall from
+    ``earlier`` to ``back`` (a rise counts as no fall), plus 1e-3 of its size."""
+    fall = back - here
+    before = max(0.0, earlier - back) if earlier is not None else 0.0
+    return fall > DROP * before + 1e-3 * (1.0 + abs(back))
+
+
+def _lowest(gaits: list[Gait]) -> Gait | None:
+    verified = [g for g in gaits if g.verified]
+    return min(verified, key=lambda g: g.cost) if verified else None
+
+
+def _lowest_cost(gaits) -> float | None:
+    best = _lowest(list(gaits))
+    return None if best is None else best.cost
 
 
 def keep_branches(gaits: list[Gait]) -> list[Gait]:

@@ -12,6 +12,7 @@ import pytest
 
 from gaitopt.library import Library
 from gaitopt.sweep import STUDY_COSTS, STUDY_STEP_LENGTHS, Grid, sweep
+from gaitopt.verify import DEFAULT_TOLERANCE
 
 SMALL = Grid(step_length=(0.3, 0.4, 0.5), cost=("effort", "constant"))
 
@@ -183,3 +184,61 @@ def test_a_bad_grid_fails_before_anything_is_written(tmp_path):
     with pytest.raises(GaitError, match="reach"):
         sweep(Grid(step_length=(0.3, 2.5), cost=("effort",)), path, executor="serial")
     assert not path.exists()
+
+
+def test_a_segment_is_refined_from_where_the_one_before_it_ended(tmp_path):
+    """Segments of a line refine one after another: the second segment's first point starts on
+    the refined mesh the first segment ended on, not on the default 10 intervals."""
+    path = tmp_path / "chained.sqlite"
+    grid = Grid(step_length=(0.48, 0.49, 0.5, 0.51), cost=("effort",))
+    report = sweep(grid, path, executor="serial", starts=[(0.64, False)], segment=2)
+    assert report.n_verified == 4
+    with Library(path) as lib:
+        gaits = {e.spec.step_length: e.gait() for e in lib.query(branch=0)}
+    first = [g.verification["refinement"]["meshes"][0] for g in gaits.values()]
+    assert first[0]["intervals"] == 10  # the line's first point: refined from the default mesh
+    end_of_first_segment = gaits[0.49]
+    start_of_second = gaits[0.5].verification["refinement"]["meshes"][0]
+    assert start_of_second["intervals"] == end_of_first_segment.spec.intervals > 10
+
+
+def test_segments_chain_within_their_line_only():
+    from gaitopt.sweep import _segment_before, _segments
+
+    a, b = Grid(step_length=(0.3, 0.31, 0.32, 0.33), cost=("effort", "constant")).lines()
+    parts = [*_segments(a, 2), *_segments(b, 2)]
+    assert [len(p.step_lengths) for p in parts] == [2, 2, 2, 2]
+    assert _segment_before(parts) == [None, 0, None, 2]
+
+
+def test_a_lower_branch_found_late_is_followed_back():
+    """At TL 0.51 the refined slow effort gait is the lower branch; TL 0.50 holds only the fast
+    one. Following the slow gait back finds TL 0.50's slow optimum, whose cost and step time an
+    independent implementation converged to (0.86539, T 2.6441 s, N = 320 Hermite-Simpson)."""
+    from gaitopt.sweep import _solver, extend_back
+
+    (line,) = Grid(step_length=(0.5, 0.51), cost=("effort",)).lines()
+    solver = _solver(line)
+    fast = solver.solve(0.5, "effort", step_time_guess=0.64, engine="casadi")
+    slow = solver.solve(0.51, "effort", step_time_guess=2.9, engine="casadi")
+    assert fast.verified and slow.verified and slow.cost < fast.cost and fast.step_time < 1.5
+    refined = {0.5: [fast], 0.51: [slow]}
+    extend_back(line, refined, DEFAULT_TOLERANCE, before=None)
+    found, kept = refined[0.5]
+    assert kept is fast and found.verified
+    assert found.cost == pytest.approx(0.86539, rel=2e-3)
+    assert found.step_time == pytest.approx(2.6441, rel=2e-3)
+    assert found.verification["continued_back_from"] == 0.51
+    again = {0.5: [found, fast], 0.51: [slow]}  # nothing lower to follow: no solve, no change
+    extend_back(line, again, DEFAULT_TOLERANCE, before=None)
+    assert again[0.5] == [found, fast]
+
+
+def test_a_sharp_fall_of_the_cost_marks_a_new_branch():
+    from gaitopt.sweep import _dropped
+
+    assert _dropped(back=1.0, here=0.5, earlier=None)
+    assert not _dropped(back=1.0, here=0.9, earlier=1.1)  # the same fall as the step before
+    assert _dropped(back=1.0, here=0.7, earlier=1.1)  # three times it
+    assert _dropped(back=1.0, here=0.9, earlier=0.8)  # a rise, then a fall
+    assert not _dropped(back=1.0, here=1.2, earlier=None)  # a rise is never a new lower branch
