@@ -117,7 +117,36 @@ def default_guess(
     x.put(w, "lam", lam)
     x.put(w, "v_plus", robot.symmetry.T @ V[:, 0])
     x.put(w, "impulse", 0.0)
+    if robot.description.consistent_guess:
+        consistent_efforts(built, w, built.points(mesh) * step_time)
     return w
+
+
+def consistent_efforts(built: BuiltProblem, w: np.ndarray, times: np.ndarray) -> None:
+    """Set the accelerations, torques and contact forces of the guess ``w`` (in place) from its
+    motion: a = dv/dt at the points, then at each point the torques u and stance-foot forces λ
+    that best explain RNEA(q, v, a) = B u + Jᵀ λ (least squares: an underactuated base may not
+    be explained exactly).
+
+    Why: with zeros there, every dynamics defect starts at the size of the gravity torques and
+    IPOPT spends its first iterations reconciling them. Measured on the core prototype (TL 0.3,
+    W 0.2, effort, from the default guess): 151 iterations (11.0 s) -> 50 (1.7 s), the same
+    verified optimum; the passive core at TL 0.2 verified at a lower cost (87.9 against an
+    unverified 99.9). Bolt took more iterations with it (61 -> 114), the compass about as many:
+    hence a choice of the robot description (``consistent_guess``), not the default."""
+    x, robot, kin = built.x, built.problem.robot, built.kin
+    Q, V = x.get(w, "q"), x.get(w, "v")
+    A = np.gradient(V, times, axis=1)
+    B = np.asarray(robot.actuation, dtype=float)
+    U, L = np.zeros((robot.nu, len(times))), np.zeros((robot.ncontact, len(times)))
+    for j in range(len(times)):
+        tau = np.asarray(robot.dynamics.rnea(Q[:, j], V[:, j], A[:, j]), dtype=float).ravel()
+        J = np.asarray(kin.contact_jacobian(kin.stance, Q[:, j]), dtype=float)
+        effort = np.linalg.lstsq(np.hstack([B, J.T]), tau, rcond=None)[0]
+        U[:, j], L[:, j] = effort[: robot.nu], effort[robot.nu :]
+    x.put(w, "a", A)
+    x.put(w, "u", U)
+    x.put(w, "lam", L)
 
 
 def resample_gait(

@@ -310,6 +310,11 @@ class RobotDescription:
     #: core prototype's pelvis about its pitch axis) leaves a nearly massless motion that chatters
     #: between the collocation points.
     armature: dict[str, float] = field(default_factory=dict)
+    #: The default guess's accelerations, torques and contact forces from inverse dynamics of its
+    #: motion (see :func:`gaitopt.guess.consistent_efforts`) instead of zeros and the weight on
+    #: the stance foot. Off by default: measured, it helps the core prototype (cold start 151 ->
+    #: 50 IPOPT iterations) but not Bolt (61 -> 114) or the compass (about even).
+    consistent_guess: bool = False
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotDescription:
@@ -366,6 +371,7 @@ class RobotDescription:
                 for k in get.table("nominal")
             },
             armature=_armature(data, get.strings("actuated"), source),
+            consistent_guess=get.boolean("consistent_guess", False),
         )
 
 

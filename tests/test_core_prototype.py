@@ -83,3 +83,37 @@ def test_the_core_prototype_walks_verified(core):
     stance = data.oMf[core.model.getFrameId("foot_l")].translation
     np.testing.assert_allclose(swing - stance, [0.3, -0.2, 0.0], atol=1e-6)
     assert np.abs(gait.u).max() <= 40.0 + 1e-6
+
+
+def test_the_consistent_guess_balances_the_dynamics_in_least_squares(core):
+    """The core's default guess (``consistent_guess = true``): a = dv/dt, and at every point the
+    torques and stance-foot force are the least-squares solution of RNEA(q, v, a) = B u + Jᵀ λ,
+    checked with numeric Pinocchio (RNEA and the foot's world-aligned Jacobian)."""
+    from gaitopt.guess import default_guess
+
+    assert core.description.consistent_guess
+    built = GaitProblem(core, "lgr", 10, 4, costs=("effort",)).built
+    T = 0.5
+    w = default_guess(built, 0.3, T, 0.2)
+    x, times = built.x, built.points() * T
+    Q, V, A, U, L = (x.get(w, k) for k in ("q", "v", "a", "u", "lam"))
+    np.testing.assert_allclose(A, np.gradient(V, times, axis=1))
+    model, data = core.model, core.model.createData()
+    foot, B = model.getFrameId("foot_l"), np.asarray(core.actuation)
+    explained = 0
+    for j in range(len(times)):
+        q, v, a = Q[:, j], V[:, j], A[:, j]
+        tau = pin.rnea(model, data, q, v, a)
+        J = pin.computeFrameJacobian(model, data, q, foot, pin.LOCAL_WORLD_ALIGNED)[:3]
+        M = np.hstack([B, J.T])
+        residual = tau - M @ np.concatenate([U[:, j], L[:, j]])
+        np.testing.assert_allclose(M.T @ residual, 0.0, atol=1e-8 * (1 + np.abs(tau).max()))
+        explained += np.linalg.norm(residual) < np.linalg.norm(tau)
+    assert explained == len(times)  # the efforts explain part of every point's dynamics
+
+
+def test_consistent_guess_must_be_a_boolean():
+    data = tomllib.loads(TOML.read_text())
+    data["consistent_guess"] = "yes"
+    with pytest.raises(RobotError, match="consistent_guess"):
+        RobotDescription.from_dict(data, TOML.parent, str(TOML))
