@@ -19,9 +19,15 @@ ABA's sensitivity to a quaternion off unit norm. ``--strides`` prints Bolt's tur
 IPOPT's initial barrier parameter of warm starts, here 3e-6 unless given (the solver's default is
 1e-5; measured with it: Bolt warm 25 iterations on 10x4 and 41 on the verified 20x4 mesh instead of
 20 and 18, and 6.9 s instead of 4.0 s to the verified gait from the default guess).
+``--watchdog N`` sets IPOPT's ``watchdog_shortened_iter_trigger`` of warm starts. Why: the core
+prototype's warm start backtracks its first 10 steps (an |d| of 77, step sizes ~1e-3) until the
+watchdog (after 10 by default) takes a full step; with 1 it takes 10 iterations instead of 24
+(0.24 s instead of 0.61 s, the same optimum). Bolt's do not backtrack (18 iterations either way),
+and on the compass's swing-angle line it is 3x slower (46 s -> 149 s for TL 0.40-0.49): hence an
+option, not a default.
 
 Run: python bench/bench_3d.py [--robots bolt core_biped compass] [--repeats N] [--dynamics] [--gaits]
-     [--strides [PSI ...]] [--warm-mu MU] [--all-costs]
+     [--strides [PSI ...]] [--warm-mu MU] [--watchdog N] [--all-costs]
 """
 
 import argparse
@@ -249,10 +255,18 @@ def main() -> None:
         "--warm-mu", type=float, default=3e-6, help="IPOPT mu_init of warm starts (3e-6)"
     )
     parser.add_argument(
+        "--watchdog",
+        type=int,
+        help="IPOPT watchdog_shortened_iter_trigger of warm starts (IPOPT's default: 10)",
+    )
+    parser.add_argument(
         "--all-costs", action="store_true", help="build all four cost terms (a sweep's build)"
     )
     args = parser.parse_args()
-    warm_options = {"ipopt.mu_init": args.warm_mu} if args.warm_mu else None
+    warm_options = {"ipopt.mu_init": args.warm_mu} if args.warm_mu else {}
+    if args.watchdog:
+        warm_options["ipopt.watchdog_shortened_iter_trigger"] = args.watchdog
+    warm_options = warm_options or None
     if args.strides is not None:
         bolt_strides(tuple(args.strides) or (0.1, 0.2, 0.3), warm_options)
         return
