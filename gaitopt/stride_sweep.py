@@ -81,14 +81,9 @@ def _strip(stride: Stride) -> Stride:
 def store_line(store, line, strides: dict[float, list[Stride]], unstored: list[str]) -> None:
     """Write a solved turning line into the library ``store``: each stride as branch 0 of its
     requested point (the spec asked for, before any refinement of its mesh)."""
-    import sqlite3
-
-    from gaitopt.sweep import _spec_of
+    from gaitopt.sweep import _spec_of, store_or_count
 
     for step_length, found in strides.items():
         point = _spec_of(line, step_length)
         for branch, stride in enumerate(found):
-            try:
-                store.add_stride(stride, branch=branch, point=point)
-            except (sqlite3.Error, OSError, ValueError) as exc:
-                unstored.append(f"{type(exc).__name__}: {exc}")
+            store_or_count(unstored, store.add_stride, stride, branch=branch, point=point)

@@ -594,11 +594,17 @@ def _store_segment(store, part: Line, points: dict, bar, unstored: list[str]) ->
     for step_length, gaits in points.items():
         point = _spec_of(part, step_length)
         for branch, gait in enumerate(gaits):
-            try:
-                store.add(gait, branch=branch, point=point)
-            except (sqlite3.Error, OSError, ValueError) as exc:
-                unstored.append(f"{type(exc).__name__}: {exc}")
+            store_or_count(unstored, store.add, gait, branch=branch, point=point)
         bar.update(1)
+
+
+def store_or_count(unstored: list[str], add, *args, **kwargs) -> None:
+    """``add(*args, **kwargs)`` (a library write); a storage error (disk full, a damaged file)
+    is counted in ``unstored`` with its message instead of raised, so the sweep goes on."""
+    try:
+        add(*args, **kwargs)
+    except (sqlite3.Error, OSError, ValueError) as exc:
+        unstored.append(f"{type(exc).__name__}: {exc}")
 
 
 @dataclass
