@@ -16,8 +16,8 @@ How a sweep runs, and why:
 4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.verify`) and, unless the
    sweep is coarse, its mesh refined until it is; the segments of a line are refined one after
    the other, each from the refined gaits where the one before it ended (see :func:`_pipeline`).
-   A gait is written to the library as soon as its segment is finished. A restarted sweep skips the lines its library
-   already holds whole, and never stores a point twice.
+   A gait is written to the library as soon as its segment is finished. A restarted sweep skips
+   the lines its library already holds whole, and never stores a point twice.
 
 Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process
 with ``executor="serial"``. Only the main process writes the library.
