@@ -661,7 +661,8 @@ def extend_back(
 ) -> None:
     """Follow a lower branch back along the segment: where the lowest verified cost drops
     sharply from one step length to the next, that lower gait is continued to the step length
-    before, and kept there if it verifies lower than what that point has, then on back.
+    before, and kept there if it verifies lower (by more than 0.1 %, :func:`_lower`) than what
+    that point has, then on back.
 
     Why: continuation follows one branch up the line until it is worse than another, so the
     point where the lower branch takes over is the first the sweep finds it at, not the first
@@ -683,7 +684,7 @@ def extend_back(
         point = refined[steps[k - 1]]
         spec = _spec_of(line, steps[k - 1])
         gait = solver.continue_from(spec, here, tolerance, engine="casadi")
-        if gait is not None and gait.verified and (back is None or gait.cost < back.cost):
+        if gait is not None and gait.verified and (back is None or _lower(gait.cost, back.cost)):
             # the point's first solve on the default mesh is still the sweep's pass
             gait.verification["first_mesh_error"] = point[0].verification.get("first_mesh_error")
             gait.verification["continued_back_from"] = steps[k]
@@ -692,10 +693,15 @@ def extend_back(
 
 def _dropped(back: float, here: float, earlier: float | None) -> bool:
     """Whether the cost falls from ``back`` to ``here`` by more than DROP times its fall from
-    ``earlier`` to ``back`` (a rise counts as no fall), plus 1e-3 of its size."""
-    fall = back - here
+    ``earlier`` to ``back`` (a rise counts as no fall), and by more than :func:`_lower` asks."""
     before = max(0.0, earlier - back) if earlier is not None else 0.0
-    return fall > DROP * before + 1e-3 * (1.0 + abs(back))
+    return _lower(here, back) and back - here > DROP * before
+
+
+def _lower(cost: float, than: float) -> bool:
+    """Lower by more than 0.1 % of the cost: a branch of its own, not the same optimum solved
+    on another mesh. Relative, because the study's costs span 0.01 (Bolt's effort) to 55."""
+    return than - cost > 1e-3 * abs(than)
 
 
 def _lowest(gaits: list[Gait]) -> Gait | None:

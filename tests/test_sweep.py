@@ -242,3 +242,5 @@ def test_a_sharp_fall_of_the_cost_marks_a_new_branch():
     assert _dropped(back=1.0, here=0.7, earlier=1.1)  # three times it
     assert _dropped(back=1.0, here=0.9, earlier=0.8)  # a rise, then a fall
     assert not _dropped(back=1.0, here=1.2, earlier=None)  # a rise is never a new lower branch
+    assert not _dropped(back=0.0135, here=0.01349, earlier=None)  # 0.07 %: the same optimum
+    assert _dropped(back=0.0135, here=0.0130, earlier=None)  # a small cost falls relatively

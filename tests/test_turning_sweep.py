@@ -57,12 +57,20 @@ def _yaw_over_stride(a: Gait, b: Gait) -> float:
     return math.atan2(end[1, 0], end[0, 0]) - math.atan2(start[1, 0], start[0, 0])
 
 
+def _gaits_counted(path) -> int:
+    """Stored gaits with a stride counted once (a straight point may hold several branches)."""
+    with Library(path) as library:
+        return len(library.query(turning=0.0)) + len(library.query(turning=PSI)) // 2
+
+
 def test_a_stride_point_counts_once_and_every_point_verifies(swept):
-    _, report = swept
+    path, report = swept
     assert report.n_total == 4  # two step lengths × (straight, turning)
     assert report.n_verified == report.n_success == 4
     assert report.n_verified_by_cost == {"effort": 4}
-    assert report.n_gaits == report.n_verified_gaits == 4  # a stride counts once
+    with Library(path) as library:
+        assert len(library.query(turning=PSI)) == 4  # two strides, two steps each
+    assert report.n_gaits == report.n_verified_gaits == _gaits_counted(path)
 
 
 def test_turning_queries_find_both_steps_of_each_stride(lib):
@@ -128,7 +136,8 @@ def test_neighbouring_strides_start_warm(lib):
 
 def test_the_straight_line_stores_ordinary_gaits(lib):
     straight = lib.query(turning=0.0)
-    assert len(straight) == 2 and all(e.summary.get("verified") for e in straight)
+    assert {e.spec.step_length for e in straight} == set(STEPS)  # each point, with its branches
+    assert all(e.summary.get("verified") for e in straight)
     for e in straight:
         assert e.spec.turning == 0.0 and "stride" not in e.summary
         assert "turning" not in json.loads(e.point)  # keys as before turning existed
@@ -145,9 +154,10 @@ def test_resuming_and_the_cli_report_count_strides_once(swept, capsys):
     assert main([*argv, "--executor", "serial", "--json"]) == 0
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert report["n_skipped"] == 4 and report["n_total"] == 4
-    assert report["n_verified"] == 4 and report["n_gaits"] == 4
+    gaits = _gaits_counted(path)
+    assert report["n_verified"] == 4 and report["n_gaits"] == gaits
     table = summary_table(path).splitlines()
-    assert table[1].split()[:5] == ["effort", "4", "4", "4", "4"]
+    assert table[1].split()[:5] == ["effort", "4", "4", str(gaits), str(gaits)]
 
 
 # --- older files ---------------------------------------------------------------------------
