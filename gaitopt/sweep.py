@@ -651,8 +651,8 @@ def finish_segment(
     return FinishedSegment(out, [g for g in refined[max(refined)] if g.verified])
 
 
-#: A cost that falls by more than this many times its fall at the step before (plus a small
-#: absolute margin) marks a new, lower branch that :func:`extend_back` follows back.
+#: A cost that falls by more than this many times its fall at the step before (and by more than
+#: :func:`_lower` asks) marks a new, lower branch that :func:`extend_back` follows back.
 DROP = 2.0
 
 
