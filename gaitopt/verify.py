@@ -40,13 +40,21 @@ class Tolerance:
     every point of every interval; ``periodicity`` the impact-and-relabel map of the simulated
     pre-impact state against the initial state. Path constraints are held between the points with
     margins relative to their scale: ``torque`` × the torque limit, ``force`` × the robot's weight
-    (normal force and friction), and bounds on q and v within the state tolerance.
+    (normal force and friction), ``velocity`` × the (smallest) velocity limit, and position bounds
+    within the state tolerance.
+
+    Why a velocity margin relative to the limit, like the torque's: a velocity limit is an actuator
+    limit as the torque limit is. Held within the state tolerance instead (1e-3 rad/s against 10
+    rad/s, 0.01 %), 46 of the 100 swing-angle gaits of the study grid went on refining after a
+    round whose only miss was an overshoot of 1-4e-3 rad/s between the points, onto meshes of up
+    to 160 intervals (measured, serial sweep of the line: 582 s; 271 s with this margin).
     """
 
     state: float = 1e-3
     periodicity: float = 1e-4
     torque: float = 0.01
     force: float = 0.01
+    velocity: float = 0.01
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -92,12 +100,13 @@ def assess(
 def margins(spec, robot, tolerance: Tolerance) -> dict[str, float]:
     """How far each path constraint may be violated between the points, in its own units."""
     weight = robot_weight(robot)
+    _, v_hi = robot.velocity_bounds(spec.velocity_limit)
     return {
         "torque": tolerance.torque * spec.torque_limit,
         "normal_force": tolerance.force * weight,
         "friction": tolerance.force * weight,
         "position": tolerance.state,
-        "velocity": tolerance.state,
+        "velocity": tolerance.velocity * float(np.min(v_hi)),
         "clearance": tolerance.state,
     }
 

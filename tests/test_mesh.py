@@ -32,7 +32,7 @@ from gaitopt.problem import GaitProblem
 from gaitopt.robot import load_robot
 from gaitopt.solver import GaitError, GaitSolver, as_tolerance
 from gaitopt.transcription import Radau, make_transcription
-from gaitopt.verify import Tolerance
+from gaitopt.verify import Tolerance, assess
 
 #: Converged optima at TL = 0.5 of an independent implementation (see the refinement issue).
 INDEPENDENT = {"effort": 10.1523, "swing-velocity": 0.32341, "constant": 55.075}
@@ -290,6 +290,20 @@ def test_a_gait_that_misses_its_budget_says_why(solver):
     assert gait.success and gait.verified is False
     assert gait.verification["refinement"]["stopped"] == "1 refinement rounds"
     assert any("state error" in r for r in gait.verification["verified_reasons"])
+
+
+def test_velocity_bounds_have_a_margin_relative_to_their_limit(solver, compass):
+    """Like the torque's: 1 % of the velocity limit between the points (10 rad/s: 0.1 rad/s),
+    whatever the state tolerance; a tighter limit has a tighter margin."""
+    spec = solver.spec(0.5, "effort")
+    report = {"max_state_error": 0.0, "periodicity_error": 0.0, "violations": {"velocity": 0.05}}
+    assert assess(report, spec, compass, Tolerance()) == []
+    assert assess(report, spec, compass, Tolerance.at(1e-5)) == []
+    report["violations"]["velocity"] = 0.2
+    assert assess(report, spec, compass, Tolerance()) == ["velocity violation 0.2 > 0.1"]
+    slow = solver.spec(0.5, "effort", velocity_limit=2.0)
+    report["violations"]["velocity"] = 0.05
+    assert assess(report, slow, compass, Tolerance()) == ["velocity violation 0.05 > 0.02"]
 
 
 @pytest.mark.parametrize("bad", [0, -1e-3, math.nan, math.inf, "abc"])
