@@ -452,7 +452,8 @@ def sweep(
 
     Work is pipelined per segment of a line: as soon as every start of a segment is back, its
     points are deduplicated, retried if unsolved, verified and written, while other segments are
-    still being solved. A kill loses only the segments in flight. Every kept gait is verified
+    still being solved. A kill loses only the segments in flight (a finished segment is held until
+    the next one on its line has finished, and stored on an error or Ctrl-C). Every kept gait is verified
     against ``tolerance`` (default :data:`gaitopt.verify.DEFAULT_TOLERANCE`, or a state tolerance)
     and, unless ``refine=False``, its mesh refined until it meets it; branches are compared after
     refinement and those that do not survive it are dropped (see :func:`finish_segment`)."""
@@ -533,7 +534,9 @@ def _pipeline(
     segment's refinement (continuation on the refined mesh). Refined cold, a segment's first
     point cost the swing-angle line most of its time (measured, study grid: 41-119 s at TL
     0.10, 0.31, 0.51 and 0.71, against 0-7 s for a continued point). Lines still run in
-    parallel, and the passes of all segments at once.
+    parallel, and the passes of all segments at once. A finished segment is stored once the
+    segment after it has finished too, with the lower branches that one followed back into it
+    (:func:`extend_back`); a line's last segment at once.
 
     A gait that cannot be stored (disk full, a damaged file) is counted in ``unstored`` with its
     error and the sweep goes on: one storage error never costs the other gaits."""
@@ -542,14 +545,18 @@ def _pipeline(
     runs: dict[int, list[list[Gait]]] = defaultdict(list)
     ready: dict[int, dict[float, list[Gait]]] = {}  # segments whose passes are all back
     tails: dict[int, list[Gait]] = {}  # finished segments' last verified gaits, for the next
+    held: dict[int, dict[float, list[Gait]]] = {}  # finished, stored when the next one is
     before = _segment_before(parts)
+    has_next = {b for b in before if b is not None}
     jobs = {}
 
     def submit_finish(i: int) -> None:
         if i not in ready or (before[i] is not None and before[i] not in tails):
             return
         seed = tails.pop(before[i], []) if before[i] is not None else []
-        jobs[pool.submit(finish_segment, parts[i], ready.pop(i), *checking, seed)] = ("finish", i)
+        behind = _lowest_costs(held.get(before[i], {})) if before[i] is not None else None
+        args = (parts[i], ready.pop(i), *checking, seed, behind)
+        jobs[pool.submit(finish_segment, *args)] = ("finish", i)
 
     for i, part in enumerate(parts):
         if part.turning:  # a line of strides: one job solves, refines and verifies it
@@ -557,25 +564,39 @@ def _pipeline(
             continue
         for guess, descending in starts:
             jobs[pool.submit(run_pass, part, guess, descending)] = ("pass", i)
-    while jobs:
-        for future in pool.wait_any(list(jobs)):
-            kind, i = jobs.pop(future)
-            if kind == "strides":
-                store_line(store, parts[i], future.result(), unstored)
-                bar.update(len(parts[i].step_lengths))
-            elif kind == "pass":
-                runs[i].append(future.result())
-                if len(runs[i]) == len(starts):
-                    ready[i] = {
-                        s: _distinct(g) or [g[0]] for s, g in _by_point(runs.pop(i)).items()
-                    }
-                    submit_finish(i)
-            else:
-                finished = future.result()
-                tails[i] = finished.tail
-                _store_segment(store, parts[i], finished.points, bar, unstored)
-                if i + 1 < len(parts) and before[i + 1] == i:
-                    submit_finish(i + 1)
+    try:
+        while jobs:
+            for future in pool.wait_any(list(jobs)):
+                kind, i = jobs.pop(future)
+                if kind == "strides":
+                    store_line(store, parts[i], future.result(), unstored)
+                    bar.update(len(parts[i].step_lengths))
+                elif kind == "pass":
+                    runs[i].append(future.result())
+                    if len(runs[i]) == len(starts):
+                        ready[i] = {
+                            s: _distinct(g) or [g[0]] for s, g in _by_point(runs.pop(i)).items()
+                        }
+                        submit_finish(i)
+                else:
+                    finished = future.result()
+                    if before[i] is not None:
+                        points = held.pop(before[i])
+                        for step, gait in finished.behind.items():
+                            points[step] = add_branch(points[step], gait)
+                        _store_segment(store, parts[before[i]], points, bar, unstored)
+                    if i in has_next:
+                        tails[i], held[i] = finished.tail, finished.points
+                        submit_finish(i + 1)
+                    else:
+                        _store_segment(store, parts[i], finished.points, bar, unstored)
+    finally:  # an error or Ctrl-C: the finished segments still held are stored all the same
+        for i, points in held.items():
+            _store_segment(store, parts[i], points, bar, unstored)
+
+
+def _lowest_costs(points: dict[float, list[Gait]]) -> dict[float, float | None]:
+    return {step: _lowest_cost(gaits) for step, gaits in points.items()}
 
 
 def _segment_before(parts: list[Line]) -> list[int | None]:
@@ -609,12 +630,13 @@ def store_or_count(unstored: list[str], add, *args, **kwargs) -> None:
 
 @dataclass
 class FinishedSegment:
-    """A refined segment: each point's kept branches (stripped, ready to store), and the
-    verified gaits of its last point with their solver state (``tail``: the next segment's
-    start)."""
+    """A refined segment: each point's kept branches (stripped, ready to store), the verified
+    gaits of its last point with their solver state (``tail``: the next segment's start), and
+    lower gaits it found for the previous segment's points (``behind``, see :func:`extend_back`)."""
 
     points: dict[float, list[Gait]]
     tail: list[Gait]
+    behind: dict[float, Gait] = field(default_factory=dict)
 
 
 def finish_segment(
@@ -623,6 +645,7 @@ def finish_segment(
     tolerance: Tolerance | float | None = None,
     refine: bool = True,
     seed: list[Gait] = (),
+    behind: dict[float, float | None] | None = None,
 ) -> FinishedSegment:
     """Retry the segment's unsolved points from their nearest solved neighbours, verify (and
     refine) every candidate, then keep each point's distinct optima *after* refinement.
@@ -631,7 +654,9 @@ def finish_segment(
     artifact of its mesh that no refined mesh confirms. A point keeps its verified branches
     (distinct, lowest cost first); only if none verified does it keep its best unverified gait,
     marked as such. ``seed``: refined, verified gaits of the step length before the segment's
-    first (the previous segment's ``tail``), which its first point continues from."""
+    first (the previous segment's ``tail``), which its first point continues from; ``behind``:
+    the previous segment's lowest verified cost by step length, into which lower branches are
+    followed back (:func:`extend_back`; the gaits found are the result's ``behind``)."""
     from gaitopt.solver import as_tolerance
 
     tolerance = as_tolerance(tolerance) if tolerance is not None else DEFAULT_TOLERANCE
@@ -645,10 +670,10 @@ def finish_segment(
     for s in sorted(candidates):  # along the segment: each point continues from the last
         refined[s] = verify_many(line, candidates[s], tolerance, refine, previous)
         previous = [g for g in refined[s] if g.verified]
-    if refine:
-        extend_back(line, refined, tolerance, _lowest_cost(seed))
+    found = extend_back(line, refined, tolerance, behind) if refine else {}
     out = {s: keep_branches([_strip(g) for g in gaits]) for s, gaits in refined.items()}
-    return FinishedSegment(out, [g for g in refined[max(refined)] if g.verified])
+    tail = [g for g in refined[max(refined)] if g.verified]
+    return FinishedSegment(out, tail, {s: _strip(g) for s, g in found.items()})
 
 
 #: A cost that falls by more than this many times its fall at the step before (and by more than
@@ -657,38 +682,76 @@ DROP = 2.0
 
 
 def extend_back(
-    line: Line, refined: dict[float, list[Gait]], tolerance: Tolerance, before: float | None
-) -> None:
-    """Follow a lower branch back along the segment: where the lowest verified cost drops
-    sharply from one step length to the next, that lower gait is continued to the step length
-    before, and kept there if it verifies lower (by more than 0.1 %, :func:`_lower`) than what
-    that point has, then on back.
+    line: Line,
+    refined: dict[float, list[Gait]],
+    tolerance: Tolerance,
+    behind: dict[float, float | None] | None = None,
+) -> dict[float, Gait]:
+    """Follow a lower branch back along the line: where the lowest verified cost drops sharply
+    from one step length to the next, that lower gait is continued to the step length before,
+    and kept there if it verifies lower (by more than 0.1 %, :func:`_lower`) than what that point
+    has, then on back — past the segment's first point into ``behind``, the lowest verified costs
+    of the segment before it (None where a point has none). Returns the gaits so found for
+    ``behind``'s step lengths (the caller adds them to that segment); those for the segment's own
+    points are inserted into ``refined``.
 
     Why: continuation follows one branch up the line until it is worse than another, so the
     point where the lower branch takes over is the first the sweep finds it at, not the first
     it exists at. Measured on the study grid's swing-angle line: a branch that continuation
     reached at TL 0.50 (-3.030, where TL 0.49 had -2.569) was followed back to TL 0.37 (TL 0.45:
     -3.055 -> -3.316), another from TL 0.64 back to 0.58 (TL 0.63: -0.900 -> -2.125): 19 points
-    got a lower gait (study grid, 735 s -> 558 s with chained segments). The sharp drop (more than
-    :data:`DROP` times the drop before it) keeps the check to where a branch changes: along one
-    branch, costs change smoothly and no solve is spent. ``before``: the lowest cost of the
-    step length before the segment (None if unknown)."""
-    solver, steps = _solver(line), sorted(refined)
+    got a lower gait. Why across the segment's start: where continuation happens to reach the
+    lower branch at a segment's first point (TL 0.51, once the velocity margin changed which
+    solves refine), a walk that stops there left TL 0.37-0.50 up to 20 % higher (TL 0.50: -2.389
+    against -3.030). The sharp drop (more than :data:`DROP` times the drop before it) keeps the
+    check to where a branch changes: along one branch, costs change smoothly and no solve is
+    spent."""
+    solver = _solver(line)
+    behind = dict(behind or {})
+    steps = sorted(behind) + sorted(refined)
+    found: dict[float, Gait] = {}
+
+    def lowest(step: float) -> Gait | None:
+        return _lowest(refined[step]) if step in refined else found.get(step)
+
+    def lowest_cost(step: float) -> float | None:
+        gait = lowest(step)
+        return gait.cost if gait is not None else behind.get(step)
+
     for k in range(len(steps) - 1, 0, -1):
-        here, back = _lowest(refined[steps[k]]), _lowest(refined[steps[k - 1]])
+        here, back = lowest(steps[k]), lowest_cost(steps[k - 1])
         if here is None or here.warm is None:
             continue
-        earlier = _lowest_cost(refined[steps[k - 2]]) if k >= 2 else before
-        if back is not None and not _dropped(back.cost, here.cost, earlier):
+        earlier = lowest_cost(steps[k - 2]) if k >= 2 else None
+        if back is not None and not _dropped(back, here.cost, earlier):
             continue
-        point = refined[steps[k - 1]]
         spec = _spec_of(line, steps[k - 1])
         gait = solver.continue_from(spec, here, tolerance, engine="casadi")
-        if gait is not None and gait.verified and (back is None or _lower(gait.cost, back.cost)):
+        if gait is None or not gait.verified or (back is not None and not _lower(gait.cost, back)):
+            continue
+        gait.verification["continued_back_from"] = steps[k]
+        if steps[k - 1] in refined:
+            point = refined[steps[k - 1]]
             # the point's first solve on the default mesh is still the sweep's pass
             gait.verification["first_mesh_error"] = point[0].verification.get("first_mesh_error")
-            gait.verification["continued_back_from"] = steps[k]
             point.insert(0, gait)
+        else:
+            found[steps[k - 1]] = gait
+    return found
+
+
+def add_branch(kept: list[Gait], gait: Gait) -> list[Gait]:
+    """A point's stored branches (``kept``, from :func:`keep_branches`) with a lower ``gait``
+    found later (by the next segment's :func:`extend_back`); the dropped-branch count carries
+    over to the new first branch."""
+    dropped = 0
+    if kept:
+        dropped = int(kept[0].verification.pop("dropped_branches", 0) or 0)
+        first = kept[0].verification.get("first_mesh_error")
+        gait.verification.setdefault("first_mesh_error", first)
+    out = keep_branches([gait, *kept])  # counts the branches it merges away now
+    out[0].verification["dropped_branches"] += dropped
+    return out
 
 
 def _dropped(back: float, here: float, earlier: float | None) -> bool:

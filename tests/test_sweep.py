@@ -214,8 +214,9 @@ def test_segments_chain_within_their_line_only():
 def test_a_lower_branch_found_late_is_followed_back():
     """At TL 0.51 the refined slow effort gait is the lower branch; TL 0.50 holds only the fast
     one. Following the slow gait back finds TL 0.50's slow optimum, whose cost and step time an
-    independent implementation converged to (0.86539, T 2.6441 s, N = 320 Hermite-Simpson)."""
-    from gaitopt.sweep import _solver, extend_back
+    independent implementation converged to (0.86539, T 2.6441 s, N = 320 Hermite-Simpson) —
+    within a segment, and from a segment's first point into the segment before it."""
+    from gaitopt.sweep import _solver, add_branch, extend_back, keep_branches
 
     (line,) = Grid(step_length=(0.5, 0.51), cost=("effort",)).lines()
     solver = _solver(line)
@@ -223,15 +224,23 @@ def test_a_lower_branch_found_late_is_followed_back():
     slow = solver.solve(0.51, "effort", step_time_guess=2.9, engine="casadi")
     assert fast.verified and slow.verified and slow.cost < fast.cost and fast.step_time < 1.5
     refined = {0.5: [fast], 0.51: [slow]}
-    extend_back(line, refined, DEFAULT_TOLERANCE, before=None)
+    assert extend_back(line, refined, DEFAULT_TOLERANCE) == {}
     found, kept = refined[0.5]
     assert kept is fast and found.verified
     assert found.cost == pytest.approx(0.86539, rel=2e-3)
     assert found.step_time == pytest.approx(2.6441, rel=2e-3)
     assert found.verification["continued_back_from"] == 0.51
     again = {0.5: [found, fast], 0.51: [slow]}  # nothing lower to follow: no solve, no change
-    extend_back(line, again, DEFAULT_TOLERANCE, before=None)
+    extend_back(line, again, DEFAULT_TOLERANCE)
     assert again[0.5] == [found, fast]
+    # TL 0.50 in the segment before: only its lowest cost is known; the gait found is returned
+    behind = extend_back(line, {0.51: [slow]}, DEFAULT_TOLERANCE, behind={0.5: fast.cost})
+    assert behind[0.5].cost == pytest.approx(found.cost, rel=1e-4)
+    stored = keep_branches([fast])
+    merged = add_branch(stored, behind[0.5])
+    assert merged[0] is behind[0.5] and merged[1] is fast  # the lower one first
+    assert [g.verification.get("dropped_branches") for g in merged] == [0, None]
+    assert extend_back(line, {0.51: [slow]}, DEFAULT_TOLERANCE, behind={0.5: found.cost}) == {}
 
 
 def test_a_sharp_fall_of_the_cost_marks_a_new_branch():
