@@ -238,8 +238,10 @@ def verify_gait(
     most independent check) or ``"casadi"`` (the symbolic Pinocchio dynamics, all intervals at
     once in SUNDIALS' CVODES; several times faster, for sweeps). Both check constraints between
     the points with numeric Pinocchio; the test suite holds the two engines to each other.
-    Tolerances default to 1e-10 (pinocchio) and 1e-9 (casadi: CVODES gives up at 1e-10, and
-    on some long coarse intervals at 1e-9, where it retries at 1e-8, then hands over to pinocchio).
+    Tolerances default to 1e-10 (pinocchio) and 1e-8 (casadi; where CVODES gives up, pinocchio
+    takes over). Why 1e-8: at 1e-9 CVODES gave up on the study grid's 128-interval swing-angle
+    gaits, after 0.6 s where 1e-8 takes 0.11 s; the state errors the two report agree to 4e-4 of
+    their value (measured at TL 0.3, 0.5, 0.75), far inside any tolerance a gait is held to.
     """
     spec = gait.spec
     tr = make_transcription(spec.scheme, spec.intervals, spec.degree or 4)
@@ -251,15 +253,13 @@ def verify_gait(
         raise ValueError(f"unknown verification engine {engine!r}; choose 'pinocchio' or 'casadi'")
     if robot.nq != robot.nv:
         engine = "pinocchio"  # the stacked CVODES model is Euclidean; a manifold uses the chart
-    default_tol = 1e-10 if engine == "pinocchio" else 1e-9
+    default_tol = 1e-10 if engine == "pinocchio" else 1e-8
     rtol, atol = rtol or default_tol, atol or default_tol
     try:
         times, states, controls = simulate[engine](gait, robot, tr, contact, rtol, atol, samples)
     except RuntimeError as exc:
         if engine == "pinocchio":
             return {"max_state_error": np.inf, "failure": f"simulation failed: {exc}"}
-        if rtol < 1e-8:  # CVODES sometimes gives up at 1e-9 on long, coarse intervals
-            return verify_gait(gait, robot, clearance_height, 1e-8, 1e-8, samples, engine)
         return verify_gait(gait, robot, clearance_height, samples=samples, engine="pinocchio")
     # Simulated minus optimized state at every point of each interval but its first (where the
     # simulation starts): (N, points - 1, nx). Interior points matter: LGR is far more accurate
