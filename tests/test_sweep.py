@@ -202,6 +202,28 @@ def test_a_segment_is_refined_from_where_the_one_before_it_ended(tmp_path):
     assert start_of_second["intervals"] == end_of_first_segment.spec.intervals > 10
 
 
+def test_a_finished_segment_is_kept_when_the_next_one_fails(tmp_path, monkeypatch):
+    """A finished segment waits for the next one (which may add lower branches to it); if that
+    one fails, the finished segment is stored all the same."""
+    import gaitopt.sweep as sw
+
+    real = sw.finish_segment
+
+    def failing(line, candidates, *args):
+        if min(candidates) > 0.485:  # the line's second segment
+            raise RuntimeError("worker died")
+        return real(line, candidates, *args)
+
+    monkeypatch.setattr(sw, "finish_segment", failing)
+    path = tmp_path / "kept.sqlite"
+    grid = Grid(step_length=(0.48, 0.49, 0.5, 0.51), cost=("effort",))
+    with pytest.raises(RuntimeError, match="worker died"):
+        sweep(grid, path, executor="serial", starts=[(0.64, False)], segment=2)
+    with Library(path) as lib:
+        assert sorted(e.spec.step_length for e in lib.query()) == [0.48, 0.49]
+        assert all(e.summary["verified"] for e in lib.query())
+
+
 def test_segments_chain_within_their_line_only():
     from gaitopt.sweep import _segment_before, _segments
 
