@@ -253,7 +253,7 @@ def test_cli_bad_input_is_one_clear_line(tmp_path):
 @pytest.mark.parametrize("cost", ["effort", "swing-velocity"])
 def test_verification_engines_agree(solver, compass, cost):
     """CVODES on the symbolic dynamics and DOP853 on numeric Pinocchio tell the same story."""
-    from gaitopt.verify import verify_gait
+    from gaitopt.verify import DEFAULT_TOLERANCE, verify_gait
 
     g = solver.solve(0.45, cost, verify=False)
     a = verify_gait(g, compass, engine="pinocchio")
@@ -262,7 +262,10 @@ def test_verification_engines_agree(solver, compass, cost):
     np.testing.assert_allclose(
         a["interval_state_errors"], b["interval_state_errors"], rtol=1e-3, atol=1e-7
     )
-    assert b["periodicity_error"] == pytest.approx(a["periodicity_error"], rel=1e-3, abs=1e-7)
+    # over the whole step CVODES (at 1e-8) and DOP853 (1e-10) differ by their integration error,
+    # ~1e-7: 1 % of the periodicity tolerance gaits are held to
+    periodicity = DEFAULT_TOLERANCE.periodicity
+    assert b["periodicity_error"] == pytest.approx(a["periodicity_error"], abs=1e-2 * periodicity)
     assert b["impact_valid"] == a["impact_valid"]
 
 
