@@ -452,11 +452,12 @@ def sweep(
 
     Work is pipelined per segment of a line: as soon as every start of a segment is back, its
     points are deduplicated, retried if unsolved, verified and written, while other segments are
-    still being solved. A kill loses only the segments in flight (a finished segment is held until
-    the next one on its line has finished, and stored on an error or Ctrl-C). Every kept gait is verified
-    against ``tolerance`` (default :data:`gaitopt.verify.DEFAULT_TOLERANCE`, or a state tolerance)
-    and, unless ``refine=False``, its mesh refined until it meets it; branches are compared after
-    refinement and those that do not survive it are dropped (see :func:`finish_segment`)."""
+    still being solved. A kill loses only the segments in flight (a finished segment is held
+    until the next one on its line has finished, and stored on an error or Ctrl-C). Every kept
+    gait is verified against ``tolerance`` (default :data:`gaitopt.verify.DEFAULT_TOLERANCE`, or
+    a state tolerance) and, unless ``refine=False``, its mesh refined until it meets it; branches
+    are compared after refinement and those that do not survive it are dropped (see
+    :func:`finish_segment`)."""
     from gaitopt.library import Library
     from gaitopt.solver import as_tolerance
 
@@ -707,7 +708,7 @@ def extend_back(
     check to where a branch changes: along one branch, costs change smoothly and no solve is
     spent."""
     solver = _solver(line)
-    behind = dict(behind or {})
+    behind = behind or {}
     steps = sorted(behind) + sorted(refined)
     found: dict[float, Gait] = {}
 
