@@ -16,8 +16,10 @@ How a sweep runs, and why:
 4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.verify`) and, unless the
    sweep is coarse, its mesh refined until it is; the segments of a line are refined one after
    the other, each from the refined gaits where the one before it ended (see :func:`_pipeline`).
-   A gait is written to the library as soon as its segment is finished. A restarted sweep skips
-   the lines its library already holds whole, and never stores a point twice.
+   A segment's gaits are written to the library once the segment after it on its line has
+   finished too (that one may follow a lower branch back into it; see :func:`extend_back`). A
+   restarted sweep skips the lines its library already holds whole, and never stores a point
+   twice.
 
 Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process
 with ``executor="serial"``. Only the main process writes the library.
@@ -554,8 +556,9 @@ def _pipeline(
     def submit_finish(i: int) -> None:
         if i not in ready or (before[i] is not None and before[i] not in tails):
             return
-        seed = tails.pop(before[i], []) if before[i] is not None else []
-        behind = _lowest_costs(held.get(before[i], {})) if before[i] is not None else None
+        prev = before[i]  # its tail and points are kept together when it finishes
+        seed = tails.pop(prev) if prev is not None else []
+        behind = _lowest_costs(held[prev]) if prev is not None else None
         args = (parts[i], ready.pop(i), *checking, seed, behind)
         jobs[pool.submit(finish_segment, *args)] = ("finish", i)
 
