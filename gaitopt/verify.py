@@ -183,6 +183,24 @@ class ContactModel:
         sol = self._solve_kkt(q, frame, self.B @ u - b, -drift)
         return sol[: model.nv], sol[model.nv :]
 
+    def forces(self, qs, vs, us, frame: str) -> np.ndarray:
+        """Contact forces of :meth:`forward` at many states at once (rows of ``qs``, ``vs``,
+        ``us``): the KKT systems are filled one by one and solved in one batched call."""
+        model, data, nv = self.model, self.data, self.model.nv
+        K = np.zeros((len(qs), *self._kkt.shape))
+        rhs = np.zeros((len(qs), nv + len(self.axes)))
+        lower, frame_id = self._lower, self.frame_id(frame)
+        for i, (q, v, u) in enumerate(zip(qs, vs, us, strict=True)):
+            rhs[i, :nv] = self.B @ u - pin.nonLinearEffects(model, data, q, v)
+            pin.forwardKinematics(model, data, q, v, self._zero)
+            acc = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+            rhs[i, nv:] = -acc.linear[self.axes]
+            K[i, :nv, :nv] = pin.crba(model, data, q)  # upper triangle only
+            J = self.jacobian(q, frame)
+            K[i, nv:, :nv], K[i, :nv, nv:] = J, -J.T
+        K[:, lower[0], lower[1]] = K[:, lower[1], lower[0]]
+        return np.linalg.solve(K, rhs[..., None])[:, nv:, 0]
+
     def impact(self, q, v_minus, frame: str) -> tuple[np.ndarray, np.ndarray]:
         """Plastic impact at ``frame``: post-impact velocity and impulse."""
         M = self.mass_matrix(q)
@@ -275,9 +293,7 @@ def verify_gait(
     errors = deviation.max(axis=(1, 2)).tolist()
     nq = robot.nq
     violations = _Violations(clearance_height if spec.swing_clearance else None, tr.intervals)
-    for k in range(tr.intervals):
-        for t, x, u in zip(times[k], states[k], controls[k], strict=True):
-            violations.check(contact, robot, spec, gait, t, x, u, k)
+    violations.check_all(contact, robot, spec, gait, times, states, controls)
     report = {
         "max_state_error": max(errors),
         "max_position_error": float(deviation[..., :nq].max()),
@@ -438,38 +454,46 @@ def _stacked_simulator(robot, tr, samples: int, rtol: float, atol: float):
 
 
 class _Violations:
-    """The worst violation of each path constraint seen along the simulated motion."""
+    """The worst violation of each path constraint along the simulated motion, per interval.
+
+    Why all samples at once: the contact force at each sample needs numeric Pinocchio (a loop),
+    but the bound checks are array comparisons; checked sample by sample in Python, they took
+    60 % of a sweep's verification (measured: 0.15 s of which 0.09 s, 80-interval gaits)."""
 
     def __init__(self, clearance_height: float | None, intervals: int) -> None:
         self.worst: dict[str, float] = {}
         self.per_interval: dict[str, list[float]] = {}
         self.clearance_height = clearance_height
         self.intervals = intervals
-        self._k = 0
 
-    def _note(self, name: str, amount: float) -> None:
-        self.worst[name] = max(self.worst.get(name, 0.0), float(amount))
-        row = self.per_interval.setdefault(name, [0.0] * self.intervals)
-        row[self._k] = max(row[self._k], float(amount))
+    def _note(self, name: str, amounts: np.ndarray) -> None:
+        """``amounts``: (intervals, samples) violations (≥ 0) of one constraint."""
+        rows = np.max(amounts, axis=1)
+        self.per_interval[name] = [float(r) for r in rows]
+        self.worst[name] = float(rows.max(initial=0.0))
 
-    def check(self, contact, robot, spec, gait, t, x, u, k: int = 0) -> None:
-        self._k = k
+    def check_all(self, contact, robot, spec, gait, times, states, controls) -> None:
+        """Check every sample: ``times`` (N, G), ``states`` (N, G, nx), ``controls`` (N, G, nu)."""
         nq = robot.nq
-        q, v = x[:nq], x[nq:]
-        _, lam = contact.forward(q, v, u, robot.description.feet[0])
-        normal, tangential = lam[-1], lam[:-1]
-        self._note("normal_force", max(0.0, -normal))
-        self._note("friction", max(0.0, np.linalg.norm(tangential) - spec.friction * normal))
-        self._note("torque", max(0.0, np.max(np.abs(u)) - spec.torque_limit))
+        stance, swing = robot.description.feet
+        q, v, u = states[..., :nq], states[..., nq:], controls
+        flat_q, flat_v = q.reshape(-1, nq), v.reshape(-1, robot.nv)
+        lam = contact.forces(flat_q, flat_v, u.reshape(-1, u.shape[-1]), stance)
+        lam = lam.reshape(*times.shape, -1)
+        normal, tangential = lam[..., -1], np.linalg.norm(lam[..., :-1], axis=-1)
+        zero = np.zeros(times.shape)
+        self._note("normal_force", np.maximum(zero, -normal))
+        self._note("friction", np.maximum(zero, tangential - spec.friction * normal))
+        self._note("torque", np.maximum(zero, np.max(np.abs(u), axis=-1) - spec.torque_limit))
         q_lo, q_hi = robot.position_bounds(spec.position_bounds)
         v_lo, v_hi = robot.velocity_bounds(spec.velocity_limit)
-        self._note("position", max(0.0, np.max(q_lo - q), np.max(q - q_hi)))
-        self._note("velocity", max(0.0, np.max(v_lo - v), np.max(v - v_hi)))
+        self._note("position", np.maximum(zero, np.max(np.maximum(q_lo - q, q - q_hi), axis=-1)))
+        self._note("velocity", np.maximum(zero, np.max(np.maximum(v_lo - v, v - v_hi), axis=-1)))
         if self.clearance_height is not None:
-            tau = t / gait.step_time
+            tau = times / gait.step_time
             floor = self.clearance_height * 4.0 * tau * (1.0 - tau)
-            height = contact.position(q, robot.description.feet[1])[2]
-            self._note("clearance", max(0.0, floor - height))
+            height = np.array([contact.position(qi, swing)[2] for qi in flat_q])
+            self._note("clearance", np.maximum(zero, floor - height.reshape(times.shape)))
 
     def report(self) -> dict[str, Any]:
         return {

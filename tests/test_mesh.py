@@ -11,6 +11,7 @@ import sqlite3
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 import pytest
 from library_fixtures import compass_gait
 
@@ -32,7 +33,7 @@ from gaitopt.problem import GaitProblem
 from gaitopt.robot import load_robot
 from gaitopt.solver import GaitError, GaitSolver, as_tolerance
 from gaitopt.transcription import Radau, make_transcription
-from gaitopt.verify import Tolerance, assess
+from gaitopt.verify import ContactModel, Tolerance, assess, local_grid
 
 #: Converged optima at TL = 0.5 of an independent implementation (see the refinement issue).
 INDEPENDENT = {"effort": 10.1523, "swing-velocity": 0.32341, "constant": 55.075}
@@ -270,6 +271,54 @@ def test_a_minimum_time_gait_verifies_within_its_torque_and_friction_limits(solv
     assert gait.cost == pytest.approx(INDEPENDENT["constant"], rel=5e-3)
     usage = np.abs(gait.lam[:, 0]) / gait.lam[:, 1]
     assert usage.max() > 0.69  # the friction cone is active: the check above is not idle
+
+
+def test_torque_between_the_points_is_checked_on_the_control_polynomial():
+    """A minimum-time gait of the plain problem (no torque checks between its nodes) overshoots
+    its torque limit between them: each interval's reported torque violation is the largest
+    |u| − limit of its Lagrange polynomial through the control nodes on the verification's
+    samples (computed here with NumPy's polynomial fit)."""
+    plain = {"control_samples": 0, "continuous_control": False, "smoothing_term": False}
+    solver = GaitSolver(GaitProblem("compass", "lgr", **plain))
+    gait = solver.solve(0.5, "constant", refine=False, engine="casadi")
+    tr = solver.built.transcription
+    report = gait.verification["interval_violations"]["torque"]
+    local = local_grid(tr, 8)
+    expected = []
+    for k in range(tr.intervals):
+        nodes = tr.nodes_of(k, control=True)
+        t, span = gait.times[nodes], gait.times[tr.interval_slice(k)]
+        samples = span[0] + (span[-1] - span[0]) * local
+        poly = np.polynomial.Polynomial.fit(t, gait.u[nodes, 0], len(t) - 1)
+        expected.append(max(0.0, np.max(np.abs(poly(samples))) - gait.spec.torque_limit))
+    assert max(expected) > 1.0  # the check is not idle: the coarse gait overshoots
+    np.testing.assert_allclose(report, expected, rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["compass", "bolt"])
+def test_batched_contact_forces_are_those_of_each_state(name, bolt):
+    """The verification's batched contact forces equal the per-state KKT solve, which holds the
+    stance foot still (J a + J̇ v = 0), on random states of a planar and a 3D (quaternion) robot."""
+    robot = bolt if name == "bolt" else load_robot(name)
+    contact = ContactModel(robot)
+    rng = np.random.default_rng(3)
+    qs = np.array(
+        [
+            pin.randomConfiguration(robot.model, -np.ones(robot.nq), np.ones(robot.nq))
+            for _ in range(6)
+        ]
+    )
+    vs, us = rng.normal(size=(6, robot.nv)), rng.normal(size=(6, robot.nu))
+    stance = robot.description.feet[0]
+    batched = contact.forces(qs, vs, us, stance)
+    for q, v, u, lam in zip(qs, vs, us, batched, strict=True):
+        a, expected = contact.forward(q, v, u, stance)
+        np.testing.assert_allclose(lam, expected, rtol=1e-9, atol=1e-9)
+        pin.forwardKinematics(robot.model, contact.data, q, v, a)
+        held = pin.getFrameClassicalAcceleration(
+            robot.model, contact.data, contact.frame_id(stance), pin.LOCAL_WORLD_ALIGNED
+        )
+        np.testing.assert_allclose(held.linear[contact.axes], 0.0, atol=1e-8)
 
 
 def test_a_refined_solve_warm_starts_with_transferred_multipliers(solver):
