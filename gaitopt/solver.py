@@ -67,7 +67,12 @@ WARM_START = {
 #: neighbour's refined mesh) start IPOPT's barrier higher. Measured on the swing-angle line, TL
 #: 0.40-0.49: 987 refinement iterations against 1679 with 1e-5, the same costs (1e-3: costlier
 #: optima); the other costs within ±7 %. The passes keep 1e-5 (1e-4 there: +10 % iterations).
-REFINED_WARM_START = {"ipopt.mu_init": 1e-4}
+#: MUMPS orders them by approximate minimum fill (AMF) rather than its automatic choice: on the
+#: refined meshes the KKT factorization dominates an iteration (LGR couples all points of an
+#: interval), and AMF's is 10-20 % cheaper there (measured, swing-angle gait at TL 0.45: 43 ->
+#: 36 ms per iteration on 128 intervals, 87 -> 70 on 256, the same iterates); on the passes'
+#: 10 intervals it is no faster.
+REFINED_WARM_START = {"ipopt.mu_init": 1e-4, "ipopt.mumps_pivot_order": 2}
 
 
 def _same_mesh(guess: Gait, built, fractions: np.ndarray) -> bool:

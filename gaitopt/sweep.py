@@ -16,10 +16,10 @@ How a sweep runs, and why:
 4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.verify`) and, unless the
    sweep is coarse, its mesh refined until it is; the segments of a line are refined one after
    the other, each from the refined gaits where the one before it ended (see :func:`_pipeline`).
-   A segment's gaits are written to the library once the segment after it on its line has
-   finished too (that one may follow a lower branch back into it; see :func:`extend_back`). A
-   restarted sweep skips the lines its library already holds whole, and never stores a point
-   twice.
+   Lower branches are then followed back along the line (:func:`follow_back`), in a job beside
+   the next segment's refinement; a segment's gaits are written to the library once the segment
+   after it has been followed back into it too. A restarted sweep skips the lines its library
+   already holds whole, and never stores a point twice.
 
 Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process
 with ``executor="serial"``. Only the main process writes the library.
@@ -455,7 +455,8 @@ def sweep(
     Work is pipelined per segment of a line: as soon as every start of a segment is back, its
     points are deduplicated, retried if unsolved, verified and written, while other segments are
     still being solved. A kill loses only the segments in flight (a finished segment is held
-    until the next one on its line has finished, and stored on an error or Ctrl-C). Every kept
+    until the next one on its line has been followed back into it, and stored on an error or
+    Ctrl-C). Every kept
     gait is verified against ``tolerance`` (default :data:`gaitopt.verify.DEFAULT_TOLERANCE`, or
     a state tolerance) and, unless ``refine=False``, its mesh refined until it meets it; branches
     are compared after refinement and those that do not survive it are dropped (see
@@ -531,36 +532,58 @@ def _pipeline(
     pool, store, parts: list[Line], starts, bar, checking: tuple, unstored: list[str]
 ) -> None:
     """Passes → (per segment, when all its passes are back and the segment before it on its line
-    is finished) finish → store.
+    is finished) finish → follow back → store.
 
     Why wait for the segment before: its last point's refined, verified gaits start the next
     segment's refinement (continuation on the refined mesh). Refined cold, a segment's first
     point cost the swing-angle line most of its time (measured, study grid: 41-119 s at TL
     0.10, 0.31, 0.51 and 0.71, against 0-7 s for a continued point). Lines still run in
-    parallel, and the passes of all segments at once. A finished segment is stored once the
-    segment after it has finished too, with the lower branches that one followed back into it
-    (:func:`extend_back`); a line's last segment at once.
+    parallel, and the passes of all segments at once. A finished segment's lower branches are
+    followed back (:func:`follow_back`) in a job beside the next segment's finish, once the
+    segment before it has been followed back too (its costs are then final); a segment is
+    stored once the one after it has been followed back into it (a line's last at once).
 
     A gait that cannot be stored (disk full, a damaged file) is counted in ``unstored`` with its
     error and the sweep goes on: one storage error never costs the other gaits."""
     from gaitopt.stride_sweep import solve_line, store_line
 
+    tolerance, refine = checking
     runs: dict[int, list[list[Gait]]] = defaultdict(list)
     ready: dict[int, dict[float, list[Gait]]] = {}  # segments whose passes are all back
     tails: dict[int, list[Gait]] = {}  # finished segments' last verified gaits, for the next
-    held: dict[int, dict[float, list[Gait]]] = {}  # finished, stored when the next one is
+    lowest: dict[int, dict[float, Gait | None]] = {}  # finished, to be followed back
+    held: dict[int, dict[float, list[Gait]]] = {}  # finished, stored when the next is followed
+    followed: set[int] = set()
     before = _segment_before(parts)
-    has_next = {b for b in before if b is not None}
+    after = {b: i for i, b in enumerate(before) if b is not None}
     jobs = {}
 
     def submit_finish(i: int) -> None:
         if i not in ready or (before[i] is not None and before[i] not in tails):
             return
-        prev = before[i]  # its tail and points are kept together when it finishes
-        seed = tails.pop(prev) if prev is not None else []
+        seed = tails.pop(before[i]) if before[i] is not None else []
+        jobs[pool.submit(finish_segment, parts[i], ready.pop(i), *checking, seed)] = ("finish", i)
+
+    def submit_follow(i: int) -> None:
+        prev = before[i]
+        if i not in lowest or (prev is not None and prev not in followed):
+            return
         behind = _lowest_costs(held[prev]) if prev is not None else None
-        args = (parts[i], ready.pop(i), *checking, seed, behind)
-        jobs[pool.submit(finish_segment, *args)] = ("finish", i)
+        args = (parts[i], lowest.pop(i), tolerance, behind)
+        jobs[pool.submit(follow_back, *args)] = ("follow", i)
+
+    def followed_back(i: int, found: dict[float, Gait]) -> None:
+        prev = before[i]
+        for step, gait in found.items():
+            points = held[i] if step in held[i] else held[prev]
+            points[step] = add_branch(points[step], gait)
+        followed.add(i)
+        if prev is not None:
+            _store_segment(store, parts[prev], held.pop(prev), bar, unstored)
+        if i not in after:
+            _store_segment(store, parts[i], held.pop(i), bar, unstored)
+        else:
+            submit_follow(after[i])
 
     for i, part in enumerate(parts):
         if part.turning:  # a line of strides: one job solves, refines and verifies it
@@ -582,18 +605,19 @@ def _pipeline(
                             s: _distinct(g) or [g[0]] for s, g in _by_point(runs.pop(i)).items()
                         }
                         submit_finish(i)
-                else:
+                elif kind == "finish":
                     finished = future.result()
-                    if before[i] is not None:
-                        points = held.pop(before[i])
-                        for step, gait in finished.behind.items():
-                            points[step] = add_branch(points[step], gait)
-                        _store_segment(store, parts[before[i]], points, bar, unstored)
-                    if i in has_next:
-                        tails[i], held[i] = finished.tail, finished.points
-                        submit_finish(i + 1)
+                    held[i] = finished.points
+                    if i in after:
+                        tails[i] = finished.tail
+                        submit_finish(after[i])
+                    if refine:
+                        lowest[i] = finished.lowest
+                        submit_follow(i)
                     else:
-                        _store_segment(store, parts[i], finished.points, bar, unstored)
+                        followed_back(i, {})
+                else:
+                    followed_back(i, future.result())
     finally:  # an error or Ctrl-C: the finished segments still held are stored all the same
         for i, points in held.items():
             _store_segment(store, parts[i], points, bar, unstored)
@@ -636,11 +660,12 @@ def store_or_count(unstored: list[str], add, *args, **kwargs) -> None:
 class FinishedSegment:
     """A refined segment: each point's kept branches (stripped, ready to store), the verified
     gaits of its last point with their solver state (``tail``: the next segment's start), and
-    lower gaits it found for the previous segment's points (``behind``, see :func:`extend_back`)."""
+    each point's lowest verified gait with its solver state (``lowest``, None where none
+    verified), from which :func:`follow_back` follows lower branches back."""
 
     points: dict[float, list[Gait]]
     tail: list[Gait]
-    behind: dict[float, Gait] = field(default_factory=dict)
+    lowest: dict[float, Gait | None] = field(default_factory=dict)
 
 
 def finish_segment(
@@ -649,7 +674,6 @@ def finish_segment(
     tolerance: Tolerance | float | None = None,
     refine: bool = True,
     seed: list[Gait] = (),
-    behind: dict[float, float | None] | None = None,
 ) -> FinishedSegment:
     """Retry the segment's unsolved points from their nearest solved neighbours, verify (and
     refine) every candidate, then keep each point's distinct optima *after* refinement.
@@ -658,9 +682,9 @@ def finish_segment(
     artifact of its mesh that no refined mesh confirms. A point keeps its verified branches
     (distinct, lowest cost first); only if none verified does it keep its best unverified gait,
     marked as such. ``seed``: refined, verified gaits of the step length before the segment's
-    first (the previous segment's ``tail``), which its first point continues from; ``behind``:
-    the previous segment's lowest verified cost by step length, into which lower branches are
-    followed back (:func:`extend_back`; the gaits found are the result's ``behind``)."""
+    first (the previous segment's ``tail``), which its first point continues from. Lower
+    branches are followed back afterwards, in a job of their own (:func:`follow_back`), so the
+    next segment's refinement need not wait for it."""
     from gaitopt.solver import as_tolerance
 
     tolerance = as_tolerance(tolerance) if tolerance is not None else DEFAULT_TOLERANCE
@@ -674,10 +698,32 @@ def finish_segment(
     for s in sorted(candidates):  # along the segment: each point continues from the last
         refined[s] = verify_many(line, candidates[s], tolerance, refine, previous)
         previous = [g for g in refined[s] if g.verified]
-    found = extend_back(line, refined, tolerance, behind) if refine else {}
     out = {s: keep_branches([_strip(g) for g in gaits]) for s, gaits in refined.items()}
     tail = [g for g in refined[max(refined)] if g.verified]
-    return FinishedSegment(out, tail, {s: _strip(g) for s, g in found.items()})
+    lowest = {s: _lowest(gaits) for s, gaits in refined.items()} if refine else {}
+    return FinishedSegment(out, tail, lowest)
+
+
+def follow_back(
+    line: Line,
+    lowest: dict[float, Gait | None],
+    tolerance: Tolerance,
+    behind: dict[float, float | None] | None = None,
+) -> dict[float, Gait]:
+    """The lower gaits :func:`extend_back` finds for a finished segment (``lowest``: its
+    points' lowest verified gaits, with solver state) and for the segment before it
+    (``behind``: that one's lowest verified costs), by step length, stripped, to be added to
+    the stored branches (:func:`add_branch`).
+
+    Why a job of its own: following back took an eighth of the swing-angle line's serial time
+    (40 s of 317 s, measured), all of it on the line's critical path while it ran inside the
+    segment's finish; as its own job it runs beside the next segment's refinement."""
+    refined = {s: [g] if g is not None else [] for s, g in lowest.items()}
+    found = extend_back(line, refined, tolerance, behind)
+    for s, gaits in refined.items():
+        if gaits and gaits[0] is not lowest[s]:  # extend_back inserts what it finds first
+            found[s] = gaits[0]
+    return {s: _strip(g) for s, g in found.items()}
 
 
 #: A cost that falls by more than this many times its fall at the step before (and by more than

@@ -238,7 +238,7 @@ def test_a_lower_branch_found_late_is_followed_back():
     one. Following the slow gait back finds TL 0.50's slow optimum, whose cost and step time an
     independent implementation converged to (0.86539, T 2.6441 s, N = 320 Hermite-Simpson) —
     within a segment, and from a segment's first point into the segment before it."""
-    from gaitopt.sweep import _solver, add_branch, extend_back, keep_branches
+    from gaitopt.sweep import _solver, add_branch, extend_back, follow_back, keep_branches
 
     (line,) = Grid(step_length=(0.5, 0.51), cost=("effort",)).lines()
     solver = _solver(line)
@@ -255,14 +255,18 @@ def test_a_lower_branch_found_late_is_followed_back():
     again = {0.5: [found, fast], 0.51: [slow]}  # nothing lower to follow: no solve, no change
     extend_back(line, again, DEFAULT_TOLERANCE)
     assert again[0.5] == [found, fast]
-    # TL 0.50 in the segment before: only its lowest cost is known; the gait found is returned
-    behind = extend_back(line, {0.51: [slow]}, DEFAULT_TOLERANCE, behind={0.5: fast.cost})
-    assert behind[0.5].cost == pytest.approx(found.cost, rel=1e-4)
+    # TL 0.50 in the segment before: only its lowest cost is known; the gait found is returned,
+    # stripped of its solver state, by the sweep's job that follows a finished segment back
+    behind = follow_back(line, {0.51: slow}, DEFAULT_TOLERANCE, behind={0.5: fast.cost})
+    assert behind[0.5].cost == pytest.approx(found.cost, rel=1e-4) and behind[0.5].warm is None
+    # within the segment: the lower gait of its own point is returned too
+    own = follow_back(line, {0.5: fast, 0.51: slow}, DEFAULT_TOLERANCE)
+    assert list(own) == [0.5] and own[0.5].cost == pytest.approx(found.cost, rel=1e-4)
     stored = keep_branches([fast])
     merged = add_branch(stored, behind[0.5])
     assert merged[0] is behind[0.5] and merged[1] is fast  # the lower one first
     assert [g.verification.get("dropped_branches") for g in merged] == [0, None]
-    assert extend_back(line, {0.51: [slow]}, DEFAULT_TOLERANCE, behind={0.5: found.cost}) == {}
+    assert follow_back(line, {0.51: slow}, DEFAULT_TOLERANCE, behind={0.5: found.cost}) == {}
 
 
 def test_a_sharp_fall_of_the_cost_marks_a_new_branch():
