@@ -161,44 +161,47 @@ class ContactModel:
         M = pin.crba(self.model, self.data, q)
         return np.triu(M) + np.triu(M, 1).T
 
-    def _solve_kkt(self, q, frame: str, top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
-        """Solve [M −Jᵀ; J 0] [x; y] = [top; bottom] (M from crba, J of ``frame``)."""
-        nv, K = self.model.nv, self._kkt
+    def _fill_kkt(self, K: np.ndarray, q, frame: str) -> None:
+        """``K`` = [M −Jᵀ; J 0] at ``q`` (M from crba, J of ``frame``)."""
+        nv = self.model.nv
         K[:nv, :nv] = pin.crba(self.model, self.data, q)  # upper triangle only
         K[self._lower] = K[self._lower[1], self._lower[0]]
         J = self.jacobian(q, frame)
         K[nv:, :nv] = J
         K[:nv, nv:] = -J.T
-        self._rhs[:nv], self._rhs[nv:] = top, bottom
-        return np.linalg.solve(K, self._rhs)
 
-    def forward(self, q, v, u, frame: str) -> tuple[np.ndarray, np.ndarray]:
-        """Acceleration and contact force with ``frame`` held still: the KKT system."""
+    def _solve_kkt(self, q, frame: str, top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
+        """Solve [M −Jᵀ; J 0] [x; y] = [top; bottom]."""
+        nv = self.model.nv
+        self._fill_kkt(self._kkt, q, frame)
+        self._rhs[:nv], self._rhs[nv:] = top, bottom
+        return np.linalg.solve(self._kkt, self._rhs)
+
+    def _forward_rhs(self, q, v, u, frame: str) -> tuple[np.ndarray, np.ndarray]:
+        """The right-hand side of the forward KKT system: B u − b, and −J̇ v of ``frame``."""
         model, data = self.model, self.data
         b = pin.nonLinearEffects(model, data, q, v)
         pin.forwardKinematics(model, data, q, v, self._zero)
         drift = pin.getFrameClassicalAcceleration(
             model, data, self.frame_id(frame), pin.LOCAL_WORLD_ALIGNED
         ).linear[self.axes]
-        sol = self._solve_kkt(q, frame, self.B @ u - b, -drift)
-        return sol[: model.nv], sol[model.nv :]
+        return self.B @ u - b, -drift
+
+    def forward(self, q, v, u, frame: str) -> tuple[np.ndarray, np.ndarray]:
+        """Acceleration and contact force with ``frame`` held still: the KKT system."""
+        sol = self._solve_kkt(q, frame, *self._forward_rhs(q, v, u, frame))
+        return sol[: self.model.nv], sol[self.model.nv :]
 
     def forces(self, qs, vs, us, frame: str) -> np.ndarray:
         """Contact forces of :meth:`forward` at many states at once (rows of ``qs``, ``vs``,
-        ``us``): the KKT systems are filled one by one and solved in one batched call."""
-        model, data, nv = self.model, self.data, self.model.nv
+        ``us``): the KKT systems are filled one by one and solved in one batched call (per
+        call, ``np.linalg.solve`` costs more than solving a walker's small system)."""
+        nv = self.model.nv
         K = np.zeros((len(qs), *self._kkt.shape))
-        rhs = np.zeros((len(qs), nv + len(self.axes)))
-        lower, frame_id = self._lower, self.frame_id(frame)
+        rhs = np.zeros((len(qs), len(self._rhs)))
         for i, (q, v, u) in enumerate(zip(qs, vs, us, strict=True)):
-            rhs[i, :nv] = self.B @ u - pin.nonLinearEffects(model, data, q, v)
-            pin.forwardKinematics(model, data, q, v, self._zero)
-            acc = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
-            rhs[i, nv:] = -acc.linear[self.axes]
-            K[i, :nv, :nv] = pin.crba(model, data, q)  # upper triangle only
-            J = self.jacobian(q, frame)
-            K[i, nv:, :nv], K[i, :nv, nv:] = J, -J.T
-        K[:, lower[0], lower[1]] = K[:, lower[1], lower[0]]
+            self._fill_kkt(K[i], q, frame)
+            rhs[i, :nv], rhs[i, nv:] = self._forward_rhs(q, v, u, frame)
         return np.linalg.solve(K, rhs[..., None])[:, nv:, 0]
 
     def impact(self, q, v_minus, frame: str) -> tuple[np.ndarray, np.ndarray]:
