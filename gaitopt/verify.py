@@ -295,7 +295,7 @@ def verify_gait(
     deviation = np.abs(states[:, at_points] - optimized)
     errors = deviation.max(axis=(1, 2)).tolist()
     nq = robot.nq
-    violations = _Violations(clearance_height if spec.swing_clearance else None, tr.intervals)
+    violations = _Violations(clearance_height if spec.swing_clearance else None)
     violations.check_all(contact, robot, spec, gait, times, states, controls)
     report = {
         "max_state_error": max(errors),
@@ -463,15 +463,15 @@ class _Violations:
     but the bound checks are array comparisons; checked sample by sample in Python, they took
     60 % of a sweep's verification (measured: 0.15 s of which 0.09 s, 80-interval gaits)."""
 
-    def __init__(self, clearance_height: float | None, intervals: int) -> None:
+    def __init__(self, clearance_height: float | None) -> None:
         self.worst: dict[str, float] = {}
         self.per_interval: dict[str, list[float]] = {}
         self.clearance_height = clearance_height
-        self.intervals = intervals
 
-    def _note(self, name: str, amounts: np.ndarray) -> None:
-        """``amounts``: (intervals, samples) violations (≥ 0) of one constraint."""
-        rows = np.max(amounts, axis=1)
+    def _note(self, name: str, excess: np.ndarray) -> None:
+        """``excess``: (intervals, samples) amounts by which one constraint is exceeded (a
+        negative amount is no violation)."""
+        rows = np.max(np.maximum(excess, 0.0), axis=1)
         self.per_interval[name] = [float(r) for r in rows]
         self.worst[name] = float(rows.max(initial=0.0))
 
@@ -484,19 +484,18 @@ class _Violations:
         lam = contact.forces(flat_q, flat_v, u.reshape(-1, u.shape[-1]), stance)
         lam = lam.reshape(*times.shape, -1)
         normal, tangential = lam[..., -1], np.linalg.norm(lam[..., :-1], axis=-1)
-        zero = np.zeros(times.shape)
-        self._note("normal_force", np.maximum(zero, -normal))
-        self._note("friction", np.maximum(zero, tangential - spec.friction * normal))
-        self._note("torque", np.maximum(zero, np.max(np.abs(u), axis=-1) - spec.torque_limit))
+        self._note("normal_force", -normal)
+        self._note("friction", tangential - spec.friction * normal)
+        self._note("torque", np.max(np.abs(u), axis=-1) - spec.torque_limit)
         q_lo, q_hi = robot.position_bounds(spec.position_bounds)
         v_lo, v_hi = robot.velocity_bounds(spec.velocity_limit)
-        self._note("position", np.maximum(zero, np.max(np.maximum(q_lo - q, q - q_hi), axis=-1)))
-        self._note("velocity", np.maximum(zero, np.max(np.maximum(v_lo - v, v - v_hi), axis=-1)))
+        self._note("position", np.max(np.maximum(q_lo - q, q - q_hi), axis=-1))
+        self._note("velocity", np.max(np.maximum(v_lo - v, v - v_hi), axis=-1))
         if self.clearance_height is not None:
             tau = times / gait.step_time
             floor = self.clearance_height * 4.0 * tau * (1.0 - tau)
             height = np.array([contact.position(qi, swing)[2] for qi in flat_q])
-            self._note("clearance", np.maximum(zero, floor - height.reshape(times.shape)))
+            self._note("clearance", floor - height.reshape(times.shape))
 
     def report(self) -> dict[str, Any]:
         return {
