@@ -45,6 +45,11 @@ IPOPT_DEFAULTS: dict[str, Any] = {
     # MUMPS' own scaling costs more than it saves on these small, well-scaled KKT systems.
     "ipopt.mumps_scaling": 0,
     "ipopt.mumps_permuting_scaling": 0,
+    # MUMPS' workspace beyond its estimate (percent; IPOPT's default 1000). Why 50: MUMPS
+    # allocates and clears it at every factorization, and on these KKT systems the estimate
+    # holds (IPOPT raises it and refactors if not). Measured, same iterates: swing-angle gait
+    # at TL 0.81 on 128 intervals 31-33 -> 28.6 ms per iteration; Bolt warm on 20x4 59-61 -> 56.
+    "ipopt.mumps_mem_percent": 50,
 }
 WARM_START = {
     "ipopt.warm_start_init_point": "yes",
