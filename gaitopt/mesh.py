@@ -321,6 +321,7 @@ class _Run:
         self.log.meshes.append(_mesh_entry(gait, self.smoothing, self._need(gait)))
         self.tried: list[Mesh] = [self._here()]
         self.best = gait  # the round of least need at the current smoothing (see back_off)
+        self.relaxed_from: set[float] = set()  # smoothings relax() has started from
 
     def _need(self, gait) -> float | None:
         """The worst interval need of ``gait`` (None when its report has no per-interval data)."""
@@ -334,7 +335,10 @@ class _Run:
         meshes = self.log.meshes
         if len(meshes) < 2 or meshes[-1]["degree"] != meshes[-2]["degree"]:
             return False  # a degree raise is no h-refinement: it need not cut the error 4x
-        return not meshes[-1]["max_state_error"] * STALLED < meshes[-2]["max_state_error"]
+        last, before = meshes[-1]["max_state_error"], meshes[-2]["max_state_error"]
+        if last is None or before is None:
+            return False  # a report without state errors says nothing of convergence
+        return not last * STALLED < before
 
     def back_off(self) -> bool:
         """Go back to the best round at this smoothing if the last one made the need worse, and
@@ -418,12 +422,25 @@ class _Run:
             self.smoothing = weight  # refine on with it regardless
 
     def relax(self) -> bool:
+        """:meth:`_relax` once per smoothing: False at once from a smoothing relaxing failed or
+        settled from before.
+
+        Why: :func:`refine_to` refines again after confirming a gait with the engine asked, and
+        that pass would repeat the same relaxation on the same gait (measured, ``solve(0.5,
+        "swing-angle")``: the failed relaxation to no smoothing, twice)."""
+        if self.smoothing in self.relaxed_from:
+            return False
+        self.relaxed_from.add(self.smoothing)
+        return self._relax()
+
+    def _relax(self) -> bool:
         """Try a tenfold smaller smoothing (then none) on the current mesh, refining up to
         :data:`RELAX_ROUNDS` times if needed; keep it if it then verifies, unless it is the same
         gait to :data:`RELAXED` on a larger mesh."""
         weight = self.smoothing / 10.0
         weight = weight if weight >= SMOOTHING_MIN else 0.0
         verified = self.gait
+        rounds_before = len(self.log.meshes)
         if not self.step(self._here(), weight):
             self.gait, self.smoothing = verified, verified_smoothing(verified)
             return False
@@ -436,6 +453,15 @@ class _Run:
             return False
         for _ in range(RELAX_ROUNDS):
             if self.gait.verified or not self.within_budget():
+                break
+            if weight == 0.0 and len(self.log.meshes) > rounds_before + 1 and self.stalled():
+                # Without smoothing, a round that does not cut the error by STALLED means the
+                # chattering smoothing was switched on for is back: give up relaxing. Measured,
+                # solve(0.5, "swing-angle"): 9.2e-3 on 80 intervals, then 5.2e-3, 5.3e-3,
+                # 2.4e-3, 1.5e-3 on 128, 128, 160, 256, never verified: those rounds and their
+                # builds were 29 s of the solve's 52 s. A smoothed step (1e-7 -> 1e-8) keeps
+                # every round: it may converge slowly at first (see RELAX_ROUNDS).
+                self.log.meshes[-1]["discarded"] = "refining without smoothing stalled"
                 break
             proposal = self.propose(coarsen=not self.back_off())
             if proposal is None or not self.step(proposal, weight):

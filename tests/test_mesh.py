@@ -83,7 +83,11 @@ def _gait_with_errors(errors, u=None, degree=4):
     gait.times = tr.points() * gait.step_time
     if u is not None:
         gait.u = u(gait.times)
-    gait.verification = {"interval_state_errors": list(errors), "interval_violations": {}}
+    gait.verification = {
+        "interval_state_errors": list(errors),
+        "max_state_error": max(errors),
+        "interval_violations": {},
+    }
     return gait
 
 
@@ -180,6 +184,34 @@ def test_a_relaxed_smoothing_gets_several_rounds_to_verify_again(compass):
     assert not run.relax() and run.gait is verified and run.smoothing == 1e-8
 
 
+def test_relaxing_to_no_smoothing_stops_when_its_refinement_stalls(compass):
+    """Unsmoothed, a round that does not cut the state error 4x is the chattering smoothing
+    was for: relaxing ends there, back on the smoothed gait (one round, not RELAX_ROUNDS). A
+    smoothed relaxation (1e-7 -> 1e-8) whose first round stalls the same way goes on."""
+    smoothed = _marked([1e-4] * 10, True, 1e-8, -3.03)
+    unsmoothed = iter(
+        [_marked([9e-3] * 10, False, 0.0, -3.05)]
+        + [_marked([e] * 10, False, 0.0, -3.04) for e in (5e-3, 5e-3, 2.4e-3, 1.5e-3, 1e-3, 9e-4)]
+    )
+    solves = []
+    run = _Run(smoothed, compass, None, Tolerance(), Budget(), "casadi")
+    run._solve = lambda mesh, smoothing: solves.append(smoothing) or next(unsmoothed)
+    assert not run.relax() and run.gait is smoothed and run.smoothing == 1e-8
+    assert solves == [0.0, 0.0]  # the relaxed solve and one round
+    assert "stalled" in run.log.meshes[-1]["discarded"]
+    # refine_to's pass after confirming the gait with another engine does not try it again
+    assert not run.relax() and solves == [0.0, 0.0] and run.gait is smoothed
+    slow = iter(
+        [_marked([e] * 10, False, 1e-8, -3.04) for e in (3.4e-2, 2.4e-2, 1.9e-3)]
+        + [_marked([3e-4] * 10, True, 1e-8, -3.03)]
+    )
+    run = _Run(
+        _marked([1e-4] * 10, True, 1e-7, -3.0), compass, None, Tolerance(), Budget(), "casadi"
+    )
+    run._solve = lambda mesh, smoothing: next(slow)
+    assert run.relax() and run.gait.verified and run.smoothing == 1e-8
+
+
 def test_a_relaxed_gait_of_the_same_cost_on_a_larger_mesh_is_not_kept(compass):
     """Neighbours in a sweep continue from the gait kept: the smaller mesh, when the costs agree
     to RELAXED."""
@@ -202,6 +234,7 @@ def test_a_relaxed_gait_that_costs_the_same_before_refining_is_not_refined(compa
     assert solves == [0.0] and "before refining" in run.log.meshes[-1]["discarded"]
     # a relaxed gait that costs less by more than RELAX_WORTH is refined on
     cheaper = iter([_marked([2e-2] * 10, False, 0.0, -3.1), _marked([1e-4] * 20, True, 0.0, -3.1)])
+    run = _Run(smoothed, compass, None, Tolerance(), Budget(), "casadi")
     run._solve = lambda mesh, smoothing: next(cheaper)
     assert not run.relax() and run.gait.cost == -3.1 and run.smoothing == 0.0
 
