@@ -422,8 +422,7 @@ class _Run:
             self.smoothing = weight  # refine on with it regardless
 
     def relax(self) -> bool:
-        """:meth:`_relax` once per smoothing: False at once from a smoothing relaxing failed or
-        settled from before.
+        """:meth:`_relax`, unless relaxing was tried from this smoothing already (then False).
 
         Why: :func:`refine_to` refines again after confirming a gait with the engine asked, and
         that pass would repeat the same relaxation on the same gait (measured, ``solve(0.5,
