@@ -6,8 +6,9 @@ unless a line says otherwise.
 
 - ``--grid``: the study's 324-point grid swept with refinement on (the default): wall time,
   verified points per cost, the state-error distribution of each cost before refinement (the
-  default mesh) and after, the mesh sizes reached, how many gaits needed control smoothing, and
-  how many branches were dropped as mesh artifacts;
+  default mesh) and after, the mesh sizes reached, how many gaits needed control smoothing, the
+  IPOPT iterations their refinements took, and how many branches were dropped as mesh
+  artifacts;
 - the four costs at TL = 0.5: the lowest verified cost against an independent implementation's
   converged values (N = 320 Hermite–Simpson);
 - ``gaitopt solve``'s work at TL = 0.5, effort (default tolerance, problems built): the median of
@@ -57,27 +58,38 @@ def grid(workers: int, keep: str | None = None) -> None:
             f"{report.n_verified_by_cost}; {report.n_verified_gaits} verified gaits of "
             f"{report.n_gaits} stored; {report.n_dropped} branches dropped after refinement"
         )
-        with Library(path) as lib:
-            entries = lib.query(success=True)
-            for cost in sorted({e.spec.cost_name for e in entries}):
-                mine = [e for e in entries if e.spec.cost_name == cost]
-                before = [_first_error(e) for e in mine]
-                after = [e.summary["max_state_error"] for e in mine]
-                sizes = [e.spec.intervals for e in mine]
-                smoothed = sum(bool(e.summary.get("smoothing")) for e in mine)
-                degrees = sorted({e.spec.degree for e in mine})
-                print(f"  {cost}: {len(mine)} gaits")
-                print(f"    state error on the default mesh: {_quantiles(before)}")
-                print(f"    after refinement:                {_quantiles(after)}")
-                print(
-                    f"    intervals reached: median {statistics.median(sizes):g}, max "
-                    f"{max(sizes)}; degrees {degrees}; {smoothed} with control smoothing"
-                )
+        library_figures(path)
 
 
-def _first_error(entry) -> float:
-    """The state error of the point's first solve (the sweep's pass, on the default mesh)."""
-    return entry.gait().verification["first_mesh_error"]
+def library_figures(path: str) -> None:
+    """Per cost, of a refined library's stored gaits: state errors before and after refinement,
+    meshes reached, and the IPOPT work their refinements took (iterations, and seconds per
+    iteration). Why the work: wall times on a shared machine drift by 10 % between runs (the same
+    solve measured 28.6 and 33 ms per iteration an hour apart); iterations do not."""
+    with Library(path) as lib:
+        entries = lib.query(success=True)
+        for cost in sorted({e.spec.cost_name for e in entries}):
+            mine = [e for e in entries if e.spec.cost_name == cost]
+            reports = [e.gait().verification for e in mine]
+            before = [r["first_mesh_error"] for r in reports]  # the sweep's pass, default mesh
+            after = [e.summary["max_state_error"] for e in mine]
+            sizes = [e.spec.intervals for e in mine]
+            smoothed = sum(bool(e.summary.get("smoothing")) for e in mine)
+            degrees = sorted({e.spec.degree for e in mine})
+            work = [r.get("refinement") or {} for r in reports]
+            iterations = sum(w.get("iterations", 0) for w in work)
+            seconds = sum(w.get("solve_seconds", 0.0) for w in work)
+            print(f"  {cost}: {len(mine)} gaits")
+            print(f"    state error on the default mesh: {_quantiles(before)}")
+            print(f"    after refinement:                {_quantiles(after)}")
+            print(
+                f"    intervals reached: median {statistics.median(sizes):g}, max "
+                f"{max(sizes)}; degrees {degrees}; {smoothed} with control smoothing"
+            )
+            print(
+                f"    refinement of the stored gaits: {iterations} IPOPT iterations, "
+                f"{seconds:.1f} s ({1e3 * seconds / max(iterations, 1):.1f} ms each)"
+            )
 
 
 def at_half_metre() -> None:
