@@ -250,8 +250,8 @@ def refine_to(
     )
     while True:
         _refine(run, robot, budget, relax)
-        if run.engine == engine or not run.gait.verified or not run.confirm(engine):
-            break
+        if run.engine == engine or not run.gait.verified or run.confirm(engine):
+            break  # refined with the engine asked, out of budget, or confirmed by it
     return run.finish(engine)
 
 
@@ -424,9 +424,9 @@ class _Run:
     def relax(self) -> bool:
         """:meth:`_relax`, unless relaxing was tried from this smoothing already (then False).
 
-        Why: :func:`refine_to` refines again after confirming a gait with the engine asked, and
-        that pass would repeat the same relaxation on the same gait (measured, ``solve(0.5,
-        "swing-angle")``: the failed relaxation to no smoothing, twice)."""
+        Why: where the engine asked does not confirm a gait the rounds' engine verified,
+        :func:`refine_to` refines on with it, and would then repeat a relaxation that failed
+        from the same smoothing already."""
         if self.smoothing in self.relaxed_from:
             return False
         self.relaxed_from.add(self.smoothing)

@@ -28,6 +28,7 @@ from gaitopt.mesh import (
     _Run,
     _same,
     propose,
+    refine_to,
 )
 from gaitopt.problem import GaitProblem
 from gaitopt.robot import load_robot
@@ -210,6 +211,46 @@ def test_relaxing_to_no_smoothing_stops_when_its_refinement_stalls(compass):
     )
     run._solve = lambda mesh, smoothing: next(slow)
     assert run.relax() and run.gait.verified and run.smoothing == 1e-8
+
+
+class _Engines:
+    """``solver_for`` of :func:`refine_to` whose ``verify`` gives the verdicts in turn (the
+    engine asked for, confirming a gait the rounds verified), and records each engine it ran."""
+
+    def __init__(self, verdicts) -> None:
+        self.verdicts, self.calls = list(verdicts), []
+
+    def __call__(self, intervals, degree):
+        return self
+
+    def verify(self, gait, engine, tolerance):
+        self.calls.append(engine)
+        gait.verification["verified"] = self.verdicts.pop(0)
+        return gait
+
+
+def test_refinement_goes_on_with_the_engine_asked_only_where_it_rejects_the_gait(
+    compass, monkeypatch
+):
+    """Rounds are verified with CVODES; the gait they verify is confirmed once with the engine
+    asked. Confirmed, refinement ends; rejected, it goes on with that engine until it verifies."""
+    solved = []
+
+    def solve(run, mesh, smoothing):  # each round verifies with the engine it is run with
+        solved.append(run.engine)
+        return _marked([1e-4] * 10, True, smoothing, -3.0)
+
+    monkeypatch.setattr(_Run, "_solve", solve)
+    engines = _Engines([True])
+    start = _marked([2e-2] * 10, False, 0.0, -3.0)
+    gait = refine_to(start, compass, engines, Tolerance(), Budget(), "pinocchio")
+    assert gait.verified and engines.calls == ["pinocchio"] and solved == ["casadi"]
+    solved.clear()
+    engines = _Engines([False])  # numeric Pinocchio rejects what CVODES verified
+    start = _marked([2e-2] * 10, False, 0.0, -3.0)
+    gait = refine_to(start, compass, engines, Tolerance(), Budget(), "pinocchio")
+    assert solved[:2] == ["casadi", "pinocchio"] and gait.verified
+    assert engines.calls == ["pinocchio"]  # later rounds are verified by it already
 
 
 def test_a_relaxed_gait_of_the_same_cost_on_a_larger_mesh_is_not_kept(compass):
