@@ -439,7 +439,6 @@ class _Run:
         weight = self.smoothing / 10.0
         weight = weight if weight >= SMOOTHING_MIN else 0.0
         verified = self.gait
-        rounds_before = len(self.log.meshes)
         if not self.step(self._here(), weight):
             self.gait, self.smoothing = verified, verified_smoothing(verified)
             return False
@@ -450,10 +449,10 @@ class _Run:
             self.gait, self.smoothing = verified, verified_smoothing(verified)
             self.log.meshes[-1]["discarded"] = "the same cost before refining"
             return False
-        for _ in range(RELAX_ROUNDS):
+        for refined in range(RELAX_ROUNDS):  # each one solved (else it breaks) and logged
             if self.gait.verified or not self.within_budget():
                 break
-            if weight == 0.0 and len(self.log.meshes) > rounds_before + 1 and self.stalled():
+            if weight == 0.0 and refined and self.stalled():
                 # Without smoothing, a round that does not cut the error by STALLED means the
                 # chattering smoothing was switched on for is back: give up relaxing. Measured,
                 # solve(0.5, "swing-angle"): 9.2e-3 on 80 intervals, then 5.2e-3, 5.3e-3,
