@@ -34,8 +34,8 @@ import argparse
 import statistics
 import time
 
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 
 CASES = {"bolt": (0.15, 0.2), "core_biped": (0.3, 0.2), "compass": (0.5, 0.0)}
 
@@ -119,10 +119,10 @@ def measure(
 
 def on_verified_mesh(solver: GaitSolver, step: float, width: float, repeats: int) -> dict:
     """Warm from the verified neighbour (step - 0.01 m) on its own refined mesh, with its
-    multipliers, as a verified sweep continues (see :func:`gaitopt.sweep._continue`); then the
+    multipliers, as a verified sweep continues (see :func:`gaitopt.sweeps.pipeline._continue`); then the
     gait verified as it is. Why: the default mesh does not verify Bolt's gait (state error ~2e-2),
     so a verified warm start is a solve on the refined mesh, not on the default one."""
-    from gaitopt.mesh import verified_smoothing
+    from gaitopt.solving.mesh import verified_smoothing
 
     neighbour = solver.solve(step - 0.01, "effort", step_width=width)  # verified, refined
     family = solver.on_mesh(neighbour.spec.intervals, neighbour.spec.degree)
@@ -201,7 +201,7 @@ def bolt_gaits(
     warm_options: dict | None = None,
 ):
     """Bolt at several step lengths and widths (each warm from the previous), verified."""
-    from gaitopt.metrics import lateral_sway
+    from gaitopt.results.metrics import lateral_sway
 
     solver = GaitSolver(GaitProblem("bolt", "lgr"), warm_options=warm_options)
     previous = None
@@ -221,7 +221,7 @@ def bolt_gaits(
 
 def bolt_strides(turns=(0.1, 0.2, 0.3), warm_options: dict | None = None) -> None:
     """Bolt's turning strides, each verified (refined if need be), warm from the previous one."""
-    from gaitopt.stride import StrideSolver
+    from gaitopt.solving.stride import StrideSolver
 
     strides = StrideSolver(GaitSolver(GaitProblem("bolt", "lgr"), warm_options=warm_options))
     previous = None

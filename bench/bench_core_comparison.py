@@ -12,7 +12,8 @@ import argparse
 import time
 
 from gaitopt.compare import comparison_table, design_comparison
-from gaitopt.sweep import STUDY_COSTS, Grid, sweep
+from gaitopt.sweeps.grid import STUDY_COSTS, Grid
+from gaitopt.sweeps.pipeline import sweep
 
 DESIGNS = ("core_biped", "core_biped_passive")
 

@@ -15,7 +15,7 @@ Figures:
   the same cache directory). Target: cached ≤ 50 ms.
 - evaluation time per call of M(q) and aba(q, v, tau): numeric Pinocchio (pin.crba / pin.aba on a
   reused Data), the casadi SX Function called from Python, and the same Function compiled to C
-  (``gaitopt.codegen.compiled``: generated C, ``-O2``, ``casadi.external``), with the compile time.
+  (``gaitopt.model.codegen.compiled``: generated C, ``-O2``, ``casadi.external``), with the compile time.
 """
 
 from __future__ import annotations
@@ -184,8 +184,8 @@ def bench_generation(models: dict[str, pin.Model]) -> list[list[str]]:
 
 
 def compile_external(functions: list[ca.Function], workdir: Path) -> tuple[dict, float]:
-    """``functions`` through :func:`gaitopt.codegen.compiled` (C, -O2); (externals, compile s)."""
-    from gaitopt.codegen import compiled
+    """``functions`` through :func:`gaitopt.model.codegen.compiled` (C, -O2); (externals, compile s)."""
+    from gaitopt.model.codegen import compiled
 
     t0 = time.perf_counter()
     out = {f.name(): compiled(f, workdir) for f in functions}

@@ -13,8 +13,8 @@ import argparse
 import statistics
 import time
 
-from gaitopt.problem import DEFAULT_INTERVALS, GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.problem.formulation import DEFAULT_INTERVALS, GaitProblem
+from gaitopt.solving.solver import GaitSolver
 
 
 def measure(robot: str, scheme: str, step: float, repeats: int) -> dict:

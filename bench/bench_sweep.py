@@ -20,7 +20,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from gaitopt.sweep import Grid, _segments, make_executor, run_pass, sweep
+from gaitopt.sweeps.executors import make_executor
+from gaitopt.sweeps.grid import Grid, segments
+from gaitopt.sweeps.pipeline import sweep
+from gaitopt.sweeps.tasks import run_pass
 
 
 def one_pass(grid: Grid, workers: int) -> float:
@@ -28,7 +31,7 @@ def one_pass(grid: Grid, workers: int) -> float:
     try:
         # the sweep's own unit of work: segments of ~20 step lengths, each a continuation path
         # (the plain problem of the coarse path, as sweep(..., refine=False) solves it)
-        lines = [replace(p, plain=True) for line in grid.lines() for p in _segments(line, 20)]
+        lines = [replace(p, plain=True) for line in grid.lines() for p in segments(line, 20)]
         # warm every worker's problem cache so the figure is the pass, not the build
         warmup = [pool.submit(run_pass, lines[i % len(lines)], 0.64, False) for i in range(workers)]
         list(pool.as_completed(warmup))

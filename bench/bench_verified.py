@@ -1,6 +1,6 @@
 """Verified-gait benchmark (prints its figures; not a test).
 
-Every figure here is for gaits verified at the default tolerance (gaitopt.verify.Tolerance: max
+Every figure here is for gaits verified at the default tolerance (gaitopt.results.verify.Tolerance: max
 state error 1e-3, periodicity 1e-4, path constraints within 1 % of their scale between points),
 unless a line says otherwise.
 
@@ -27,10 +27,10 @@ import time
 
 import numpy as np
 
-from gaitopt.library import Library
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
-from gaitopt.sweep import Grid, sweep
+from gaitopt.library.store import Library
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
+from gaitopt.sweeps.pipeline import Grid, sweep
 
 INDEPENDENT = {"swing-angle": -3.0415, "swing-velocity": 0.32341, "constant": 55.075}
 SLOW_EFFORT = 0.86539  # T = 2.6441 s

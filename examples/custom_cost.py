@@ -7,8 +7,8 @@ Here: keep the hip high (a "proud" walk) while limiting torque to 8 N m.
 import numpy as np
 
 import gaitopt
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 
 robot = gaitopt.load_robot("compass")
 hip_height = robot.index("base_z")

@@ -1,8 +1,8 @@
 """The same formulation on a knee'd five-link walker, with swing-foot clearance."""
 
 import gaitopt
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 
 walker = gaitopt.load_robot("five_link")
 gait = GaitSolver(GaitProblem(walker)).solve(0.4, "effort")

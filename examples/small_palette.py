@@ -1,7 +1,7 @@
 """A small gait palette: sweep step length and cost, then query the library like a movement analyst."""
 
-from gaitopt.library import Library
-from gaitopt.sweep import Grid, sweep
+from gaitopt.library.store import Library
+from gaitopt.sweeps.pipeline import Grid, sweep
 
 grid = Grid(step_length=(0.3, 0.4, 0.5, 0.6), cost=("effort", "swing-velocity"))
 report = sweep(grid, "palette.sqlite", executor="serial")

@@ -7,8 +7,8 @@ import sys
 
 import gaitopt
 import viz
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 
 step_length = float(sys.argv[1]) if len(sys.argv) > 1 else 0.5
 cost = sys.argv[2] if len(sys.argv) > 2 else "effort"

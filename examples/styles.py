@@ -4,10 +4,11 @@ Each recipe is a cost mix of the study's effort and style terms (gaitopt.styles.
 gait is verified like any other, and only verified gaits are ranked and picked.
 """
 
-from gaitopt.library import Library
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.library.store import Library
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 from gaitopt.styles import palette, ranking, synthesis
+from viz.palette import write_figure
 
 solver = GaitSolver(synthesis.add_terms(GaitProblem("compass", "lgr", intervals=20)))
 robot = solver.problem.robot
@@ -34,4 +35,4 @@ with Library("styles.sqlite", create=True) as library:
         print(f"best {label:<8} gait {rows[0]['id']} ({rows[0]['score']:.2f}): {rows[0]['reason']}")
     chosen = palette.select(library, k=4)
     print("palette:", chosen.to_json()["gaits"], f"min distance {chosen.min_pairwise_distance:.2f}")
-    palette.write_figure(chosen, "palette.png")
+    write_figure(chosen, "palette.png")

@@ -11,9 +11,9 @@ import urllib.request
 import numpy as np
 
 import gaitopt
-from gaitopt.library import Library
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.library.store import Library
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 from gaitopt.study import (
     StudyGait,
     analyze_ratings,

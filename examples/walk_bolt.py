@@ -8,9 +8,9 @@ import sys
 
 import gaitopt
 import viz
-from gaitopt.metrics import lateral_sway
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.results.metrics import lateral_sway
+from gaitopt.solving.solver import GaitSolver
 
 step_length = float(sys.argv[1]) if len(sys.argv) > 1 else 0.15
 step_width = float(sys.argv[2]) if len(sys.argv) > 2 else 0.2

@@ -1,23 +1,29 @@
 """gaitopt: walking gaits for legged robots by trajectory optimization.
 
-The pieces, in the order data flows through them:
+The package is a stack of layers, in the order data flows through them; each imports only the
+layers below it (``tests/test_architecture.py`` holds that):
 
-- :mod:`gaitopt.robot` — a URDF plus its walking description (feet, symmetry, actuation, bounds);
-- :mod:`gaitopt.dynamics` — Pinocchio's rigid-body algorithms as CasADi functions
-  (:mod:`gaitopt.codegen` compiles them to C on demand);
-- :mod:`gaitopt.transcription` — collocation schemes (trapezoidal, Hermite–Simpson, LGR);
-- :mod:`gaitopt.problem` — the periodic hybrid gait problem (phase, impact, periodicity), with
-  :mod:`gaitopt.kinematics` (feet and hip), :mod:`gaitopt.costs` and :mod:`gaitopt.guess`;
-- :mod:`gaitopt.solver` — IPOPT on that problem, warm starts; :mod:`gaitopt.stride` — turning
-  gaits, periodic over two steps;
-- :mod:`gaitopt.gait` — the result and its file format; :mod:`gaitopt.verify` checks it;
-- :mod:`gaitopt.library` and :mod:`gaitopt.sweep` — many gaits, stored (turning lines of a sweep:
-  :mod:`gaitopt.stride_sweep`); :mod:`gaitopt.metrics`
-  describes them, :mod:`gaitopt.styles` names their styles; ``viz`` (a sibling package) shows them.
+- :mod:`gaitopt.model` — a URDF plus its walking description (feet, symmetry, actuation, bounds),
+  and Pinocchio's rigid-body algorithms as CasADi functions;
+- :mod:`gaitopt.problem` — collocation schemes and the periodic hybrid gait problem (phase,
+  impact, periodicity, costs, guesses);
+- :mod:`gaitopt.results` — the :class:`Gait` and its file format, verification, metrics;
+- :mod:`gaitopt.solving` — IPOPT on that problem, mesh refinement, turning strides;
+- :mod:`gaitopt.library` — many gaits stored in SQLite; ``viz`` (a sibling package) shows them;
+- :mod:`gaitopt.styles` — how a gait looks, named; :mod:`gaitopt.sweeps` — grids of gaits solved
+  into a library; :mod:`gaitopt.study` — viewer studies; :mod:`gaitopt.compare` — robot designs;
+- :mod:`gaitopt.cli` — the ``gaitopt`` command, one thin module per command.
+
+Modules that moved keep their old import paths (``gaitopt.robot``, ``gaitopt.solver``, ...), see
+:mod:`gaitopt._compat`.
 """
 
-from gaitopt.gait import Gait, GaitSpec
-from gaitopt.robot import Robot, RobotError, load_model, load_robot, shipped_robots
+from gaitopt import _compat
+from gaitopt.model.robot import Robot, RobotError, load_robot, shipped_robots
+from gaitopt.model.urdf import load_model
+from gaitopt.results.gait import Gait, GaitSpec
+
+_compat.install()
 
 __version__ = "0.1.0"
 
@@ -49,20 +55,20 @@ __all__ = [
 #: Public names that live in heavier modules, loaded on first use: reading gait files and
 #: libraries must work without CasADi or the compiled module.
 _LAZY = {
-    "SymbolicDynamics": "gaitopt.dynamics",
-    "symbolic_dynamics": "gaitopt.dynamics",
-    "GaitProblem": "gaitopt.problem",
-    "GaitSolver": "gaitopt.solver",
-    "GaitError": "gaitopt.solver",
-    "solve": "gaitopt.solver",
-    "refine": "gaitopt.solver",
-    "verify_gait": "gaitopt.verify",
-    "Stride": "gaitopt.stride",
-    "StrideSolver": "gaitopt.stride",
-    "solve_stride": "gaitopt.stride",
-    "Library": "gaitopt.library",
-    "Grid": "gaitopt.sweep",
-    "sweep": "gaitopt.sweep",
+    "SymbolicDynamics": "gaitopt.model.dynamics",
+    "symbolic_dynamics": "gaitopt.model.dynamics",
+    "GaitProblem": "gaitopt.problem.formulation",
+    "GaitSolver": "gaitopt.solving.solver",
+    "GaitError": "gaitopt.solving.solver",
+    "solve": "gaitopt.solving.solver",
+    "refine": "gaitopt.solving.solver",
+    "verify_gait": "gaitopt.results.verify",
+    "Stride": "gaitopt.results.stride",
+    "StrideSolver": "gaitopt.solving.stride",
+    "solve_stride": "gaitopt.solving.stride",
+    "Library": "gaitopt.library.store",
+    "Grid": "gaitopt.sweeps.grid",
+    "sweep": "gaitopt.sweeps.pipeline",
 }
 
 

@@ -5,7 +5,7 @@ the range of walking styles admissible" against simpler designs. Here that is re
 library holding sweeps of each design over the same grid (step length × cost): for each design and
 cost, the step lengths it can walk at, and the spread (min, max) of each style descriptor over those
 gaits, plus lateral sway, which only a 3D body has. A design walks at a step length only with a
-*verified* gait (a true motion of the robot, see :mod:`gaitopt.verify`): an unverified optimum is
+*verified* gait (a true motion of the robot, see :mod:`gaitopt.results.verify`): an unverified optimum is
 often an artifact of its mesh, so its descriptors would describe the artifact. Step lengths solved
 but never verified are listed apart.
 
@@ -49,9 +49,9 @@ def design_comparison(
     sway: bool = True,
 ) -> list[DesignRange]:
     """One :class:`DesignRange` per (robot, cost) in ``library`` (all its robots by default)."""
-    from gaitopt.library import Library
-    from gaitopt.metrics import lateral_sway
-    from gaitopt.robot import load_robot
+    from gaitopt.library.store import Library
+    from gaitopt.model.robot import load_robot
+    from gaitopt.results.metrics import lateral_sway
 
     rows: dict[tuple[str, str], DesignRange] = {}
     values: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))

@@ -6,16 +6,16 @@ that names the option (or file and key), what is wrong, and what would be accept
 solve runs or any file is written, so no work is done that cannot be kept.
 
 Each check raises :class:`InputError` (a ``ValueError``), whose message starts with the name it was
-given (``--torque-limit``, ``torque_limit``, ``robot.toml: bounds.torque``). :func:`arg` turns a
-check into an ``argparse`` type, so a bad option is refused by the parser with exit status 2.
+given (``--torque-limit``, ``torque_limit``, ``robot.toml: bounds.torque``). The command line
+wraps these checks into ``argparse`` types (:func:`gaitopt.cli.common.arg`), so a bad option is
+refused by the parser with exit status 2.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -152,16 +152,6 @@ def positive_list(text: str, name: str) -> tuple[float, ...]:
 
 
 # --- groups of inputs, as the Python API takes them -------------------------------------------
-def structure(scheme: Any, intervals: Any, degree: Any) -> None:
-    """A transcription request (:class:`gaitopt.problem.GaitProblem`'s structural arguments)."""
-    from gaitopt.transcription import SCHEMES
-
-    choice(scheme, "scheme", SCHEMES)
-    if intervals is not None:
-        integer(intervals, "intervals", INTERVALS)
-    integer(degree, "degree", DEGREES)
-
-
 def limits(**values: Any) -> None:
     """Solve limits that must be positive when given (``friction=``, ``torque_limit=``, ...)."""
     for name, value in values.items():
@@ -197,30 +187,38 @@ def output_file(
     return path
 
 
-# --- argparse --------------------------------------------------------------------------------
-def arg(check: Callable[..., Any], name: str, *extra: Any) -> Callable[[str], Any]:
-    """``check`` as an ``argparse`` type: a refused value is a one-line usage error (exit 2)."""
+# --- composite values --------------------------------------------------------------------
+def position_overrides(
+    items: Iterable[str], name: str = "--position-bound"
+) -> dict[str, tuple[float, float]]:
+    """``["hip_b=-1,1", ...]`` as {coordinate: (lo, hi)}."""
+    out = {}
+    for item in items:
+        key, pair_text = assignment(item, name)
+        out[key] = pair(pair_text, f"{name} {key}")
+    return out
 
-    def parse(text: str) -> Any:
+
+def cost_choice(text: str) -> str | dict[str, float]:
+    """A cost name, or a mix ``"effort+laban-light*2"`` (``name*weight`` terms joined by ``+``,
+    as :attr:`GaitSpec.cost_name` prints them) as {name: weight}."""
+    if "+" not in text and "*" not in text:
+        return text.strip()
+    out = {}
+    for term in text.split("+"):
+        name, sep, weight = term.partition("*")
         try:
-            return check(text, name, *extra)
-        except InputError as exc:  # argparse puts "argument NAME: " in front
-            message = str(exc).removeprefix(f"{name} ")
-            raise argparse.ArgumentTypeError(message) from None
+            out[name.strip()] = float(weight) if sep else 1.0
+        except ValueError:
+            raise InputError(
+                f"cost mix {text!r}: weight of {name.strip()!r} is not a number"
+            ) from None
+    return out
 
-    parse.__name__ = name  # argparse names the type in some messages
-    return parse
 
-
+# --- text ------------------------------------------------------------------------------------
 def one_line(text: str) -> str:
     """``text`` as one printable line: whitespace runs become one space, other control
     characters their escapes (an argument must not break the message or drive the terminal)."""
     text = " ".join(text.split())
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
-
-
-class Parser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose errors are one line (no usage block): ``prog: error: ...``."""
-
-    def error(self, message: str):  # noqa: D102 - argparse's hook
-        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")

@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gaitopt.gait import Gait, GaitSpec
+from gaitopt.results.gait import Gait, GaitSpec
 
 R = 1.0  # leg length (m)
 M_LEG = 5.0  # point mass at each mid-leg (kg)

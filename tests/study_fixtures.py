@@ -12,8 +12,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from library_fixtures import compass_gait  # noqa: E402
 
-from gaitopt.library import Library  # noqa: E402
-from gaitopt.robot import load_robot  # noqa: E402
+from gaitopt.library.store import Library  # noqa: E402
+from gaitopt.model.robot import load_robot  # noqa: E402
 from gaitopt.study import StudyGait, create_study  # noqa: E402
 
 GAITS = ((0.3, 0.5, "drag"), (0.5, 0.8, "lope"), (0.6, 1.2, "skim"))

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gaitopt.gait import Gait, GaitSpec
-from gaitopt.robot import load_robot
+from gaitopt.model.robot import load_robot
+from gaitopt.results.gait import Gait, GaitSpec
 
 G = 9.81
 THETA_MAX = 0.25

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from gaitopt.compare import comparison_table, design_comparison
-from gaitopt.library import Library
-from gaitopt.sweep import Grid, sweep
+from gaitopt.library.store import Library
+from gaitopt.sweeps.pipeline import Grid, sweep
 
 
 @pytest.fixture(scope="module")

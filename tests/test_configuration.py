@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 
 import gaitopt
-from gaitopt.configuration import ConfigurationSpace, configuration_symmetry, relabel
-from gaitopt.robot import RobotDescription, RobotError
-from gaitopt.transcription import make_transcription
+from gaitopt.model.configuration import ConfigurationSpace, configuration_symmetry, relabel
+from gaitopt.model.robot import RobotDescription, RobotError
+from gaitopt.problem.transcription import make_transcription
 
 
 @pytest.fixture(scope="module")
@@ -149,7 +149,7 @@ def test_relabel_puts_the_landed_foot_at_the_origin(bolt):
 
 
 def _description(**changes):
-    path = gaitopt.robot.robots_dir() / "bolt" / "robot.toml"
+    path = gaitopt.model.robot.robots_dir() / "bolt" / "robot.toml"
     import tomllib
 
     data = tomllib.loads(path.read_text())
@@ -159,23 +159,23 @@ def _description(**changes):
 
 def test_free_flyer_without_mirror_map_is_refused():
     with pytest.raises(RobotError, match="free-flyer robot needs a mirror map"):
-        gaitopt.robot.Robot(_description(symmetry={}))
+        gaitopt.model.robot.Robot(_description(symmetry={}))
 
 
 def test_mirror_map_that_is_not_an_involution_is_refused():
     sym = {"swap": [["FL_HAA", "FR_HAA"]], "negate": ["base_y", "base_wx", "base_wz", "FL_HAA"]}
     with pytest.raises(RobotError, match="not an involution.*FL_HAA"):
-        gaitopt.robot.Robot(_description(symmetry=sym))
+        gaitopt.model.robot.Robot(_description(symmetry=sym))
 
 
 def test_mirror_map_that_is_not_a_reflection_is_refused():
     with pytest.raises(RobotError, match="not a reflection"):
-        gaitopt.robot.Robot(_description(symmetry={"negate": ["base_y"]}))
+        gaitopt.model.robot.Robot(_description(symmetry={"negate": ["base_y"]}))
 
 
 def test_missing_foot_frame_is_refused():
     with pytest.raises(RobotError, match="frame 'FL_TOE' is not in the URDF"):
-        gaitopt.robot.Robot(_description(feet=["FL_TOE", "FR_FOOT"]))
+        gaitopt.model.robot.Robot(_description(feet=["FL_TOE", "FR_FOOT"]))
 
 
 def test_unknown_example_robot_data_file_is_refused():

@@ -9,9 +9,9 @@ import pytest
 import tomllib
 
 import gaitopt
-from gaitopt.problem import GaitProblem
-from gaitopt.robot import RobotDescription, RobotError, robots_dir
-from gaitopt.solver import GaitSolver
+from gaitopt.model.robot import RobotDescription, RobotError, robots_dir
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 
 TOML = robots_dir() / "core_biped" / "robot.toml"
 
@@ -49,7 +49,7 @@ def test_armature_is_each_actuated_joints_rotor_inertia(core):
 
 def test_armature_can_name_joints_one_by_one(core):
     description = replace(core.description, armature={"hip_pitch_l": 0.2})
-    robot = gaitopt.robot.Robot(description)
+    robot = gaitopt.model.robot.Robot(description)
     expected = np.zeros(robot.nv)
     expected[robot.index("hip_pitch_l")] = 0.2
     np.testing.assert_array_equal(robot.model.armature, expected)
@@ -67,7 +67,7 @@ def test_bad_armature_is_refused_by_name(armature, message):
     data = tomllib.loads(TOML.read_text())
     data["armature"] = armature
     with pytest.raises(RobotError, match=message):
-        gaitopt.robot.Robot(RobotDescription.from_dict(data, TOML.parent, str(TOML)))
+        gaitopt.model.robot.Robot(RobotDescription.from_dict(data, TOML.parent, str(TOML)))
 
 
 def test_the_core_prototype_walks_verified(core):
@@ -89,7 +89,7 @@ def test_the_consistent_guess_balances_the_dynamics_in_least_squares(core):
     """The core's default guess (``consistent_guess = true``): a = dv/dt, and at every point the
     torques and stance-foot force are the least-squares solution of RNEA(q, v, a) = B u + Jᵀ λ,
     checked with numeric Pinocchio (RNEA and the foot's world-aligned Jacobian)."""
-    from gaitopt.guess import default_guess
+    from gaitopt.problem.guess import default_guess
 
     assert core.description.consistent_guess
     built = GaitProblem(core, "lgr", 10, 4, costs=("effort",)).built

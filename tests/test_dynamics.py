@@ -1,4 +1,4 @@
-"""gaitopt.dynamics against numeric Pinocchio: values, derivatives, MX use, the cache, bad input.
+"""gaitopt.model.dynamics against numeric Pinocchio: values, derivatives, MX use, the cache, bad input.
 
 Every symbolic function is evaluated at seeded random states and compared with the numeric Pinocchio
 algorithm of the same name to 1e-9 (relative, plus 1e-9 of the quantity's magnitude as absolute
@@ -519,7 +519,7 @@ def test_no_cache_written_outside_tmp(tmp_path):
 
 def test_compiled_functions_equal_the_symbolic_ones(compass_model, tmp_path):
     """Generated C, compiled by the system compiler, computes what the SX function computes."""
-    from gaitopt.codegen import compiled
+    from gaitopt.model.codegen import compiled
 
     dyn = symbolic_dynamics(compass_model, tmp_path)
     fast_aba = compiled(dyn.aba, tmp_path)

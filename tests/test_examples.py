@@ -7,9 +7,16 @@ from pathlib import Path
 import pytest
 
 EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.py"))
+#: Examples that take tens of seconds (a sweep, a 3D robot, a study with videos): run with the
+#: slow cases (``pytest -m slow``), as CI does.
+SLOW = {"small_palette", "walk_bolt", "viewer_study", "styles"}
 
 
-@pytest.mark.parametrize("example", EXAMPLES, ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "example",
+    [pytest.param(e, marks=pytest.mark.slow) if e.stem in SLOW else e for e in EXAMPLES],
+    ids=lambda p: p.stem,
+)
 def test_example_runs(example, tmp_path):
     result = subprocess.run(
         [sys.executable, str(example)], cwd=tmp_path, capture_output=True, text=True, timeout=600

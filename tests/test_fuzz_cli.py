@@ -2,7 +2,7 @@
 either refused with one line and exit status 2 — before any solve runs and before any file is
 written — or accepted and handed to the solver.
 
-The commands run in-process through :func:`gaitopt.cli.main`. The solver's entry points
+The commands run in-process through :func:`gaitopt.cli.commands.main`. The solver's entry points
 (``GaitSolver.solve_spec`` for ``solve``, the sweep's pipeline for ``sweep``) are replaced by a
 sentinel, so an accepted input costs no solve: the property is exactly "validation is complete
 before work starts". ``GAITOPT_FUZZ_EXAMPLES`` sets the number of inputs per test (default 150).
@@ -43,7 +43,8 @@ class ReachedSolve(Exception):
 
 @pytest.fixture
 def no_solve(monkeypatch):
-    from gaitopt import solver, sweep
+    from gaitopt.solving import solver
+    from gaitopt.sweeps import pipeline as sweep
 
     def refuse(*args, **kwargs):
         raise ReachedSolve
@@ -310,7 +311,7 @@ def _description(changes: dict[str, object], urdf: str) -> str:
     """The compass's robot.toml with ``changes`` ("table.key" = value) applied."""
     import tomllib
 
-    from gaitopt.robot import robots_dir
+    from gaitopt.model.robot import robots_dir
 
     data = tomllib.loads((robots_dir() / "compass" / "robot.toml").read_text())
     data["urdf"] = urdf
@@ -341,7 +342,7 @@ def _dump(data: dict, prefix: str = "") -> str:
     urdf=st.sampled_from(["compass", "garbage", "empty", "missing", "not-xml", "no-links"]),
 )
 def test_robot_files_are_refused_in_one_line_naming_file_or_key(changes, urdf, no_solve):
-    from gaitopt.robot import robots_dir
+    from gaitopt.model.robot import robots_dir
 
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)

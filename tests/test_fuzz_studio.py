@@ -50,7 +50,7 @@ class _Queue:
 def studio(tmp_path_factory):
     from library_fixtures import compass_gait
 
-    from gaitopt.library import Library
+    from gaitopt.library.store import Library
 
     root = tmp_path_factory.mktemp("libraries")
     with Library(root / "gaits.sqlite", create=True) as library:

@@ -12,9 +12,9 @@ import pinocchio as pin
 import pytest
 
 import gaitopt
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitError, GaitSolver, refine, velocity_backoff
-from gaitopt.verify import DEFAULT_TOLERANCE, ContactModel
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.results.verify import DEFAULT_TOLERANCE, ContactModel
+from gaitopt.solving.solver import GaitError, GaitSolver, refine, velocity_backoff
 
 
 @pytest.fixture(scope="module")
@@ -253,7 +253,7 @@ def test_cli_bad_input_is_one_clear_line(tmp_path):
 @pytest.mark.parametrize("cost", ["effort", "swing-velocity"])
 def test_verification_engines_agree(solver, compass, cost):
     """CVODES on the symbolic dynamics and DOP853 on numeric Pinocchio tell the same story."""
-    from gaitopt.verify import DEFAULT_TOLERANCE, verify_gait
+    from gaitopt.results.verify import DEFAULT_TOLERANCE, verify_gait
 
     g = solver.solve(0.45, cost, verify=False)
     a = verify_gait(g, compass, engine="pinocchio")
@@ -273,7 +273,7 @@ def test_verification_catches_a_wrong_trajectory(effort_gait, compass):
     """Perturb one interior point: the forward simulation must notice."""
     from dataclasses import replace
 
-    from gaitopt.verify import verify_gait
+    from gaitopt.results.verify import verify_gait
 
     v = effort_gait.v.copy()
     v[7, 2] += 0.05

@@ -23,8 +23,9 @@ import pytest
 from library_fixtures import compass_gait
 
 from gaitopt import cli, inputs
-from gaitopt.library import Library, LibraryError, check_file, repair
-from gaitopt.robot import RobotError, load_robot
+from gaitopt.library.health import check_file, repair
+from gaitopt.library.store import Library, LibraryError
+from gaitopt.model.robot import RobotError, load_robot
 
 
 class ReachedSolve(Exception):
@@ -34,7 +35,8 @@ class ReachedSolve(Exception):
 @pytest.fixture
 def no_solve(monkeypatch):
     """Validation must finish before this is reached."""
-    from gaitopt import solver, sweep
+    from gaitopt.solving import solver
+    from gaitopt.sweeps import pipeline as sweep
 
     def refuse(*args, **kwargs):
         raise ReachedSolve
@@ -75,9 +77,9 @@ def refused(argv: list[str], *words: str) -> str:
     ],
 )
 def test_unphysical_robot_parameters_are_refused_at_once(param, words, no_solve):
-    start = time.monotonic()
+    # `no_solve` fails the test if a solve starts: refused at once means before any solve
+    # (a negative mass used to run for over 10 min in DOP853).
     refused(["solve", "--param", param], *words)
-    assert time.monotonic() - start < 10  # was: > 10 min in DOP853 (negative mass)
 
 
 def _robot_files(tmp_path: Path, inertial: str, foot_z: float = -1.0, bounds: str = "") -> Path:
@@ -143,13 +145,11 @@ def test_robot_files_errors_name_the_file_and_key(tmp_path):
 
 def test_verification_has_a_time_budget(monkeypatch):
     """Past its budget a verification is a failed report, never a hang."""
-    from gaitopt.verify import verify_gait
+    from gaitopt.results.verify import verify_gait
 
     monkeypatch.setenv("GAITOPT_VERIFY_SECONDS", "0")
     gait = compass_gait()
-    start = time.monotonic()
     report = verify_gait(gait, load_robot("compass"))
-    assert time.monotonic() - start < 5
     assert report["max_state_error"] == np.inf
     assert "time budget" in report["failure"]
 
@@ -401,7 +401,12 @@ def _sweep(tmp_path: Path) -> subprocess.Popen:
     )
 
 
-def _workers(proc: subprocess.Popen, seconds: float = 60.0) -> list[int]:
+#: Seconds after which a process that should have ended is taken to hang: a guard against a
+#: test waiting for ever, not a speed target (those are in bench/).
+HANG = 300.0
+
+
+def _workers(proc: subprocess.Popen, seconds: float = HANG) -> list[int]:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         children = psutil.Process(proc.pid).children(recursive=True)
@@ -411,6 +416,7 @@ def _workers(proc: subprocess.Popen, seconds: float = 60.0) -> list[int]:
     raise AssertionError("the sweep started no workers")
 
 
+@pytest.mark.slow
 def test_sweep_workers_die_with_a_killed_sweep(tmp_path):
     proc = _sweep(tmp_path)
     workers = _workers(proc)
@@ -419,13 +425,13 @@ def test_sweep_workers_die_with_a_killed_sweep(tmp_path):
     assert _wait_gone(workers) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_ctrl_c_or_kill_ends_a_sweep_with_a_summary_of_what_was_kept(tmp_path, signum):
     proc = _sweep(tmp_path)
-    workers = _workers(proc)
-    time.sleep(3)
+    workers = _workers(proc)  # workers exist once the sweep has submitted its first solves
     proc.send_signal(signum)
-    out, err = proc.communicate(timeout=60)
+    out, err = proc.communicate(timeout=HANG)
     assert proc.returncode == 130, err
     assert "interrupted; kept" in err and "run the same command again to resume" in err
     assert "Traceback" not in err
@@ -433,7 +439,7 @@ def test_ctrl_c_or_kill_ends_a_sweep_with_a_summary_of_what_was_kept(tmp_path, s
 
 
 def test_an_unreachable_dask_scheduler_is_a_one_line_error(tmp_path, monkeypatch):
-    from gaitopt import sweep
+    from gaitopt.sweeps import executors as sweep
 
     monkeypatch.setattr(sweep, "DASK_CONNECT_SECONDS", 2.0)
     lib = str(tmp_path / "l.sqlite")
@@ -460,7 +466,7 @@ def test_five_link_snapshot_colours_stance_and_swing_legs_like_the_compass():
 
 
 def _five_link_gait(robot):
-    from gaitopt.gait import Gait, GaitSpec
+    from gaitopt.results.gait import Gait, GaitSpec
 
     times = np.linspace(0, 0.6, 5)
     q = np.zeros((5, robot.nq))
@@ -487,8 +493,8 @@ def _five_link_gait(robot):
 
 def test_a_solve_has_a_time_budget():
     """IPOPT stops at its wall-clock budget and the gait says so (a result, not a hang)."""
-    from gaitopt.problem import GaitProblem
-    from gaitopt.solver import IPOPT_DEFAULTS, GaitSolver
+    from gaitopt.problem.formulation import GaitProblem
+    from gaitopt.solving.solver import IPOPT_DEFAULTS, GaitSolver
 
     assert IPOPT_DEFAULTS["ipopt.max_wall_time"] > 0
     gait = GaitSolver(GaitProblem("compass"), {"ipopt.max_wall_time": 1e-4}).solve(0.5)

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from library_fixtures import compass_gait
 
-from gaitopt.gait import ARRAYS, GaitSpec
-from gaitopt.library import METRICS, Library, LibraryError, point_key
-from gaitopt.metrics import gait_metrics
-from gaitopt.robot import load_robot
+from gaitopt.library.store import METRICS, Library, LibraryError, point_key
+from gaitopt.model.robot import load_robot
+from gaitopt.results.gait import ARRAYS, GaitSpec
+from gaitopt.results.metrics import gait_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
@@ -53,6 +53,34 @@ def test_round_trip(lib, compass):
     assert back.coordinate_names == gait.coordinate_names
     assert back.verification == gait.verification
     assert lib.get(gid) == entry
+
+
+def test_a_writer_derives_columns_the_store_keeps_and_reads_back(tmp_path, compass):
+    """``derive`` is how layers above the store add numbers per gait (a sweep: the style
+    descriptors); the store makes a column per value, once, for single gaits and both steps of
+    a stride alike, and a failing derive never costs the gait."""
+    from types import SimpleNamespace
+
+    def derive(gait, robot):
+        if gait.spec.step_length > 0.6:
+            raise ValueError("cannot describe this one")
+        return {"double_length": 2 * gait.spec.step_length, "robot_mass": robot.total_mass}
+
+    with Library(tmp_path / "derived.sqlite", create=True, derive=derive) as library:
+        one = library.get(library.add(compass_gait(step_length=0.45), compass))
+        a, b = compass_gait(step_length=0.5), compass_gait(step_length=0.5)
+        stride = SimpleNamespace(
+            steps=(a, b), verification={}, turning=0.1, success=True, heading_change=0.2,
+            verified=True,
+        )  # fmt: skip
+        ids = library.add_stride(stride, compass)
+        far = library.get(library.add(compass_gait(step_length=0.7), compass))
+        assert one.descriptors == {"double_length": 0.9, "robot_mass": compass.total_mass}
+        assert [library.get(i).descriptors["double_length"] for i in ids] == [1.0, 1.0]
+        assert all(np.isnan(v) for v in far.descriptors.values())  # stored without them
+        assert len(library.query(double_length=(0.95, 1.05))) == 2  # a column like any other
+    with Library(tmp_path / "derived.sqlite") as reader:  # a reader needs no derive
+        assert reader.get(one.id).descriptors["double_length"] == 0.9
 
 
 def test_readding_is_a_no_op(lib, compass):
@@ -194,7 +222,10 @@ def test_corrupt_file_is_refused(tmp_path, compass):
 
 @pytest.mark.parametrize(
     ("key", "value", "message"),
-    [("format", "someone.else", "expected 'gaitopt.library'"), ("version", "99", "newer gaitopt")],
+    [
+        ("format", "someone.else", "expected 'gaitopt.library.store'"),
+        ("version", "99", "newer gaitopt"),
+    ],
 )
 def test_wrong_marker_is_refused(tmp_path, key, value, message):
     path = tmp_path / "lib.db"
@@ -241,7 +272,7 @@ WRITER = textwrap.dedent(
     """
     import sys
     from library_fixtures import compass_gait
-    from gaitopt.library import Library
+    from gaitopt.library.store import Library
 
     path, start, stop = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     with Library(path, create=True) as lib:
@@ -314,12 +345,12 @@ IMPORTS = textwrap.dedent(
         package = types.ModuleType("gaitopt")
         package.__path__ = [sys.argv[3]]
         sys.modules["gaitopt"] = package
-    from gaitopt.library import Library
+    from gaitopt.library.store import Library
     with Library(sys.argv[1]) as lib:
         entry = lib.query(success=True)[0]
         entry.gait()
         lib.get(entry.id)
-    heavy = ("casadi", "gaitopt.dynamics", "gaitopt.solver", "gaitopt.problem")
+    heavy = ("casadi", "gaitopt.model.dynamics", "gaitopt.solving.solver", "gaitopt.problem.formulation")
     print(json.dumps(sorted(m for m in sys.modules if m.startswith(heavy))))
     """
 )

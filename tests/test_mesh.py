@@ -15,9 +15,13 @@ import pinocchio as pin
 import pytest
 from library_fixtures import compass_gait
 
-from gaitopt.gait import GaitSpec
-from gaitopt.library import Library
-from gaitopt.mesh import (
+from gaitopt.library.store import Library
+from gaitopt.model.robot import load_robot
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.problem.transcription import Radau, make_transcription
+from gaitopt.results.gait import GaitSpec
+from gaitopt.results.verify import ContactModel, Tolerance, assess, local_grid
+from gaitopt.solving.mesh import (
     LADDER,
     MERGE_SHARE,
     RELAX_ROUNDS,
@@ -30,11 +34,7 @@ from gaitopt.mesh import (
     propose,
     refine_to,
 )
-from gaitopt.problem import GaitProblem
-from gaitopt.robot import load_robot
-from gaitopt.solver import GaitError, GaitSolver, as_tolerance
-from gaitopt.transcription import Radau, make_transcription
-from gaitopt.verify import ContactModel, Tolerance, assess, local_grid
+from gaitopt.solving.solver import GaitError, GaitSolver, as_tolerance
 
 #: Converged optima at TL = 0.5 of an independent implementation (see the refinement issue).
 INDEPENDENT = {"effort": 10.1523, "swing-velocity": 0.32341, "constant": 55.075}
@@ -321,7 +321,7 @@ def test_nothing_to_do_and_out_of_budget_are_none(compass):
 
 
 # --- verified solves --------------------------------------------------------------------------
-@pytest.mark.parametrize("cost", ["effort", "swing-velocity"])
+@pytest.mark.parametrize("cost", ["effort", pytest.param("swing-velocity", marks=pytest.mark.slow)])
 def test_the_verified_optimum_converges_as_the_tolerance_tightens(solver, cost):
     costs = {}
     for tol in (1e-2, 1e-3, 1e-4):

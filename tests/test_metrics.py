@@ -15,9 +15,15 @@ from library_fixtures import (
     pinned_v,
 )
 
-from gaitopt.gait import Gait, GaitSpec
-from gaitopt.metrics import METRICS, count_reversals, gait_metrics, kinetic_energy, time_below
-from gaitopt.robot import load_robot
+from gaitopt.model.robot import load_robot
+from gaitopt.results.gait import Gait, GaitSpec
+from gaitopt.results.metrics import (
+    METRICS,
+    count_reversals,
+    gait_metrics,
+    kinetic_energy,
+    time_below,
+)
 
 L, T = 0.5, 0.6
 ALPHA = half_angle(L)

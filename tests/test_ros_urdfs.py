@@ -9,7 +9,7 @@ import pytest
 from example_robot_data import robots_loader
 
 import gaitopt
-from gaitopt.robot import RobotError, validate_urdf
+from gaitopt.model.robot import RobotError, validate_urdf
 
 BIPEDS = ["talos", "talos_full", "bolt", "icub", "icub_reduced", "romeo", "simple_humanoid", "g1"]
 BIPEDS += ["alexander"]

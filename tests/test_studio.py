@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -22,9 +23,9 @@ from pathlib import Path
 
 import pytest
 
-from gaitopt.problem import GaitProblem
-from gaitopt.robot import load_robot, shipped_robots
-from gaitopt.solver import GaitSolver
+from gaitopt.model.robot import load_robot, shipped_robots
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 from viz.studio import make_server
 from viz.studio.server import STATIC
 
@@ -101,7 +102,7 @@ def client():
 @pytest.fixture(scope="module")
 def library_file(tmp_path_factory):
     """A small gait library: four solved compass gaits and one failed solve."""
-    from gaitopt.library import Library
+    from gaitopt.library.store import Library
 
     path = tmp_path_factory.mktemp("library") / "gaits.sqlite"
     robot = load_robot("compass")
@@ -252,17 +253,30 @@ def test_an_infeasible_solve_is_a_result_with_success_false(client):
     assert client.solve(step_length=0.5, cost="effort")["start"] == "cold"
 
 
-def test_solves_run_in_workers_one_at_a_time_per_solver(client):
-    # A slow infeasible solve (~0.7 s) and a normal one on the same solver, without waiting.
-    slow = client.post("/api/solve", {"step_length": 0.5, "torque_limit": 0.5})
-    fast = client.post("/api/solve", {"step_length": 0.5})
-    assert slow[0] == 202 and fast[0] == 202
-    assert slow[1]["state"] in ("queued", "running")
-    start = time.perf_counter()
+def test_solves_run_in_workers_one_at_a_time_per_solver(client, monkeypatch):
+    """A solve runs on a worker thread: requests are answered while it runs, and a second solve
+    of the same solver waits for it. The first solve is held until the test has looked, so what
+    is checked does not depend on how fast the machine is."""
+    started, release = threading.Event(), threading.Event()
+    solve_spec = GaitSolver.solve_spec
+
+    def held(self, *args, **kwargs):
+        if not started.is_set():
+            started.set()
+            assert release.wait(300), "the test never released the held solve"
+        return solve_spec(self, *args, **kwargs)
+
+    monkeypatch.setattr(GaitSolver, "solve_spec", held)
+    first = client.post("/api/solve", {"step_length": 0.5, "torque_limit": 0.5})
+    second = client.post("/api/solve", {"step_length": 0.5})
+    assert first[0] == 202 and second[0] == 202
+    assert started.wait(300), "no solve started on a worker"
     status, _ = client.get("/api/options")  # answered while the solve runs
-    assert status == 200 and time.perf_counter() - start < 0.5
-    assert client.get(f"/api/jobs/{slow[1]['id']}")[1]["state"] in ("queued", "running")
-    jobs = [client.wait_job(slow[1]["id"]), client.wait_job(fast[1]["id"])]
+    assert status == 200
+    assert client.get(f"/api/jobs/{first[1]['id']}")[1]["state"] == "running"
+    assert client.get(f"/api/jobs/{second[1]['id']}")[1]["state"] == "queued"
+    release.set()
+    jobs = [client.wait_job(first[1]["id"], 300), client.wait_job(second[1]["id"], 300)]
     assert [j["state"] for j in jobs] == ["done", "done"]
     first, second = sorted(jobs, key=lambda j: j["started"])
     assert second["started"] >= first["finished"] - 1e-3, "two solves of one solver overlapped"
@@ -340,19 +354,19 @@ def test_library_tab_tolerates_a_gaitopt_without_library(client, monkeypatch):
     assert status == 501 and "not available" in reply["error"]
 
 
-def test_cli_registers_studio_and_module_prints_its_url(tmp_path):
-    from gaitopt.cli import build_parser
+def test_cli_registers_studio_and_prints_its_url(tmp_path):
+    from gaitopt.cli.commands import build_parser
 
     args = build_parser().parse_args(["studio", "--port", "0", "--no-browser"])
     assert (args.host, args.port, args.library, args.no_browser) == ("127.0.0.1", 0, None, True)
-    assert args.func.__module__ == "viz.studio"
+    assert args.func.__module__ == "gaitopt.cli.studio"
 
     from gaitopt.cli import main
 
     assert main(["studio", "--library", str(tmp_path / "none.sqlite"), "--no-browser"]) == 2
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "viz.studio", "--port", "0", "--no-browser"],
+        [sys.executable, "-m", "gaitopt.cli", "studio", "--port", "0", "--no-browser"],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,

@@ -398,7 +398,7 @@ def test_import_bad_exports(made, tmp_path, capsys):
 def test_video_shows_the_walk(tmp_path):
     import imageio.v3 as iio
 
-    from gaitopt.robot import load_robot
+    from gaitopt.model.robot import load_robot
     from viz._common import walk
     from viz.video import export_video, video_steps
 

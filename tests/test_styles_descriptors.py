@@ -11,9 +11,9 @@ import pytest
 from library_fixtures import M_LEG, G, compass_gait, foot_path_gait, half_angle
 from scipy.integrate import quad
 
-from gaitopt.library import Library
-from gaitopt.metrics import gait_metrics
-from gaitopt.robot import load_robot
+from gaitopt.library.store import Library
+from gaitopt.model.robot import load_robot
+from gaitopt.results.metrics import gait_metrics
 from gaitopt.styles.descriptors import (
     DESCRIPTORS,
     DescriptorError,
@@ -115,8 +115,10 @@ def test_a_robot_lacking_a_frame_is_named(compass):
 def test_library_stores_descriptors_and_an_old_library_gets_them(tmp_path, compass):
     gait = cosine_swing(3)
     path = tmp_path / "lib.sqlite"
-    with Library(path, create=True) as lib:
+    # the writer derives the descriptors (a sweep passes gait_descriptors): stored as columns
+    with Library(path, create=True, derive=gait_descriptors) as lib:
         entry = lib.get(lib.add(gait, compass))
+        assert "tempo" in lib.to_dataframe().columns
     expected = gait_descriptors(gait, compass)
     assert entry.descriptors == pytest.approx(expected)
     # A library made before descriptors: the columns are missing, added empty on opening, and

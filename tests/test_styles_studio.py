@@ -16,9 +16,9 @@ from test_studio import (
     wait_for,
 )
 
-from gaitopt.library import Library
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.library.store import Library
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 from gaitopt.styles.palette import descriptor_matrix
 from gaitopt.styles.ranking import features
 from gaitopt.styles.stylemap import style_map, style_map_png

@@ -13,9 +13,9 @@ import math
 import pytest
 
 from gaitopt.cli import main
-from gaitopt.library import Library
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitSolver
+from gaitopt.library.store import Library
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.solving.solver import GaitSolver
 from gaitopt.styles import synthesis
 from gaitopt.styles.ranking import gait_features, style_scores
 from gaitopt.styles.rules import score
@@ -207,7 +207,9 @@ def test_a_library_without_verified_gaits_says_so(capsys, tmp_path, gaits, solve
 
 
 def test_sweeps_take_effort_weights_as_a_grid_axis(tmp_path):
-    from gaitopt.sweep import Grid, cost_choice, sweep
+    from gaitopt.inputs import cost_choice
+    from gaitopt.sweeps.grid import Grid
+    from gaitopt.sweeps.pipeline import sweep
 
     mix = cost_choice("effort+laban-sustained*2")
     assert mix == {"effort": 1.0, "laban-sustained": 2.0}

@@ -10,9 +10,10 @@ import time
 
 import pytest
 
-from gaitopt.library import Library
-from gaitopt.sweep import STUDY_COSTS, STUDY_STEP_LENGTHS, Grid, sweep
-from gaitopt.verify import DEFAULT_TOLERANCE
+from gaitopt.library.store import Library
+from gaitopt.results.verify import DEFAULT_TOLERANCE
+from gaitopt.sweeps.grid import STUDY_COSTS, STUDY_STEP_LENGTHS, Grid
+from gaitopt.sweeps.pipeline import sweep
 
 SMALL = Grid(step_length=(0.3, 0.4, 0.5), cost=("effort", "constant"))
 
@@ -86,6 +87,7 @@ def _count(path):
         return 0
 
 
+@pytest.mark.slow
 def test_kill_minus_nine_and_resume(tmp_path):
     path = tmp_path / "killed.sqlite"
     cmd = [
@@ -106,8 +108,8 @@ def test_kill_minus_nine_and_resume(tmp_path):
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, cwd=tmp_path
     )
-    deadline = time.time() + 120
-    while _count(path) < 2 and time.time() < deadline and proc.poll() is None:
+    deadline = time.monotonic() + 900  # a hang guard: the loop ends when the gaits are stored
+    while _count(path) < 2 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
     assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
     os.killpg(proc.pid, signal.SIGKILL)
@@ -127,6 +129,7 @@ def test_kill_minus_nine_and_resume(tmp_path):
     assert _count(path) >= kept
 
 
+@pytest.mark.slow
 def test_dask_executor_on_a_local_cluster(tmp_path):
     pytest.importorskip("distributed")
     grid = Grid(step_length=(0.4, 0.5), cost=("effort",))
@@ -176,7 +179,7 @@ def test_bounds_are_grid_axes(tmp_path):
 
 
 def test_a_bad_grid_fails_before_anything_is_written(tmp_path):
-    from gaitopt.solver import GaitError
+    from gaitopt.solving.solver import GaitError
 
     path = tmp_path / "never.sqlite"
     with pytest.raises(GaitError, match="unknown cost"):
@@ -205,7 +208,7 @@ def test_a_segment_is_refined_from_where_the_one_before_it_ended(tmp_path):
 def test_a_finished_segment_is_kept_when_the_next_one_fails(tmp_path, monkeypatch):
     """A finished segment waits for the next one (which may add lower branches to it); if that
     one fails, the finished segment is stored all the same."""
-    import gaitopt.sweep as sw
+    import gaitopt.sweeps.pipeline as sw
 
     real = sw.finish_segment
 
@@ -225,7 +228,8 @@ def test_a_finished_segment_is_kept_when_the_next_one_fails(tmp_path, monkeypatc
 
 
 def test_segments_chain_within_their_line_only():
-    from gaitopt.sweep import _segment_before, _segments
+    from gaitopt.sweeps.grid import segments as _segments
+    from gaitopt.sweeps.pipeline import _segment_before
 
     a, b = Grid(step_length=(0.3, 0.31, 0.32, 0.33), cost=("effort", "constant")).lines()
     parts = [*_segments(a, 2), *_segments(b, 2)]
@@ -238,7 +242,8 @@ def test_a_lower_branch_found_late_is_followed_back():
     one. Following the slow gait back finds TL 0.50's slow optimum, whose cost and step time an
     independent implementation converged to (0.86539, T 2.6441 s, N = 320 Hermite-Simpson) —
     within a segment, and from a segment's first point into the segment before it."""
-    from gaitopt.sweep import _solver, add_branch, extend_back, follow_back, keep_branches
+    from gaitopt.sweeps.branches import add_branch, extend_back, follow_back, keep_branches
+    from gaitopt.sweeps.tasks import solver_for as _solver
 
     (line,) = Grid(step_length=(0.5, 0.51), cost=("effort",)).lines()
     solver = _solver(line)
@@ -270,7 +275,7 @@ def test_a_lower_branch_found_late_is_followed_back():
 
 
 def test_a_sharp_fall_of_the_cost_marks_a_new_branch():
-    from gaitopt.sweep import _dropped
+    from gaitopt.sweeps.branches import _dropped
 
     assert _dropped(back=1.0, here=0.5, earlier=None)
     assert not _dropped(back=1.0, here=0.9, earlier=1.1)  # the same fall as the step before

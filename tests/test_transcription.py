@@ -5,7 +5,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from gaitopt.transcription import HermiteSimpson, Radau, Trapezoidal, make_transcription
+from gaitopt.problem.transcription import HermiteSimpson, Radau, Trapezoidal, make_transcription
 
 # (scheme, degree of polynomial states its defects are exact for, quadrature exactness degree)
 CASES = [

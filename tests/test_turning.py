@@ -11,12 +11,13 @@ import pinocchio as pin
 import pytest
 
 import gaitopt
-from gaitopt.configuration import configuration_symmetry, relabel, turn
 from gaitopt.inputs import InputError
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitError
-from gaitopt.stride import Stride, StrideSolver, simulated_end
-from gaitopt.verify import ContactModel
+from gaitopt.model.configuration import configuration_symmetry, relabel, turn
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.results.stride import Stride
+from gaitopt.results.verify import ContactModel
+from gaitopt.solving.solver import GaitError
+from gaitopt.solving.stride import StrideSolver, simulated_end
 
 STEP, WIDTH, PSI = 0.15, 0.2, 0.15
 P = np.diag([1.0, -1.0, 1.0])  # the reflection y -> -y
@@ -118,6 +119,7 @@ def _world_yaw_of_b_end(robot, stride: Stride, q_end) -> float:
     return math.atan2(end.rotation[1, 0], end.rotation[0, 0])
 
 
+@pytest.mark.slow
 def test_a_turning_stride_changes_heading_by_twice_the_turn(strides, bolt):
     _, stride, _ = strides
     assert stride.success, stride.status
@@ -138,6 +140,7 @@ def test_a_turning_stride_changes_heading_by_twice_the_turn(strides, bolt):
         )
 
 
+@pytest.mark.slow
 def test_stride_steps_verify_on_their_own_dynamics(strides):
     straight, stride, _ = strides
     for step in stride.steps:
@@ -155,6 +158,7 @@ def test_stride_steps_verify_on_their_own_dynamics(strides):
     assert np.abs(a.q - straight.q).max() > 1e-2
 
 
+@pytest.mark.slow
 def test_the_mirror_image_of_a_left_turn_is_a_right_turn(strides):
     _, stride, solver = strides
     n = solver.step_solver.built.x.size
@@ -167,6 +171,7 @@ def test_the_mirror_image_of_a_left_turn_is_a_right_turn(strides):
     assert np.abs(straight).max() > 0.1  # the links do see the turn
 
 
+@pytest.mark.slow
 def test_a_stride_warm_starts_a_neighbouring_turn(strides):
     _, stride, solver = strides
     more = solver.solve(STEP, 1.5 * PSI, "effort", step_width=WIDTH, guess=stride, verify=False)
@@ -210,10 +215,11 @@ def test_cli_refuses_bad_turning_in_one_line(argv, message, capsys, tmp_path, mo
     assert not list(tmp_path.iterdir())  # nothing written
 
 
+@pytest.mark.slow
 def test_both_steps_refine_on_one_mesh_with_every_break_either_asks_for(strides, bolt):
-    from gaitopt.mesh import LADDER, Budget, propose
-    from gaitopt.stride import shared_mesh
-    from gaitopt.verify import DEFAULT_TOLERANCE
+    from gaitopt.results.verify import DEFAULT_TOLERANCE
+    from gaitopt.solving.mesh import LADDER, Budget, propose
+    from gaitopt.solving.stride import shared_mesh
 
     _, stride, _ = strides
     mesh = shared_mesh(stride, bolt, DEFAULT_TOLERANCE, Budget())

@@ -18,14 +18,16 @@ import pinocchio as pin
 import pytest
 from library_fixtures import compass_gait
 
-from gaitopt.gait import Gait
 from gaitopt.inputs import InputError
-from gaitopt.library import Library, LibraryError, point_key, stride_partner_point
-from gaitopt.metrics import gait_metrics, lateral_sway
-from gaitopt.solver import GaitError
-from gaitopt.stride import link_error
-from gaitopt.sweep import Grid, summary_table, sweep
-from gaitopt.verify import DEFAULT_TOLERANCE, ContactModel
+from gaitopt.library.store import Library, LibraryError, point_key, stride_partner_point
+from gaitopt.results.gait import Gait
+from gaitopt.results.metrics import gait_metrics, lateral_sway
+from gaitopt.results.verify import DEFAULT_TOLERANCE, ContactModel
+from gaitopt.solving.solver import GaitError
+from gaitopt.solving.stride import link_error
+from gaitopt.sweeps.grid import Grid
+from gaitopt.sweeps.pipeline import sweep
+from gaitopt.sweeps.report import summary_table
 
 STEPS, WIDTH, PSI = (0.15, 0.16), 0.2, 0.15
 GRID = Grid(
@@ -63,6 +65,7 @@ def _gaits_counted(path) -> int:
         return len(library.query(turning=0.0)) + len(library.query(turning=PSI)) // 2
 
 
+@pytest.mark.slow
 def test_a_stride_point_counts_once_and_every_point_verifies(swept):
     path, report = swept
     assert report.n_total == 4  # two step lengths × (straight, turning)
@@ -73,6 +76,7 @@ def test_a_stride_point_counts_once_and_every_point_verifies(swept):
     assert report.n_gaits == report.n_verified_gaits == _gaits_counted(path)
 
 
+@pytest.mark.slow
 def test_turning_queries_find_both_steps_of_each_stride(lib):
     steps = lib.query(turning=PSI)
     assert len(steps) == 4 and sorted(e.summary["stride"]["step"] for e in steps) == list("AABB")
@@ -82,6 +86,7 @@ def test_turning_queries_find_both_steps_of_each_stride(lib):
         assert e.spec.turning == PSI and e.spec.step_width == WIDTH
 
 
+@pytest.mark.slow
 def test_stored_strides_turn_by_twice_the_turn_and_verify(lib, bolt):
     contact = ContactModel(bolt)
     for entry in lib.query(turning=PSI, stride_step="A"):
@@ -97,6 +102,7 @@ def test_stored_strides_turn_by_twice_the_turn_and_verify(lib, bolt):
         assert np.abs(a.q - b.q).max() > 1e-2  # two different steps, not one mirrored
 
 
+@pytest.mark.slow
 def test_partner_links_are_consistent(lib):
     for entry in lib.query(turning=PSI):
         link = entry.summary["stride"]
@@ -118,6 +124,7 @@ def test_partner_links_are_consistent(lib):
         np.testing.assert_array_equal(b.q, b2.q)
 
 
+@pytest.mark.slow
 def test_metrics_apply_per_step(lib, bolt):
     for entry in lib.query(turning=PSI):
         gait = entry.gait()
@@ -127,6 +134,7 @@ def test_metrics_apply_per_step(lib, bolt):
         assert 0.0 < lateral_sway(gait, bolt) < 0.2  # a 3D step sways over its stance foot
 
 
+@pytest.mark.slow
 def test_neighbouring_strides_start_warm(lib):
     first, second = lib.query(turning=PSI, stride_step="A", order_by="step_length")
     cold, warm = first.summary["stride"]["solves"], second.summary["stride"]["solves"]
@@ -134,6 +142,7 @@ def test_neighbouring_strides_start_warm(lib):
     assert warm["start"] == "stride" and warm["straight_iterations"] == 0
 
 
+@pytest.mark.slow
 def test_the_straight_line_stores_ordinary_gaits(lib):
     straight = lib.query(turning=0.0)
     assert {e.spec.step_length for e in straight} == set(STEPS)  # each point, with its branches
@@ -145,6 +154,7 @@ def test_the_straight_line_stores_ordinary_gaits(lib):
             e.stride()
 
 
+@pytest.mark.slow
 def test_resuming_and_the_cli_report_count_strides_once(swept, capsys):
     from gaitopt.cli import main
 

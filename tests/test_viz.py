@@ -18,7 +18,7 @@ from meshcat.path import Path as MeshcatPath
 from PIL import Image
 
 import viz
-from gaitopt.robot import load_robot
+from gaitopt.model.robot import load_robot
 from viz.animation import RecordingWindow, animate, build_scene, close, export_html
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -8,10 +8,10 @@ import pinocchio as pin
 import pytest
 
 import gaitopt
-from gaitopt.configuration import relabel
-from gaitopt.problem import GaitProblem
-from gaitopt.solver import GaitError, GaitSolver
-from gaitopt.verify import ContactModel
+from gaitopt.model.configuration import relabel
+from gaitopt.problem.formulation import GaitProblem
+from gaitopt.results.verify import ContactModel
+from gaitopt.solving.solver import GaitError, GaitSolver
 
 STEP, WIDTH = 0.15, 0.2
 
@@ -151,7 +151,7 @@ def test_a_3d_walk_puts_each_step_on_its_footprints(gait, bolt):
 
 
 def test_warm_start_guesses_stay_on_the_manifold(gait, bolt):
-    from gaitopt.guess import default_guess, resample_gait
+    from gaitopt.problem.guess import default_guess, resample_gait
 
     other = GaitProblem(bolt, "hermite-simpson", 5).built
     for w in (resample_gait(other, gait), default_guess(other, STEP, 0.35, WIDTH)):

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import meshcat
 
-from gaitopt.gait import Gait
-from gaitopt.robot import Robot, load_robot
+from gaitopt.model.robot import Robot, load_robot
+from gaitopt.results.gait import Gait
 
 from .animation import RecordingWindow, animate, build_scene, close, export_html
 from .meshcat_server import loopback_visualizer

@@ -21,8 +21,8 @@ import pinocchio as pin
 import yourdfpy
 from scipy.interpolate import CubicHermiteSpline
 
-from gaitopt.gait import Gait
-from gaitopt.robot import ROOT_JOINTS, Robot
+from gaitopt.model.robot import ROOT_JOINTS, Robot
+from gaitopt.results.gait import Gait
 
 #: Colour of links whose URDF gives none (RGBA).
 DEFAULT_RGBA = (0.55, 0.57, 0.62, 1.0)
@@ -164,8 +164,8 @@ def interpolator(gait: Gait) -> Callable[[np.ndarray], np.ndarray]:
     keep = np.concatenate(([True], np.diff(times) > 1e-12))  # transcriptions may repeat knots
     times, q, v = times[keep], q[keep], v[keep]
     if q.shape[1] != v.shape[1]:  # a quaternion base: geodesics between points, on the manifold
-        from gaitopt.metrics import resample_q
-        from gaitopt.robot import load_robot
+        from gaitopt.model.robot import load_robot
+        from gaitopt.results.metrics import resample_q
 
         robot = load_robot(gait.spec.robot, **gait.spec.robot_parameters)
         t0, t1 = times[0], times[-1]
@@ -186,9 +186,9 @@ def relabel(
     q = np.atleast_2d(np.asarray(q, dtype=float))
     if q.shape[1] != robot.nv or step_width:
         # Step k is the mirror of step k − 1 moved to where that one ended (the inverse of
-        # gaitopt.configuration.relabel): q ↦ S_q (q + TL e_x + W e_y), k times.
-        from gaitopt.configuration import configuration_symmetry
-        from gaitopt.configuration import relabel as start_of_next
+        # gaitopt.model.configuration.relabel): q ↦ S_q (q + TL e_x + W e_y), k times.
+        from gaitopt.model.configuration import relabel as start_of_next
+        from gaitopt.model.symmetry import configuration_symmetry
 
         Sq = configuration_symmetry(robot)
         shift = -start_of_next(robot, np.zeros(robot.nq), step_length, step_width)

@@ -33,8 +33,8 @@ import numpy as np
 import umsgpack
 from meshcat.animation import Animation
 
-from gaitopt.gait import Gait
-from gaitopt.robot import Robot
+from gaitopt.model.robot import Robot
+from gaitopt.results.gait import Gait
 
 from ._common import (
     DEFAULT_RGBA,

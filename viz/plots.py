@@ -19,8 +19,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from gaitopt.gait import Gait
-from gaitopt.robot import Robot
+from gaitopt.model.robot import Robot
+from gaitopt.results.gait import Gait
 
 from ._common import is_base
 

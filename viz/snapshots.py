@@ -17,8 +17,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from gaitopt.gait import Gait
-from gaitopt.robot import Robot
+from gaitopt.model.robot import Robot
+from gaitopt.results.gait import Gait
 
 from ._common import DEFAULT_RGBA, frame_poses, frame_positions, interpolator, robot_links
 

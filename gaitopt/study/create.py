@@ -102,7 +102,7 @@ def create_study(
     Fails before writing anything on an unknown gait id or label, and refuses a directory that
     already holds responses (they are finished work).
     """
-    from gaitopt.library import Library
+    from gaitopt.library.store import Library
 
     check_gaits(gaits)
     out = Path(out)
@@ -170,7 +170,7 @@ def _copy_pages(www: Path) -> None:
 def _robot_figure(entry, path: Path) -> None:
     """The tutorial's picture of the robot: one step of the first gait as a stick figure."""
     import viz
-    from gaitopt.robot import load_robot
+    from gaitopt.model.robot import load_robot
 
     robot = load_robot(entry.spec.robot, **entry.spec.robot_parameters)
     viz.snapshot_figure(entry.gait(), robot, n=6, path=path, dpi=80)
@@ -179,7 +179,7 @@ def _robot_figure(entry, path: Path) -> None:
 def _render(g: StudyGait, entry, media: Path, video: bool, log) -> dict:
     """One gait's animation (and videos), and its config record."""
     import viz
-    from gaitopt.robot import load_robot
+    from gaitopt.model.robot import load_robot
 
     lab = catalogue_label(g.label)
     key = f"g{g.id}"

@@ -19,27 +19,21 @@ option) or ``demographic`` (item: question id, value: text). Every answer is one
 and ``DIR/participants.csv`` (crowd ids, completion codes, validity) are rewritten. Only files under ``DIR/www`` are served (the config with its check answers and the
 responses are not), resolved and checked so that no path, encoded or symlinked, leaves it.
 
-Why the Host check: bound to a loopback address, the server answers only loopback ``Host`` names
-(or those given with ``allow_hosts``, for a reverse proxy), so a web page elsewhere cannot reach it
-through DNS rebinding. No request can stop the server: every failure is answered and the next
-request served.
+The guards every request passes (loopback ``Host`` names or those given with ``allow_hosts`` for a
+reverse proxy, JSON bodies, errors as JSON) are :mod:`gaitopt.loopback`'s, shared with the studio.
 """
 
 from __future__ import annotations
 
-import contextlib
-import ipaddress
-import json
 import re
 import secrets
-import sys
 import threading
-import traceback
 from http.cookies import SimpleCookie
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
-from urllib.parse import unquote, urlsplit
+from urllib.parse import unquote
+
+from gaitopt.loopback import ApiError, JsonHandler, LoopbackServer
 
 from .config import StudyError, client_config, load_config
 from .create import RESPONSES_NAME
@@ -65,23 +59,7 @@ CONTENT_TYPES = {
 MAX_BODY = 64 * 1024
 MAX_TEXT = 5000
 COOKIE = "gaitopt_study"
-LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1", "[::1]"}
 _ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
-
-
-class ApiError(Exception):
-    def __init__(self, status: int, message: str):
-        super().__init__(message)
-        self.status, self.message = status, message
-
-
-def is_loopback(host: str) -> bool:
-    if host in LOOPBACK_NAMES or host.endswith(".localhost"):
-        return True
-    try:
-        return ipaddress.ip_address(host.strip("[]")).is_loopback
-    except ValueError:
-        return False
 
 
 class Study:
@@ -259,10 +237,8 @@ def _external(value: Any) -> dict[str, str]:
     return dict(value)
 
 
-class StudyServer(ThreadingHTTPServer):
-    """A ThreadingHTTPServer holding one :class:`Study`; ``url`` once bound."""
-
-    daemon_threads = True
+class StudyServer(LoopbackServer):
+    """A loopback server holding one :class:`Study`; ``url`` once bound."""
 
     def __init__(
         self,
@@ -272,126 +248,36 @@ class StudyServer(ThreadingHTTPServer):
         allow_hosts: tuple[str, ...] = (),
     ):
         self.study = Study(study_dir)
-        self.host = host
-        self.allow_hosts = {h.lower() for h in allow_hosts}
-        self.quiet = False
-        super().__init__((host, port), StudyHandler)
-
-    @property
-    def url(self) -> str:
-        host, port = self.server_address[:2]
-        if host in ("0.0.0.0", "::", ""):
-            host = "127.0.0.1"
-        if ":" in host:
-            host = f"[{host}]"
-        return f"http://{host}:{port}/"
-
-    def start(self) -> threading.Thread:
-        """Serve on a daemon thread (tests, notebooks); stop with :meth:`close`."""
-        thread = threading.Thread(
-            target=self.serve_forever, args=(0.05,), name="study-http", daemon=True
-        )  # a short poll interval: close() returns at once
-        thread.start()
-        return thread
+        super().__init__(host, port, StudyHandler, allow_hosts)
 
     def close(self) -> None:
-        self.shutdown()
-        self.server_close()
+        super().close()
         self.study.close()
 
 
-class StudyHandler(BaseHTTPRequestHandler):
+class StudyHandler(JsonHandler):
     server: StudyServer
     server_version = "gaitopt-study/0.1"
+    log_name = "study"
+    max_body = MAX_BODY
 
-    def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - the base's name
-        if not self.server.quiet:
-            sys.stderr.write(f"study: {self.address_string()} {format % args}\n")
+    def get(self, path: str) -> None:
+        if path == "/favicon.ico":  # browsers ask for it; the study has none
+            self.send_body(204, b"", "image/x-icon")
+        elif path == "/api/config":
+            self.send_json(200, client_config(self.server.study.config))
+        elif path.startswith("/api/"):
+            raise ApiError(404 if path not in POSTS else 405, f"no GET endpoint {path}")
+        else:
+            file = self.server.study.file(path)
+            self.send_body(200, file.read_bytes(), CONTENT_TYPES[file.suffix])
 
-    def _send(self, status: int, body: bytes, ctype: str, headers: dict | None = None) -> None:
-        self.send_response(status)
-        self.send_header("Content-Type", ctype)
-        self.send_header("Content-Length", str(len(body)))
-        self.send_header("Cache-Control", "no-store")
-        self.send_header("X-Content-Type-Options", "nosniff")
-        for name, value in (headers or {}).items():
-            self.send_header(name, value)
-        self.end_headers()
-        if self.command != "HEAD":
-            self.wfile.write(body)
-
-    def _json(self, status: int, value: Any, headers: dict | None = None) -> None:
-        self._send(status, json.dumps(value).encode(), "application/json", headers)
-
-    def _body(self) -> dict:
-        ctype = self.headers.get("Content-Type", "").split(";")[0].strip().lower()
-        if ctype != "application/json":
-            raise ApiError(415, f"send the request body as application/json (got {ctype!r})")
-        try:
-            length = int(self.headers.get("Content-Length") or 0)
-        except ValueError:
-            raise ApiError(400, "bad Content-Length header") from None
-        if length > MAX_BODY:
-            raise ApiError(413, f"request body of {length} bytes; at most {MAX_BODY} accepted")
-        raw = self.rfile.read(length) if length > 0 else b""
-        try:
-            body = json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ApiError(400, f"request body is not valid JSON: {exc}") from None
-        if not isinstance(body, dict):
-            raise ApiError(400, "the request body must be a JSON object")
-        return body
-
-    def _check_host(self) -> None:
-        if not is_loopback(self.server.host):
-            return
-        host = self.headers.get("Host", "")
-        name = (urlsplit(f"//{host}").hostname or "").lower()
-        if not (is_loopback(name) or name in self.server.allow_hosts):
-            raise ApiError(403, f"this server answers only on loopback names, not Host {host!r}")
-
-    def _handle(self, method: str) -> None:
-        try:
-            self._check_host()
-            path = urlsplit(self.path).path
-            if method == "POST":
-                self._post(path)
-            elif path == "/favicon.ico":  # browsers ask for it; the study has none
-                self._send(204, b"", "image/x-icon")
-            elif path == "/api/config":
-                self._json(200, client_config(self.server.study.config))
-            elif path.startswith("/api/"):
-                raise ApiError(404 if path not in POSTS else 405, f"no GET endpoint {path}")
-            else:
-                file = self.server.study.file(path)
-                self._send(200, file.read_bytes(), CONTENT_TYPES[file.suffix])
-        except ApiError as exc:
-            self._json(exc.status, {"error": exc.message, "status": exc.status})
-        except (BrokenPipeError, ConnectionResetError):
-            pass
-        except Exception as exc:  # a bug: say so, keep serving
-            traceback.print_exc()
-            with contextlib.suppress(OSError):
-                self._json(500, {"error": f"internal error: {type(exc).__name__}: {exc}"})
-
-    def do_GET(self) -> None:  # noqa: N802 - http.server's naming
-        self._handle("GET")
-
-    def do_HEAD(self) -> None:  # noqa: N802
-        self._handle("HEAD")
-
-    def do_POST(self) -> None:  # noqa: N802
-        self._handle("POST")
-
-    def do_PUT(self) -> None:  # noqa: N802
-        self._json(405, {"error": f"{self.command} is not supported; use GET or POST"})
-
-    do_DELETE = do_PATCH = do_PUT  # noqa: N815
-
-    def _post(self, path: str) -> None:
+    def post(self, path: str) -> None:
         if path not in POSTS:
             raise ApiError(404, f"no POST endpoint {path}")
-        body = self._body()
+        body = self.read_json()
+        if not isinstance(body, dict):
+            raise ApiError(400, "the request body must be a JSON object")
         study = self.server.study
         if path == "/api/participants":
             pid = body.get("participant")
@@ -402,10 +288,10 @@ class StudyHandler(BaseHTTPRequestHandler):
                 raise ApiError(400, '"participant" must be a string id')
             state = study.participant(pid, body.get("external"))
             cookie = f"{COOKIE}={state['participant']}; Path=/; Max-Age=2592000; SameSite=Lax"
-            return self._json(200, state, {"Set-Cookie": cookie})
+            return self.send_json(200, state, {"Set-Cookie": cookie})
         if path == "/api/answers":
-            return self._json(200, study.answer(body))
-        return self._json(200, study.complete(body))
+            return self.send_json(200, study.answer(body))
+        return self.send_json(200, study.complete(body))
 
 
 POSTS = ("/api/participants", "/api/answers", "/api/complete")

@@ -10,7 +10,7 @@ package measures gaits against them:
 - :mod:`~gaitopt.styles.palette` — the k most distinct verified gaits, figure and gallery;
 - :mod:`~gaitopt.styles.synthesis` — style and Laban Effort cost terms, recipes per label;
 - :mod:`~gaitopt.styles.stylemap` — a 2-D map of a library's styles;
-- :mod:`~gaitopt.styles.cli` — ``gaitopt styles``, ``gaitopt palette``, ``solve --style/--effort``.
+- :mod:`~gaitopt.cli.styles` — ``gaitopt styles``, ``gaitopt palette``, ``solve --style/--effort``.
 
 Submodules are imported on use: reading a library needs none of them but the descriptors' names.
 """

@@ -3,8 +3,8 @@
 Every descriptor is computed from a gait's trajectory with numeric Pinocchio through the robot
 description's swing foot (``feet[1]``), hip frame and actuators, so it is defined for any robot;
 and it is normalised by the robot's leg length ℓ (hip to foot along the chain,
-:func:`gaitopt.solver.leg_length`), its weight m g, and the step time T, so that gaits of
-different robots and speeds compare. Quantities :mod:`gaitopt.metrics` already defines (swing-foot
+:func:`gaitopt.model.robot.leg_length`), its weight m g, and the step time T, so that gaits of
+different robots and speeds compare. Quantities :mod:`gaitopt.results.metrics` already defines (swing-foot
 peak height, excursion past the landing point, reversals, time below ground) are reused from
 there, never defined twice: a descriptor is at most that metric divided by a scale.
 
@@ -44,11 +44,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
-from gaitopt import metrics
+from gaitopt.results import metrics
 
 if TYPE_CHECKING:  # pragma: no cover
-    from gaitopt.gait import Gait
-    from gaitopt.robot import Robot
+    from gaitopt.model.robot import Robot
+    from gaitopt.results.gait import Gait
 
 #: The descriptors' names, in a stable order (the gait library stores one column per name).
 DESCRIPTORS: tuple[str, ...] = (
@@ -69,7 +69,7 @@ DESCRIPTORS: tuple[str, ...] = (
     "smoothness",
     "directness",
 )
-#: Metrics that style rules read next to the descriptors (one definition, in gaitopt.metrics).
+#: Metrics that style rules read next to the descriptors (one definition, in gaitopt.results.metrics).
 STYLE_METRICS: tuple[str, ...] = ("swing_reversals",)
 #: "Within a few cm of the ground": this fraction of the leg length (5 cm for a 1 m leg).
 NEAR_GROUND = 0.05
@@ -85,7 +85,7 @@ def scales(robot: Robot) -> dict[str, float]:
     """The normalising scales of ``robot``: leg length ℓ (m), g (m/s²), weight m g (N)."""
     import pinocchio as pin
 
-    from gaitopt.solver import leg_length
+    from gaitopt.model.robot import leg_length
 
     g = float(np.linalg.norm(robot.model.gravity.linear))
     length = leg_length(robot)

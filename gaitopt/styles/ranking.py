@@ -22,7 +22,7 @@ class StyleError(ValueError):
 
 def open_library(path: str | os.PathLike):
     """The library at ``path`` (a clear error for a missing or foreign file)."""
-    from gaitopt.library import Library
+    from gaitopt.library.store import Library
 
     return Library(path)
 
@@ -50,7 +50,7 @@ def features(entry, robots: dict | None = None) -> dict[str, float]:
 
 def entry_robot(entry, robots: dict | None = None):
     """The robot of an entry (cached in ``robots``); a clear error if it cannot be loaded."""
-    from gaitopt.robot import RobotError, load_robot
+    from gaitopt.model.robot import RobotError, load_robot
 
     robots = {} if robots is None else robots
     key = (entry.spec.robot, tuple(sorted(entry.spec.robot_parameters.items())))
@@ -67,7 +67,7 @@ def entry_robot(entry, robots: dict | None = None):
 
 def gait_features(gait, robot) -> dict[str, float]:
     """Descriptors and style metrics of a gait in memory (e.g. a fresh solve)."""
-    from gaitopt.metrics import gait_metrics
+    from gaitopt.results.metrics import gait_metrics
     from gaitopt.styles.descriptors import gait_descriptors
 
     m = gait_metrics(gait, robot)

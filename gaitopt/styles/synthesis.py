@@ -1,7 +1,7 @@
 """Gaits made to a style: cost terms from the descriptors and Laban Effort qualities.
 
 The study only searched its four costs for styles; here a style is asked for. Each term is a running
-cost registered on a :class:`~gaitopt.problem.GaitProblem` with its public extension API
+cost registered on a :class:`~gaitopt.problem.formulation.GaitProblem` with its public extension API
 (``add_cost``), so its weight is a per-solve parameter like the study's costs, and a sweep can
 vary it. Terms are normalised like the descriptors (leg length ℓ, weight m g, gravity g), so one
 weight means about the same on every robot. A term with a minus sign rewards what its opposite
@@ -36,8 +36,8 @@ import casadi as ca
 from gaitopt.styles import rules
 
 if TYPE_CHECKING:  # pragma: no cover
-    from gaitopt.costs import Point
-    from gaitopt.problem import GaitProblem
+    from gaitopt.problem.costs import Point
+    from gaitopt.problem.formulation import GaitProblem
 
 #: Effort qualities by factor: each pair's second is the first's negative.
 FACTORS = {
@@ -206,8 +206,8 @@ def solve_style(
     """One gait made to a style (see the module docstring), verified and refined like any gait
     (``options``: bounds, ``tolerance``, ``refine``, ... of :meth:`GaitSolver.solve`); finer
     meshes keep the style terms (:meth:`GaitProblem.with_mesh` carries them)."""
-    from gaitopt.problem import GaitProblem
-    from gaitopt.solver import GaitSolver
+    from gaitopt.problem.formulation import GaitProblem
+    from gaitopt.solving.solver import GaitSolver
 
     problem = add_terms(GaitProblem(robot, scheme, intervals, degree))
     return GaitSolver(problem).solve(step_length, style_cost(style, effort), **options)

@@ -1,6 +1,6 @@
 """``gaitopt studio``: the study's tool as a local web app — parameters, animation, results, library.
 
-Run ``gaitopt studio`` (or ``python -m viz.studio``); it prints its URL and opens the browser. The
+Run ``gaitopt studio`` (options: :mod:`gaitopt.cli.studio`); it prints its URL and opens the browser. The
 page has the study's three tabs (parameters: robot, step length TL, cost, scheme and a Solve
 button; animation: the gait's meshcat walk; results: torques, joint positions and velocities and
 ground reaction forces against their limits) and a library tab (open a gait library, filter by
@@ -10,53 +10,15 @@ The server is the standard library's ``ThreadingHTTPServer`` (see :mod:`viz.stud
 127.0.0.1; solves run on worker threads (see :mod:`viz.studio.app`). The page is plain HTML, JS and
 CSS under ``static/`` with no external resources, so it works offline.
 
-Importing this package is light (the CLI imports it to register the sub-command); the solver and
-server load when the studio starts.
+Importing this package is light; the solver and server load when the studio starts.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-DEFAULT_PORT = 8765
-
-__all__ = ["DEFAULT_PORT", "add_arguments", "make_server", "register_cli", "run", "serve"]
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--host", default="127.0.0.1", help="address to listen on (127.0.0.1)")
-    from gaitopt import inputs
-
-    parser.add_argument(
-        "--port",
-        type=inputs.arg(inputs.integer, "--port", inputs.PORTS),
-        default=DEFAULT_PORT,
-        help=f"port ({DEFAULT_PORT}; 0 = any free port)",
-    )
-    parser.add_argument(
-        "--library", type=Path, help="a gait library file to open in the library tab"
-    )
-    parser.add_argument(
-        "--library-dir",
-        type=Path,
-        action="append",
-        default=[],
-        help="a directory whose libraries the page may open (repeatable; default: the --library "
-        "file's directory, else the working directory)",
-    )
-    parser.add_argument("--no-browser", action="store_true", help="only print the URL")
-
-
-def register_cli(subparsers) -> argparse.ArgumentParser:
-    """Add the ``studio`` sub-command to ``gaitopt``'s sub-parsers."""
-    parser = subparsers.add_parser(
-        "studio", help="the interactive gait studio in the browser (local web app)"
-    )
-    add_arguments(parser)
-    parser.set_defaults(func=run)
-    return parser
+__all__ = ["make_server", "serve"]
 
 
 def make_server(
@@ -76,7 +38,7 @@ def make_server(
 
 def serve(
     host: str = "127.0.0.1",
-    port: int = DEFAULT_PORT,
+    port: int = 8765,
     library: str | Path | None = None,
     open_browser: bool = True,
     library_dirs: list[str | Path] | None = None,
@@ -116,23 +78,12 @@ def serve(
     return 0
 
 
-def run(args: argparse.Namespace) -> int:
-    """The ``studio`` sub-command."""
-    return serve(
-        args.host,
-        args.port,
-        args.library,
-        open_browser=not args.no_browser,
-        library_dirs=args.library_dir,
-    )
-
-
 def _check_library(path: Path) -> None:
     """Fail at start, with the file named, for a library that cannot be opened."""
     if not path.is_file():
         raise FileNotFoundError(f"no gait library file at {path}")
     try:
-        from gaitopt.library import Library
+        from gaitopt.library.store import Library
     except ImportError:
         return  # the library tab says it is unavailable
     Library(path).close()

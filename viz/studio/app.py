@@ -4,7 +4,7 @@ Why a separate layer: every request the page makes is one method here taking and
 JSON-able values, raising :class:`ApiError` (an HTTP status and a message naming the problem) for a
 request that cannot be served. The HTTP handler only routes; tests can call these methods directly.
 
-Solving: one :class:`~gaitopt.solver.GaitSolver` per (robot, scheme), built on first use and kept.
+Solving: one :class:`~gaitopt.solving.solver.GaitSolver` per (robot, scheme), built on first use and kept.
 A request is validated at once (``solver.spec`` raises ``GaitError`` before any work) and then runs
 as a :class:`Job` on a worker thread, so a long solve never blocks a request; the page polls the
 job. Each solver has a lock (one solve at a time per solver, and its warm start is its own last
@@ -34,12 +34,13 @@ from pathlib import Path
 from typing import Any
 
 from gaitopt import inputs
-from gaitopt.costs import BUILTIN_COSTS
-from gaitopt.gait import Gait
-from gaitopt.gait import jsonable as gait_jsonable
-from gaitopt.problem import DEFAULT_INTERVALS
-from gaitopt.robot import Robot, load_robot, shipped_robots
-from gaitopt.transcription import SCHEMES
+from gaitopt.loopback import ApiError
+from gaitopt.model.robot import Robot, load_robot, shipped_robots
+from gaitopt.problem.costs import BUILTIN_COSTS
+from gaitopt.problem.formulation import DEFAULT_INTERVALS
+from gaitopt.problem.transcription import SCHEMES
+from gaitopt.results.gait import Gait
+from gaitopt.results.gait import jsonable as gait_jsonable
 
 #: The step-length slider of the study's parameters tab (metres).
 STEP_LENGTH_SLIDER = {"min": 0.10, "max": 0.90, "step": 0.01, "value": 0.50}
@@ -53,15 +54,6 @@ LIBRARY_RANGE_FIELDS = ("step_length", "objective", "iterations")
 
 #: IPOPT with its sequential MUMPS must not run twice at once in one process.
 _IPOPT_LOCK = threading.Lock()
-
-
-class ApiError(Exception):
-    """A request that cannot be served: HTTP ``status`` and a message naming the problem."""
-
-    def __init__(self, status: int, message: str) -> None:
-        super().__init__(message)
-        self.status = status
-        self.message = message
 
 
 # --- JSON ------------------------------------------------------------------------------------
@@ -113,7 +105,7 @@ class SolverSlot:
 
     robot: Robot
     scheme: str
-    solver: Any  # gaitopt.solver.GaitSolver (imported lazily: CasADi is heavy)
+    solver: Any  # gaitopt.solving.solver.GaitSolver (imported lazily: CasADi is heavy)
     lock: threading.Lock = field(default_factory=threading.Lock)
     #: The last successful gait of this solver: the next solve's warm start.
     last: Gait | None = None
@@ -214,7 +206,7 @@ class Studio:
     def reach(self, name: str) -> float:
         """The longest step the robot can take: twice its leg length (as the solver checks)."""
         if name not in self._reach:
-            from gaitopt.solver import leg_length
+            from gaitopt.model.robot import leg_length
 
             self._reach[name] = 2.0 * leg_length(self.robot(name))
         return self._reach[name]
@@ -256,8 +248,8 @@ class Studio:
         key = (robot_name, scheme)
         with self._lock:
             if key not in self._slots:
-                from gaitopt.problem import GaitProblem
-                from gaitopt.solver import GaitSolver
+                from gaitopt.problem.formulation import GaitProblem
+                from gaitopt.solving.solver import GaitSolver
 
                 self._slots[key] = SolverSlot(robot, scheme, GaitSolver(GaitProblem(robot, scheme)))
             return self._slots[key]
@@ -401,7 +393,7 @@ class Studio:
         module = _library_module()
         if module is None:
             raise ApiError(
-                501, "the gait library (gaitopt.library) is not available in this gaitopt yet"
+                501, "the gait library (gaitopt.library.store) is not available in this gaitopt yet"
             )
         if not isinstance(body, dict):
             raise ApiError(400, f"a library request is a JSON object, got {type(body).__name__}")
@@ -557,9 +549,9 @@ class Studio:
 
 
 def _library_module():
-    """``gaitopt.library`` if this gaitopt has it (it is being written), else None."""
+    """``gaitopt.library.store`` if this gaitopt has it (it is being written), else None."""
     try:
-        import gaitopt.library as module
+        import gaitopt.library.store as module
     except ImportError:
         return None
     return module if hasattr(module, "Library") else None
@@ -612,7 +604,7 @@ def gait_payload(stored: StoredGait) -> dict[str, Any]:
     metrics = stored.source.get("metrics")
     if metrics is None:
         try:
-            from gaitopt.metrics import gait_metrics
+            from gaitopt.results.metrics import gait_metrics
 
             metrics = gait_metrics(gait, robot)
         except Exception:  # a failed solve may be too broken to measure

@@ -853,7 +853,7 @@ async function start() {
   if (!state.options.library_available) {
     $("#lib-open").hidden = true;
     const p = $("#lib-unavailable");
-    p.textContent = "The gait library is not available in this gaitopt installation yet (gaitopt.library is missing).";
+    p.textContent = "The gait library is not available in this gaitopt installation yet (gaitopt.library.store is missing).";
     p.hidden = false;
   } else if (state.options.library) {
     $("#lib-path").value = state.options.library;

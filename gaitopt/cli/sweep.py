@@ -1,0 +1,158 @@
+"""``gaitopt sweep``: solve a grid of gaits into a library (resumable), with a summary and heat map."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+
+from gaitopt import inputs
+from gaitopt.cli.common import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    add_position_bound_argument,
+    add_structure_arguments,
+    add_verification_arguments,
+    arg,
+    figure_formats,
+)
+from gaitopt.sweeps.grid import STUDY_COSTS, Grid
+from gaitopt.sweeps.pipeline import SweepInterrupted, sweep
+from gaitopt.sweeps.report import summary_table
+
+
+def _floats(text: str, name: str = "value") -> tuple[float, ...]:
+    """``"0.1:0.9:0.01"`` (start:stop:step, inclusive) or ``"0.3,0.5"``."""
+    return inputs.number_list(text, name)
+
+
+def grid_from_args(args) -> Grid:
+    robot_parameters = {}
+    for item in args.param:
+        name, values = inputs.assignment(item, "--param")
+        robot_parameters[name] = _floats(values, f"--param {name}")
+    return Grid(
+        robot=args.robot,
+        step_length=inputs.positive_list(args.step_length, "--step-length"),
+        cost=tuple(inputs.cost_choice(c) for c in args.cost.split(",")),
+        friction=inputs.positive_list(args.friction, "--friction") if args.friction else (None,),
+        torque_limit=(
+            inputs.positive_list(args.torque_limit, "--torque-limit")
+            if args.torque_limit
+            else (None,)
+        ),
+        step_time=tuple(args.step_time) if args.step_time else (None,),
+        velocity_limit=(
+            inputs.positive_list(args.velocity_limit, "--velocity-limit")
+            if args.velocity_limit
+            else (None,)
+        ),
+        position_bounds=(inputs.position_overrides(args.position_bound) or None,),
+        robot_parameters=robot_parameters,
+        step_width=_floats(args.step_width) if args.step_width else (0.0,),
+        turning=_floats(args.turning, "--turning") if args.turning else (0.0,),
+        scheme=args.scheme,
+        intervals=args.intervals,
+        degree=args.degree,
+        impact_validity=args.impact_validity,
+    )
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    if args.heat_map:
+        inputs.output_file(args.heat_map, "--heat-map", allowed=figure_formats())
+    grid = grid_from_args(args)
+    # `kill` (SIGTERM) ends a sweep as Ctrl-C does: workers stopped, a summary of what was kept.
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main else None
+    try:
+        report = sweep(
+            grid,
+            args.library,
+            executor=args.executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            tolerance=args.tolerance,
+            refine=not args.no_refine,
+            progress=not args.json,
+        )
+    except SweepInterrupted as stop:
+        r = stop.report
+        print(
+            f"\ngaitopt sweep: interrupted; kept {r.n_gaits} gaits ({r.n_verified}/{r.n_total} "
+            f"points solved and verified) in {r.library}; run the same command again to resume",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
+    if args.heat_map:
+        from viz.heatmap import heat_map
+
+        heat_map(args.library, args.heat_map)
+    if args.json:
+        print(json.dumps(report.to_dict()))
+    else:
+        print(summary_table(args.library))
+        print(
+            f"{report.n_verified}/{report.n_total} points solved and verified "
+            f"({report.n_success} converged), {report.n_verified_gaits} verified gaits of "
+            f"{report.n_gaits} stored, {report.n_dropped} dropped as mesh artifacts, "
+            f"{report.wall_seconds:.1f} s -> {report.library}"
+        )
+    if report.n_unstored:
+        print(
+            f"gaitopt sweep: error: {report.n_unstored} solved gaits could not be stored "
+            f"({report.store_error}); the other gaits are kept",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    return 0
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep", help="solve a grid of gaits into a library (resumable)")
+    p.add_argument("--robot", default="compass")
+    p.add_argument("--step-length", default="0.1:0.9:0.01", help="START:STOP:STEP or a,b,c")
+    p.add_argument(
+        "--cost",
+        default=",".join(STUDY_COSTS),
+        help="comma-separated cost names or mixes, e.g. effort,effort+laban-sustained*2",
+    )
+    p.add_argument("--friction", default=None, help="values to sweep (range or list)")
+    p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")
+    p.add_argument("--step-width", default=None, help="step widths to sweep, m (3D robots)")
+    p.add_argument(
+        "--turning", default=None, help="heading changes per step to sweep, rad (free-flyers)"
+    )
+    p.add_argument("--velocity-limit", default=None, help="joint velocity limits to sweep")
+    add_position_bound_argument(p)
+    p.add_argument(
+        "--step-time",
+        action="append",
+        default=[],
+        type=arg(inputs.step_time, "--step-time"),
+        metavar="MIN,MAX",
+        help="step-time bounds to sweep (repeat for several)",
+    )
+    p.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUES", help="robot parameter"
+    )
+    add_structure_arguments(p)
+    p.add_argument("--library", default="gaits.sqlite", help="library file (created or resumed)")
+    p.add_argument("--executor", default="local", choices=["local", "serial", "dask"])
+    p.add_argument("--workers", type=arg(inputs.integer, "--workers", inputs.WORKERS), default=None)
+    p.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
+    )
+    add_verification_arguments(p)
+    p.add_argument("--heat-map", default=None, help="write a TL x cost map (PNG)")
+    p.add_argument("--json", action="store_true", help="end with one JSON object")
+    p.set_defaults(func=cmd_sweep)

@@ -1,0 +1,315 @@
+"""A robot: a URDF plus the small description a gait problem needs (feet, symmetry, actuation, bounds).
+
+Why a description beside the URDF: a URDF says what the body is, not how it walks. Which frames are
+feet, which joints are driven, how the left/right symmetry relabels the state at each step and what the
+default limits are, are facts about the walker, kept as data (``robots/<name>/robot.toml``) so that no
+robot-specific equation ever appears in the formulation code.
+
+Parametric robots are xacro files: ``load_robot("compass", leg_length=1.2)`` renders the URDF with that
+argument. yourdfpy validates every URDF before Pinocchio sees it, so a malformed file gets a readable
+error instead of a parser crash.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from gaitopt.model.description import CONTACTS, RobotDescription
+from gaitopt.model.errors import RobotError
+from gaitopt.model.symmetry import check_mirror, q_index_of_v
+from gaitopt.model.urdf import (
+    ROOT_JOINTS,
+    _is_number,
+    check_physics,
+    model_from_xml,
+    render_urdf,
+    validate_urdf,
+)
+
+
+def robots_dir() -> Path:
+    """Where the shipped robots live (installed package data, or the source tree's ``robots/``)."""
+    package = Path(__file__).resolve().parents[1]  # gaitopt/
+    for candidate in (package / "robots", package.parent / "robots"):
+        if candidate.is_dir():
+            return candidate
+    raise RobotError("gaitopt's robots/ folder is missing; reinstall gaitopt")
+
+
+def shipped_robots() -> list[str]:
+    """Names accepted by :func:`load_robot`."""
+    return sorted(p.parent.name for p in robots_dir().glob("*/robot.toml"))
+
+
+class Robot:
+    """A Pinocchio model with its description: coordinates, actuation, symmetry and bounds as arrays."""
+
+    def __init__(self, description: RobotDescription, parameters: dict[str, Any] | None = None):
+        unknown = sorted(set(parameters or {}) - set(description.parameters))
+        if unknown:
+            known = ", ".join(description.parameters) or "none"
+            raise RobotError(
+                f"robot {description.name!r} has no parameter {', '.join(unknown)}; "
+                f"its parameters are: {known}"
+            )
+        self.description = description
+        self.parameters = {**description.parameters, **(parameters or {})}
+        overrides = {k: v for k, v in self.parameters.items()}
+        self.urdf_xml = render_urdf(description.urdf, overrides if overrides else None)
+        validate_urdf(self.urdf_xml, str(description.urdf))
+        self.model = model_from_xml(self.urdf_xml, description.root_joint)
+        self._check()
+        self._set_armature()
+        try:
+            check_physics(self.urdf_xml, str(description.urdf))
+        except RobotError as exc:
+            given = ", ".join(f"{k}={v:g}" for k, v in (parameters or {}).items())
+            raise RobotError(f"{exc}{f' (given {given})' if given else ''}") from None
+        self._check_legs()
+        self._check_mass_matrix()
+
+    def _set_armature(self) -> None:
+        """The description's rotor inertias into ``model.armature`` (so every algorithm, numeric
+        and symbolic, sees them; the serialized model that keys the dynamics cache carries them)."""
+        model = self.model
+        for name, value in self.description.armature.items():
+            if not model.existJointName(name) or model.getJointId(name) == 0:  # 0: universe
+                joints = ", ".join(n for n in model.names[1:] if n != "root")
+                raise RobotError(
+                    f"robot {self.name!r}: armature names joint {name!r}, which is not in the "
+                    f"URDF; its joints are: {joints}"
+                )
+            joint = model.joints[model.getJointId(name)]
+            model.armature[joint.idx_v : joint.idx_v + joint.nv] = value
+
+    def _check_mass_matrix(self) -> None:
+        """Massless links are fine (feet, frames), dynamics without a solution are not: the mass
+        matrix on the motions the stance foot allows (its null space) must be positive definite.
+        Checked at the neutral pose, naming the massless bodies."""
+        model = self.model
+        data = model.createData()
+        q = pin.neutral(model)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        stance = model.getFrameId(self.description.feet[0])
+        J = pin.computeFrameJacobian(model, data, q, stance, pin.LOCAL_WORLD_ALIGNED)
+        J = J[list(self.contact_axes), :]
+        _, sv, vt = np.linalg.svd(J)
+        Z = vt[int(np.sum(sv > 1e-9)) :].T  # the motions that keep the stance foot still
+        eigenvalues = np.linalg.eigvalsh(Z.T @ M @ Z) if Z.size else np.ones(1)
+        if eigenvalues.min() > 1e-9 * max(1.0, float(np.abs(eigenvalues).max())):
+            return
+        import xml.etree.ElementTree as ET
+
+        massless = [
+            f"link {link.get('name')!r} has mass 0 kg"
+            for link in ET.fromstring(self.urdf_xml).iter("link")
+            if (mass := link.find("inertial/mass")) is not None
+            and _is_number(mass.get("value", ""))
+            and float(mass.get("value")) == 0.0
+        ]
+        given = ", ".join(f"{k}={v:g}" for k, v in self.parameters.items())
+        raise RobotError(
+            f"{self.description.urdf}: the mass matrix is singular"
+            + (f" ({'; '.join(massless)})" if massless else "")
+            + f"; give the moving links mass (parameters: {given or 'none'})"
+        )
+
+    @property
+    def name(self) -> str:
+        return self.description.name
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nq={self.model.nq}, nv={self.model.nv}, nu={self.nu})"
+
+    # --- coordinates -------------------------------------------------------------------------
+    @cached_property
+    def coordinate_names(self) -> list[str]:
+        """One name per velocity coordinate: root coordinates, then each joint's."""
+        names = list(ROOT_JOINTS[self.description.root_joint])
+        if self.description.root_joint == "free-flyer":
+            names = [*names[:3], "base_wx", "base_wy", "base_wz"]
+        for joint_id in range(1, self.model.njoints):
+            joint = self.model.joints[joint_id]
+            name = self.model.names[joint_id]
+            if name == "root" and self.description.root_joint != "fixed":
+                continue
+            names += [name] if joint.nv == 1 else [f"{name}_{i}" for i in range(joint.nv)]
+        return names
+
+    def index(self, coordinate: str) -> int:
+        """Velocity index of a named coordinate (a joint name or a base coordinate)."""
+        try:
+            return self.coordinate_names.index(coordinate)
+        except ValueError:
+            raise RobotError(
+                f"robot {self.name!r} has no coordinate {coordinate!r}; "
+                f"its coordinates are: {', '.join(self.coordinate_names)}"
+            ) from None
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def nu(self) -> int:
+        return len(self.description.actuated)
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    @property
+    def ncontact(self) -> int:
+        return len(CONTACTS[self.description.contact])
+
+    @property
+    def contact_axes(self) -> tuple[int, ...]:
+        return CONTACTS[self.description.contact]
+
+    @property
+    def forward_index(self) -> int:
+        """The base coordinate shifted by one step length at each step."""
+        return self.index("base_x")
+
+    @cached_property
+    def actuation(self) -> np.ndarray:
+        """B (nv × nu): generalized force of each actuator."""
+        selection = np.zeros((self.nv, self.nu))
+        for k, joint in enumerate(self.description.actuated):
+            selection[self.index(joint), k] = 1.0
+        return selection
+
+    @cached_property
+    def symmetry(self) -> np.ndarray:
+        """S (nv × nv), a signed permutation: the state seen with the legs' roles swapped."""
+        perm = np.arange(self.nv)
+        for left, right in self.description.swap:
+            i, j = self.index(left), self.index(right)
+            perm[i], perm[j] = j, i
+        sign = np.ones(self.nv)
+        for name in self.description.negate:
+            sign[self.index(name)] = -1.0
+        return np.diag(sign)[perm]
+
+    # --- bounds ------------------------------------------------------------------------------
+    def position_bounds(
+        self, overrides: dict[str, tuple[float, float]] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper position bounds: the description's, with ``overrides`` by name."""
+        lo, hi = np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
+        for name, (a, b) in {**self.description.bounds.position, **(overrides or {})}.items():
+            i = self.config_index(name)
+            lo[i], hi[i] = a, b
+        return lo, hi
+
+    def config_index(self, coordinate: str) -> int:
+        """Configuration index of a named coordinate (differs from :meth:`index` after a
+        quaternion; a free-flyer's angular rates have none and are refused)."""
+        i = self.index(coordinate)
+        if self.nq == self.nv:
+            return i
+        if coordinate in ("base_wx", "base_wy", "base_wz"):
+            raise RobotError(f"{coordinate!r} is a velocity coordinate; bound the joints instead")
+        return q_index_of_v(self.model)[i]
+
+    def velocity_bounds(self, joint_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Symmetric velocity bounds; ``joint_limit`` replaces the joints' default limit."""
+        b = self.description.bounds
+        joint = b.joint_velocity if joint_limit is None else joint_limit
+        root_nv = 0 if self.description.root_joint == "fixed" else self.model.joints[1].nv
+        base = set(self.coordinate_names[:root_nv])
+        limit = np.array([b.base_velocity if n in base else joint for n in self.coordinate_names])
+        return -limit, limit
+
+    # --- checks ------------------------------------------------------------------------------
+    def _check(self) -> None:
+        d = self.description
+        frames = [f.name for f in self.model.frames]
+        for frame in (*d.feet, d.hip_frame):
+            if frame not in frames:
+                raise RobotError(
+                    f"robot {d.name!r}: frame {frame!r} is not in the URDF; frames are: "
+                    + ", ".join(frames)
+                )
+        for joint in d.actuated:
+            self.index(joint)
+        for pair in d.swap:
+            for name in pair:
+                self.index(name)
+        for name in (*d.negate, *d.bounds.position, *d.nominal):
+            self.index(name)
+        if d.root_joint != "fixed" and "base_x" not in self.coordinate_names:
+            raise RobotError(f"robot {d.name!r}: a walking robot needs a root joint with base_x")
+        check_mirror(self, f"robot {d.name!r}")
+
+    def _check_legs(self) -> None:
+        """A foot at the hip (a zero-length leg) cannot take a step: refuse it before any solve."""
+        d = self.description
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, pin.neutral(self.model))
+        hip = data.oMf[self.model.getFrameId(d.hip_frame)].translation
+        for foot in d.feet:
+            length = float(np.linalg.norm(data.oMf[self.model.getFrameId(foot)].translation - hip))
+            if not length > 1e-6:
+                raise RobotError(
+                    f"robot {d.name!r}: foot {foot!r} is at the hip frame {d.hip_frame!r} "
+                    f"(leg length {length:g} m); a walking robot needs legs of positive length"
+                )
+
+    @cached_property
+    def dynamics(self):
+        """The robot's :class:`gaitopt.model.dynamics.SymbolicDynamics` (generated or cached)."""
+        from gaitopt.model.dynamics import symbolic_dynamics
+
+        return symbolic_dynamics(self.model)
+
+
+def leg_length(robot) -> float:
+    """Distance from the hip frame to a foot along the kinematic chain (joint offsets summed)."""
+    model = robot.model
+    foot = model.frames[model.getFrameId(robot.description.feet[1])]
+    hip = model.frames[model.getFrameId(robot.description.hip_frame)]
+    length = float(np.linalg.norm(foot.placement.translation))
+    joint = foot.parentJoint
+    while joint > hip.parentJoint and joint > 0:
+        length += float(np.linalg.norm(model.jointPlacements[joint].translation))
+        joint = model.parents[joint]
+    return length
+
+
+def pendulum_step_time(robot) -> float:
+    """About the swing period of the legs as pendulums, 2 sqrt(L / g): a fast step's time."""
+    g = float(np.linalg.norm(robot.model.gravity.linear))
+    return 2.0 * np.sqrt(leg_length(robot) / g)
+
+
+def load_robot(robot: str | Path | Robot, **parameters: float) -> Robot:
+    """A shipped robot by name (``"compass"``, ``"five_link"``), or a path to a ``robot.toml``.
+
+    Keyword arguments set the robot's xacro parameters, e.g. ``load_robot("compass", leg_mass=4)``.
+    """
+    if isinstance(robot, Robot):
+        if parameters:
+            return Robot(robot.description, {**robot.parameters, **parameters})
+        return robot
+    path = Path(robot)
+    if path.suffix == ".toml" or path.is_file():
+        return Robot(RobotDescription.from_toml(path), parameters)
+    if str(robot) in shipped_robots():
+        return Robot(
+            RobotDescription.from_toml(robots_dir() / str(robot) / "robot.toml"), parameters
+        )
+    raise RobotError(
+        f"unknown robot {str(robot)!r}: give a shipped name ({', '.join(shipped_robots())}) "
+        "or the path to a robot.toml that names its URDF"
+    )
