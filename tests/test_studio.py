@@ -510,6 +510,7 @@ def shown(driver, key: str) -> tuple[str, str]:
 
 
 @browser
+@pytest.mark.slow
 def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
     open_studio(driver, shared)
     assert driver.find_element("css selector", "#robot").get_attribute("value") == "compass"
@@ -622,6 +623,7 @@ def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
 
 
 @browser
+@pytest.mark.slow
 def test_page_shows_an_infeasible_solve_as_such(driver, shared, tmp_path):
     open_studio(driver, shared)
     driver.find_element("css selector", "#params details summary").click()
@@ -643,6 +645,7 @@ def test_page_shows_an_infeasible_solve_as_such(driver, shared, tmp_path):
 
 
 @browser
+@pytest.mark.slow
 def test_page_library_filters_and_compares_two_gaits(driver, shared, library_file, tmp_path):
     open_studio(driver, shared)
     click_tab(driver, "library")
@@ -719,6 +722,7 @@ def test_page_library_filters_and_compares_two_gaits(driver, shared, library_fil
 
 
 @browser
+@pytest.mark.slow
 def test_exported_html_plays_offline_in_chromium(tmp_path):
     """viz.export_html's file, from file:// with the network cut: viewer canvas, no request out."""
     import viz

@@ -185,6 +185,7 @@ def take_rest(p: Participant, config: dict, ratings: dict[str, int], checks: dic
                 p.check(c["id"], checks[c["id"]])
 
 
+@pytest.mark.slow
 def test_scripted_participants(served, driver, capsys):
     study_dir, server = served
     config = server.study.config
