@@ -249,6 +249,11 @@ class GaitProblem:
 
     # --- the NLP -----------------------------------------------------------------------------
     @property
+    def is_built(self) -> bool:
+        """Whether :attr:`built` has been built (building it is the expensive step)."""
+        return self._built is not None
+
+    @property
     def built(self) -> BuiltProblem:
         if self._built is None:
             self._built = BuiltProblem(self)

@@ -80,6 +80,19 @@ WARM_START = {
 REFINED_WARM_START = {"ipopt.mu_init": 1e-4, "ipopt.mumps_pivot_order": 2}
 
 
+#: Seconds this process has spent building NLPs and their IPOPT solvers (:func:`build_seconds`).
+_BUILD_SECONDS = [0.0]
+
+
+def build_seconds() -> float:
+    """Seconds this process has spent building gait problems and IPOPT solvers so far.
+
+    Why: a sweep's worker builds each problem it uses once and keeps it, so a task's duration
+    depends on what its worker ran before; the sweep's task graph records the builds inside each
+    task (:mod:`gaitopt.sweeps.taskgraph`), which a fresh worker would pay again."""
+    return _BUILD_SECONDS[0]
+
+
 def _same_mesh(guess: Gait, built, fractions: np.ndarray) -> bool:
     """Whether ``guess`` was solved on this very NLP and mesh (so its multipliers fit)."""
     if guess.warm is None or guess.warm["x"].size != built.x.size:
@@ -168,7 +181,12 @@ class GaitSolver:
 
     @property
     def built(self):
-        return self.problem.built
+        if self.problem.is_built:
+            return self.problem.built
+        start = time.perf_counter()
+        built = self.problem.built
+        _BUILD_SECONDS[0] += time.perf_counter() - start
+        return built
 
     def _solver(self, warm: bool, coarse: bool = True) -> ca.Function:
         """The IPOPT solver of a cold start, a warm start, or a refined warm start (built on
@@ -178,7 +196,9 @@ class GaitSolver:
             if self._make_solver is None:
                 self._make_solver = ipopt_solvers("gait", self.built.nlp, self.options)
             extra = {"cold": {}, "warm": self.warm_options, "refined": self.refined_warm_options}
+            start = time.perf_counter()
             self._solvers[kind] = self._make_solver(extra[kind])
+            _BUILD_SECONDS[0] += time.perf_counter() - start
         return self._solvers[kind]
 
     # --- one solve ---------------------------------------------------------------------------
