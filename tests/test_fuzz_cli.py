@@ -51,7 +51,7 @@ def no_solve(monkeypatch):
 
     monkeypatch.setattr(solver.GaitSolver, "solve_spec", refuse)
     monkeypatch.setattr(solver.GaitSolver, "solve", refuse)
-    monkeypatch.setattr(sweep, "_pipeline", refuse)
+    monkeypatch.setattr(sweep, "_run", refuse)
 
 
 def run(argv: list[str]) -> tuple[int | str, str, str, float]:

@@ -42,7 +42,7 @@ def no_solve(monkeypatch):
         raise ReachedSolve
 
     monkeypatch.setattr(solver.GaitSolver, "solve_spec", refuse)
-    monkeypatch.setattr(sweep, "_pipeline", refuse)
+    monkeypatch.setattr(sweep, "_run", refuse)
 
 
 def run(argv: list[str]) -> tuple[object, str, str]:

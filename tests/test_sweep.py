@@ -14,6 +14,7 @@ from gaitopt.library.store import Library
 from gaitopt.results.verify import DEFAULT_TOLERANCE
 from gaitopt.sweeps.grid import STUDY_COSTS, STUDY_STEP_LENGTHS, Grid
 from gaitopt.sweeps.pipeline import sweep
+from gaitopt.sweeps.taskgraph import TaskGraph
 
 SMALL = Grid(step_length=(0.3, 0.4, 0.5), cost=("effort", "constant"))
 
@@ -189,52 +190,56 @@ def test_a_bad_grid_fails_before_anything_is_written(tmp_path):
     assert not path.exists()
 
 
-def test_a_segment_is_refined_from_where_the_one_before_it_ended(tmp_path):
-    """Segments of a line refine one after another: the second segment's first point starts on
-    the refined mesh the first segment ended on, not on the default 10 intervals."""
+def test_segments_start_on_the_seeds_mesh_and_chain_down_and_up(tmp_path):
+    """A line cut into two segments: its first point (the seed) is refined from the default
+    mesh; the second segment's anchor starts on the seed's refined mesh, not on 10 intervals;
+    the points beside each anchor continue from it on its refined mesh."""
     path = tmp_path / "chained.sqlite"
-    grid = Grid(step_length=(0.48, 0.49, 0.5, 0.51), cost=("effort",))
-    report = sweep(grid, path, executor="serial", starts=[(0.64, False)], segment=2)
-    assert report.n_verified == 4
+    grid = Grid(step_length=(0.47, 0.48, 0.49, 0.5, 0.51), cost=("effort",))
+    report = sweep(grid, path, executor="serial", starts=[(0.64, False)], parallelism=2)
+    assert report.n_verified == 5
     with Library(path) as lib:
         gaits = {e.spec.step_length: e.gait() for e in lib.query(branch=0)}
-    first = [g.verification["refinement"]["meshes"][0] for g in gaits.values()]
-    assert first[0]["intervals"] == 10  # the line's first point: refined from the default mesh
-    end_of_first_segment = gaits[0.49]
-    start_of_second = gaits[0.5].verification["refinement"]["meshes"][0]
-    assert start_of_second["intervals"] == end_of_first_segment.spec.intervals > 10
+    first = {s: g.verification["refinement"]["meshes"][0] for s, g in gaits.items()}
+    assert first[0.47]["intervals"] == 10  # the seed: refined from the default mesh
+    seed = gaits[0.47]
+    assert seed.spec.intervals > 10
+    assert first[0.5]["intervals"] == seed.spec.intervals  # the anchor, on the seed's mesh
+    assert first[0.48]["intervals"] == seed.spec.intervals  # up from the seed
+    assert first[0.49]["intervals"] == gaits[0.5].spec.intervals  # down from the anchor
+    assert first[0.51]["intervals"] == gaits[0.5].spec.intervals  # up from the anchor
+    graph = TaskGraph.read(report.tasks_file)
+    kinds = {t.label: t for t in graph.tasks}
+    seed_task = kinds["seed effort TL 0.47"]
+    anchor = kinds["anchor effort TL 0.5"]
+    assert seed_task.id in anchor.deps  # it waited for the seed's mesh
+    for chain in ("down effort TL 0.49", "up effort TL 0.51"):
+        assert anchor.id in kinds[chain].deps and seed_task.id not in kinds[chain].deps
+    assert report.work_seconds == pytest.approx(sum(t.seconds for t in graph.tasks))
+    assert report.critical_path_seconds == pytest.approx(graph.critical_path_seconds)
+    assert report.critical_path_seconds < report.work_seconds
 
 
-def test_a_finished_segment_is_kept_when_the_next_one_fails(tmp_path, monkeypatch):
-    """A finished segment waits for the next one (which may add lower branches to it); if that
-    one fails, the finished segment is stored all the same."""
-    import gaitopt.sweeps.pipeline as sw
+def test_finished_points_are_kept_when_a_later_segment_fails(tmp_path, monkeypatch):
+    """A line is stored once it is reconciled; if one of its tasks fails, the points finished
+    so far are stored all the same."""
+    import gaitopt.sweeps.schedule as sc
 
-    real = sw.finish_segment
+    real = sc.finish_segment
 
     def failing(line, candidates, *args):
-        if min(candidates) > 0.485:  # the line's second segment
+        if min(candidates) > 0.485:  # the second segment's anchor and chains
             raise RuntimeError("worker died")
         return real(line, candidates, *args)
 
-    monkeypatch.setattr(sw, "finish_segment", failing)
+    monkeypatch.setattr(sc, "finish_segment", failing)
     path = tmp_path / "kept.sqlite"
-    grid = Grid(step_length=(0.48, 0.49, 0.5, 0.51), cost=("effort",))
+    grid = Grid(step_length=(0.47, 0.48, 0.49, 0.5, 0.51), cost=("effort",))
     with pytest.raises(RuntimeError, match="worker died"):
-        sweep(grid, path, executor="serial", starts=[(0.64, False)], segment=2)
+        sweep(grid, path, executor="serial", starts=[(0.64, False)], parallelism=2)
     with Library(path) as lib:
-        assert sorted(e.spec.step_length for e in lib.query()) == [0.48, 0.49]
+        assert sorted({e.spec.step_length for e in lib.query()}) == [0.47, 0.48]
         assert all(e.summary["verified"] for e in lib.query())
-
-
-def test_segments_chain_within_their_line_only():
-    from gaitopt.sweeps.grid import segments as _segments
-    from gaitopt.sweeps.pipeline import _segment_before
-
-    a, b = Grid(step_length=(0.3, 0.31, 0.32, 0.33), cost=("effort", "constant")).lines()
-    parts = [*_segments(a, 2), *_segments(b, 2)]
-    assert [len(p.step_lengths) for p in parts] == [2, 2, 2, 2]
-    assert _segment_before(parts) == [None, 0, None, 2]
 
 
 def test_a_lower_branch_found_late_is_followed_back():

@@ -20,7 +20,7 @@ from gaitopt.cli.common import (
 )
 from gaitopt.sweeps.grid import STUDY_COSTS, Grid
 from gaitopt.sweeps.pipeline import SweepInterrupted, sweep
-from gaitopt.sweeps.report import summary_table
+from gaitopt.sweeps.report import parallel_summary, summary_table
 
 
 def _floats(text: str, name: str = "value") -> tuple[float, ...]:
@@ -93,6 +93,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from viz.heatmap import heat_map
 
         heat_map(args.library, args.heat_map)
+    for note in report.notes:
+        print(f"gaitopt sweep: {note}", file=sys.stderr)
     if args.json:
         print(json.dumps(report.to_dict()))
     else:
@@ -103,6 +105,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"{report.n_gaits} stored, {report.n_dropped} dropped as mesh artifacts, "
             f"{report.wall_seconds:.1f} s -> {report.library}"
         )
+        print(parallel_summary(report))
     if report.n_unstored:
         print(
             f"gaitopt sweep: error: {report.n_unstored} solved gaits could not be stored "

@@ -29,6 +29,7 @@ problems once and re-solves them with new meshes.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -69,8 +70,10 @@ class Budget:
     rounds: int = 16
     max_intervals: int = LADDER[-1]
     #: A safety net behind ``rounds``: on a loaded machine 60 s cut a cold swing-angle gait off
-    #: at its 8th round, two rounds before it verified (measured).
-    seconds: float = 120.0
+    #: at its 8th round, two rounds before it verified (measured). ``GAITOPT_REFINE_SECONDS``
+    #: overrides it (a benchmark on a machine shared with other work: at a load of 15 on 2
+    #: cores, 120 s cut the study grid's cold swing-angle refinements off after 4-14 s of CPU).
+    seconds: float = float(os.environ.get("GAITOPT_REFINE_SECONDS", 120.0))
 
     def __post_init__(self) -> None:
         if not (int(self.rounds) >= 1 and int(self.max_intervals) >= 1 and self.seconds > 0):

@@ -5,8 +5,12 @@
 - :mod:`~gaitopt.sweeps.branches` — distinct optima per point, lower branches followed back;
 - :mod:`~gaitopt.sweeps.strides` — turning lines (two-step strides);
 - :mod:`~gaitopt.sweeps.executors` — in-process, local processes or Dask;
+- :mod:`~gaitopt.sweeps.cluster` — Dask workers lost mid-sweep, and the tasks they held;
 - :mod:`~gaitopt.sweeps.writer` — the one process that writes the library;
-- :mod:`~gaitopt.sweeps.pipeline` — :func:`sweep`: how segments flow from passes to the library;
+- :mod:`~gaitopt.sweeps.schedule` — the tasks of a sweep and what each waits for: lines cut into
+  segments that start on their own, refined side by side and reconciled where they meet;
+- :mod:`~gaitopt.sweeps.taskgraph` — each task's duration and dependencies, critical path, replays;
+- :mod:`~gaitopt.sweeps.pipeline` — :func:`sweep`: from a grid to the library and the report;
 - :mod:`~gaitopt.sweeps.report` — what a sweep left: report, summary table, progress.
 """
 
@@ -24,6 +28,18 @@ __getattr__, __dir__ = lazy_exports(
         "SweepReport": "report",
         "summary_table": "report",
         "make_executor": "executors",
+        "TaskGraph": "taskgraph",
     },
-    fallback=("grid", "pipeline", "branches", "tasks", "report", "executors", "writer"),
+    fallback=(
+        "grid",
+        "pipeline",
+        "branches",
+        "tasks",
+        "report",
+        "executors",
+        "writer",
+        "schedule",
+        "taskgraph",
+        "cluster",
+    ),
 )

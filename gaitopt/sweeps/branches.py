@@ -37,6 +37,8 @@ def finish_segment(
     tolerance: Tolerance | float | None = None,
     refine: bool = True,
     seed: list[Gait] = (),
+    predict: list[Gait] = (),
+    descending: bool = False,
 ) -> FinishedSegment:
     """Retry the segment's unsolved points from their nearest solved neighbours, verify (and
     refine) every candidate, then keep each point's distinct optima *after* refinement.
@@ -45,24 +47,38 @@ def finish_segment(
     artifact of its mesh that no refined mesh confirms. A point keeps its verified branches
     (distinct, lowest cost first); only if none verified does it keep its best unverified gait,
     marked as such. ``seed``: refined, verified gaits of the step length before the segment's
-    first (the previous segment's ``tail``), which its first point continues from. Lower
-    branches are followed back afterwards, in a job of their own (:func:`follow_back`), so the
-    next segment's refinement need not wait for it."""
+    first (the previous segment's ``tail``), which its first point continues from.
+    ``predict``: refined, verified gaits of another point of the line, on whose meshes a point
+    with nothing verified before it starts (the first point of a segment that starts on its own,
+    see :func:`gaitopt.sweeps.tasks.start_on`). ``descending``: the points are refined from the
+    last down to the first (``seed`` is then of the step length after the last, and ``tail``
+    the first point's gaits). Lower branches are followed afterwards, in jobs of their own
+    (:func:`follow_back`, :func:`reconcile`), so the next segment's refinement need not wait
+    for them."""
     tolerance = as_tolerance(tolerance) if tolerance is not None else DEFAULT_TOLERANCE
+    candidates = retry_unsolved(line, candidates)
+    refined, previous = {}, list(seed)
+    for s in sorted(candidates, reverse=descending):  # each point continues from the last
+        guides = () if previous else predict
+        refined[s] = verify_many(line, candidates[s], tolerance, refine, previous, guides)
+        previous = [g for g in refined[s] if g.verified]
+    out = {s: keep_branches([strip(g) for g in gaits]) for s, gaits in refined.items()}
+    tail = [g for g in refined[min(refined) if descending else max(refined)] if g.verified]
+    lowest = {s: _lowest(gaits) for s, gaits in refined.items()} if refine else {}
+    return FinishedSegment(out, tail, lowest)
+
+
+def retry_unsolved(line: Line, candidates: dict[float, list[Gait]]) -> dict[float, list[Gait]]:
+    """``candidates`` (a point's coarse optima, by step length) with each point no start solved
+    retried from its nearest solved neighbours (up to three) before it is called infeasible."""
+    candidates = dict(candidates)
     solved = [s for s, g in candidates.items() if g[0].success]
     for s, kept in candidates.items():
         if kept[0].success or not solved:
             continue
         nearest = sorted(solved, key=lambda t: abs(t - s))[:3]
         candidates[s] = [retry_point(line, kept[0].spec, [candidates[t][0] for t in nearest])]
-    refined, previous = {}, list(seed)
-    for s in sorted(candidates):  # along the segment: each point continues from the last
-        refined[s] = verify_many(line, candidates[s], tolerance, refine, previous)
-        previous = [g for g in refined[s] if g.verified]
-    out = {s: keep_branches([strip(g) for g in gaits]) for s, gaits in refined.items()}
-    tail = [g for g in refined[max(refined)] if g.verified]
-    lowest = {s: _lowest(gaits) for s, gaits in refined.items()} if refine else {}
-    return FinishedSegment(out, tail, lowest)
+    return candidates
 
 
 def follow_back(
@@ -85,6 +101,68 @@ def follow_back(
         if gaits and gaits[0] is not lowest[s]:  # extend_back inserts what it finds first
             found[s] = gaits[0]
     return {s: strip(g) for s, g in found.items()}
+
+
+@dataclass
+class Reconciled:
+    """What :func:`reconcile` found: the lower gaits of each step length, lowest first, with
+    their solver state (strip them to store them, :func:`add_branch`; the sweep walks on from
+    them), and the ones at the far ends of its walks (``frontier``, by step length), from which
+    a walk that crossed a whole segment goes on into the next one."""
+
+    found: dict[float, list[Gait]] = field(default_factory=dict)
+    frontier: dict[float, Gait] = field(default_factory=dict)
+
+
+def reconcile(
+    line: Line,
+    tolerance: Tolerance,
+    back_from: dict[float, Gait | None] | None = None,
+    behind: dict[float, float | None] | None = None,
+    forward_from: dict[float, Gait | None] | None = None,
+    ahead: dict[float, float | None] | None = None,
+) -> Reconciled:
+    """Where two segments refined independently meet, follow the lower branch across: back
+    from the gaits ``back_from`` (each point's lowest verified gait, with solver state) into
+    ``behind`` (the lowest verified costs of the points before them), then forward from
+    ``forward_from`` into ``ahead`` (:func:`extend_back`, :func:`extend_forward`).
+
+    Why both ways: a serial sweep carries a branch up the line by continuation and follows a
+    lower one back where it appears; segments that start on their own may each start on either
+    branch, so the lower one is followed across their boundary in whichever direction it lies.
+    A walk that reaches the far end of ``behind`` or ``ahead`` leaves its last gait in
+    ``frontier``, from which the sweep goes on into the segment beyond."""
+    out = Reconciled()
+    back = _walk(extend_back, line, tolerance, back_from or {}, dict(behind or {}), out)
+    ahead = dict(ahead or {})
+    for s, gaits in out.found.items():  # the walk back may have lowered points ahead
+        if s in ahead:
+            ahead[s] = gaits[0].cost
+    if behind and min(behind) in back:
+        out.frontier[min(behind)] = back[min(behind)]
+    starts = dict(forward_from or {})
+    for s, gait in back.items():  # gaits found behind walk forward from where they are lowest
+        if s in starts:
+            starts[s] = gait
+    forward = _walk(extend_forward, line, tolerance, starts, ahead, out)
+    if ahead and max(ahead) in forward:
+        out.frontier[max(ahead)] = forward[max(ahead)]
+    return out
+
+
+def _walk(extend, line, tolerance, starts: dict, known: dict, out: Reconciled) -> dict[float, Gait]:
+    """One walk of :func:`reconcile` (``extend``: :func:`extend_back` or
+    :func:`extend_forward`) from the gaits ``starts`` into the costs ``known``: every gait it
+    finds is added to ``out.found``, lowest first; returns those for ``known``'s points."""
+    refined = {s: [g] if g is not None else [] for s, g in starts.items()}
+    found = extend(line, refined, tolerance, known)
+    for s, gaits in refined.items():
+        new = [g for g in gaits if g is not starts[s]]
+        out.found[s] = sorted(new + out.found.get(s, []), key=lambda g: g.cost)
+    for s, gait in found.items():
+        out.found[s] = sorted([gait, *out.found.get(s, [])], key=lambda g: g.cost)
+    out.found = {s: gaits for s, gaits in out.found.items() if gaits}
+    return found
 
 
 #: A cost that falls by more than this many times its fall at the step before (and by more than
@@ -117,9 +195,44 @@ def extend_back(
     against -3.030). The sharp drop (more than :data:`DROP` times the drop before it) keeps the
     check to where a branch changes: along one branch, costs change smoothly and no solve is
     spent."""
-    solver = solver_for(line)
     behind = behind or {}
     steps = sorted(behind) + sorted(refined)
+    return _follow(line, steps, refined, behind, tolerance, "continued_back_from")
+
+
+def extend_forward(
+    line: Line,
+    refined: dict[float, list[Gait]],
+    tolerance: Tolerance,
+    ahead: dict[float, float | None] | None = None,
+) -> dict[float, Gait]:
+    """:func:`extend_back` the other way: a lower branch followed *up* the line, from the
+    points of ``refined`` on into ``ahead`` (the lowest verified costs of the segment after it),
+    wherever the cost rises sharply from one step length to the next.
+
+    Why: a sweep whose segments start independently (:mod:`gaitopt.sweeps.schedule`) may start
+    a segment on a higher branch than the one the segment before it ends on, which a serial
+    sweep would have carried across by continuation; following it forward is that
+    continuation, spent only where the costs say a branch changes."""
+    ahead = ahead or {}
+    steps = sorted(ahead, reverse=True) + sorted(refined, reverse=True)
+    return _follow(line, steps, refined, ahead, tolerance, "continued_forward_from")
+
+
+def _follow(
+    line: Line,
+    steps: list[float],
+    refined: dict[float, list[Gait]],
+    known: dict[float, float | None],
+    tolerance: Tolerance,
+    mark: str,
+) -> dict[float, Gait]:
+    """The walk of :func:`extend_back` along ``steps``, from its end to its start: from each
+    point of ``refined`` (and each gait found on the way), the lowest verified gait is continued
+    to the step before it in ``steps`` where the cost falls sharply there. ``known`` gives the
+    lowest costs of the points outside ``refined``; the gaits found for those are returned.
+    Each gait found records where it was continued from (``verification[mark]``)."""
+    solver = solver_for(line)
     found: dict[float, Gait] = {}
 
     def lowest(step: float) -> Gait | None:
@@ -127,7 +240,7 @@ def extend_back(
 
     def lowest_cost(step: float) -> float | None:
         gait = lowest(step)
-        return gait.cost if gait is not None else behind.get(step)
+        return gait.cost if gait is not None else known.get(step)
 
     for k in range(len(steps) - 1, 0, -1):
         here, back = lowest(steps[k]), lowest_cost(steps[k - 1])
@@ -140,7 +253,7 @@ def extend_back(
         gait = solver.continue_from(spec, here, tolerance, engine="casadi")
         if gait is None or not gait.verified or (back is not None and not _lower(gait.cost, back)):
             continue
-        gait.verification["continued_back_from"] = steps[k]
+        gait.verification[mark] = steps[k]
         if steps[k - 1] in refined:
             point = refined[steps[k - 1]]
             # the point's first solve on the default mesh is still the sweep's pass

@@ -3,7 +3,7 @@
 How a sweep runs, and why:
 
 1. The grid is cut into *lines*: all points that differ only in step length, and lines into
-   segments of ~20 step lengths. Along a segment each solution warm-starts the next
+   pass segments of ~20 step lengths. Along a pass segment each solution warm-starts the next
    (continuation), so most solves take a few iterations. One problem is built per robot variant
    and resolution (per worker) and re-solved with new parameters (the pattern behind C-FROST's
    Cassie library), never rebuilt per gait.
@@ -14,42 +14,36 @@ How a sweep runs, and why:
 3. A point no start solved is retried from its nearest solved neighbours before it is called
    infeasible (and then stored as such).
 4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.results.verify`) and, unless the
-   sweep is coarse, its mesh refined until it is; the segments of a line are refined one after
-   the other, each from the refined gaits where the one before it ended (see :func:`_pipeline`).
-   Lower branches are then followed back along the line (:func:`follow_back`), in a job beside
-   the next segment's refinement; a segment's gaits are written to the library once the segment
-   after it has been followed back into it too. A restarted sweep skips the lines its library
-   already holds whole, and never stores a point twice.
+   sweep is coarse, its mesh refined until it is. A refined line is cut into segments that start
+   on their own — the line's first point refined cold, the others' anchors on its verified mesh —
+   and are refined down and up from their anchors by continuation, then reconciled where they
+   meet: lower branches are followed across, both ways (:mod:`gaitopt.sweeps.schedule`). How
+   many segments follows from the number of workers. A line is stored once it is reconciled. A
+   restarted sweep skips the lines its library already holds whole, and never stores a point
+   twice.
 
 Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process
-with ``executor="serial"``. Only the main process writes the library.
+with ``executor="serial"``. Only the main process writes the library. Each task's duration and
+dependencies are written beside the library (:func:`gaitopt.sweeps.taskgraph.tasks_path`).
 """
 
 from __future__ import annotations
 
 import os
 import time
-from collections import defaultdict
 from dataclasses import replace
 
 from gaitopt import inputs
-from gaitopt.results.gait import Gait
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.solver import as_tolerance
-from gaitopt.sweeps.branches import (
-    add_branch,
-    by_point,
-    distinct,
-    finish_segment,
-    follow_back,
-    lowest_cost,
-)
+from gaitopt.sweeps.cluster import Watch, lost_worker_error
 from gaitopt.sweeps.executors import make_executor
 from gaitopt.sweeps.grid import Grid, Line, segments, validate_grid
 from gaitopt.sweeps.report import SweepReport, progress_bar, sweep_report
-from gaitopt.sweeps.strides import solve_line
-from gaitopt.sweeps.tasks import default_starts, run_pass, spec_of
-from gaitopt.sweeps.writer import open_library, store_line, store_segment
+from gaitopt.sweeps.schedule import Schedule, TaskRunner, cut, line_cuts
+from gaitopt.sweeps.taskgraph import tasks_path
+from gaitopt.sweeps.tasks import default_starts, spec_of
+from gaitopt.sweeps.writer import open_library
 
 
 def sweep(
@@ -64,24 +58,28 @@ def sweep(
     tolerance: Tolerance | float | None = None,
     refine: bool = True,
     progress: bool = False,
+    parallelism: int | None = None,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
 
-    Work is pipelined per segment of a line: as soon as every start of a segment is back, its
-    points are deduplicated, retried if unsolved, verified and written, while other segments are
-    still being solved. A kill loses only the segments in flight (a finished segment is held
-    until the next one on its line has been followed back into it, and stored on an error or
-    Ctrl-C). Every kept
-    gait is verified against ``tolerance`` (default :data:`gaitopt.results.verify.DEFAULT_TOLERANCE`, or
-    a state tolerance) and, unless ``refine=False``, its mesh refined until it meets it; branches
-    are compared after refinement and those that do not survive it are dropped (see
-    :func:`finish_segment`)."""
+    Work is pipelined: a point's passes, its line's seed and anchors, the segments' chains and
+    their reconciliation each start as soon as what they need is back, while other lines are
+    still being solved. A kill loses only the lines in flight (on an error or Ctrl-C their
+    finished points are stored all the same). Every kept gait is verified against ``tolerance``
+    (default :data:`gaitopt.results.verify.DEFAULT_TOLERANCE`, or a state tolerance) and, unless
+    ``refine=False``, its mesh refined until it meets it; branches are compared after
+    refinement and those that do not survive it are dropped (see
+    :func:`gaitopt.sweeps.branches.finish_segment`). ``segment``: step lengths per pass
+    segment. ``parallelism``: the number of workers the refined lines are cut for (default: the
+    workers the sweep runs on; see :func:`gaitopt.sweeps.schedule.segment_count`)."""
     start = time.perf_counter()
     validate_grid(grid)
     tolerance = DEFAULT_TOLERANCE if tolerance is None else as_tolerance(tolerance)
     executor = inputs.choice(executor, "executor", ("local", "serial", "dask"))
     if workers is not None:
         workers = inputs.integer(workers, "workers", inputs.WORKERS)
+    if parallelism is not None:
+        parallelism = inputs.integer(parallelism, "parallelism", inputs.WORKERS)
     lines = [replace(line, plain=not refine) for line in grid.lines()]
     for line in lines:  # every request is checked before a file is touched or a solve is run
         for step_length in line.step_lengths:
@@ -91,31 +89,126 @@ def sweep(
         starts = starts or default_starts(grid)
         todo = [line for line in lines if not _line_done(store, line)]
         skipped = len(grid) - len(todo) * len(grid.step_length)
-        parts = [part for line in todo for part in segments(line, segment)]
+        notes: list[str] = []
+        asked = workers or (1 if executor == "serial" else os.cpu_count() or 1)
+        width = _width(todo, starts, segment, parallelism or asked)
+        if executor != "serial" and not scheduler and asked > width:
+            notes.append(
+                f"--workers {asked}: this sweep has at most {width} tasks at a time, so it "
+                f"runs on {width} workers"
+            )
+            asked = width
         unstored: list[str] = []
+        facts = {"executor": executor, "workers": asked, "notes": notes}
         try:
-            pool = make_executor(executor, workers, scheduler)
-            _run(pool, store, parts, starts, progress, (tolerance, refine), unstored)
-        except KeyboardInterrupt:
+            pool = make_executor(executor, asked if executor != "serial" else None, scheduler)
+            facts["workers"] = _pool_width(pool, asked)
+            plan = parallelism or facts["workers"]
+            graph = _run(pool, store, todo, starts, progress, (tolerance, refine), unstored,
+                         (segment, plan), facts)  # fmt: skip
+        except KeyboardInterrupt as stop:
             report = sweep_report(
                 store, grid, skipped, time.perf_counter() - start, library, unstored
             )
+            _add_facts(report, getattr(stop, "graph", None), facts, library)
             report.interrupted = True
             raise SweepInterrupted(report) from None
-        return sweep_report(store, grid, skipped, time.perf_counter() - start, library, unstored)
+        report = sweep_report(store, grid, skipped, time.perf_counter() - start, library, unstored)
+        _add_facts(report, graph, facts, library)
+        return report
 
 
-def _run(pool, store, parts, starts, progress: bool, checking: tuple, unstored: list[str]) -> None:
-    """The pipeline on ``pool``; on Ctrl-C the queued work is dropped and the workers stopped."""
-    bar = progress_bar(sum(len(p.step_lengths) for p in parts), progress)
+def _width(lines: list[Line], starts, segment: int, workers: int) -> int:
+    """The most tasks this sweep can have running at once: its passes and stride runs (all
+    ready at the start), or its refinement pieces (an anchor and two chains per segment),
+    whichever are more."""
+    counts = line_cuts(lines, workers)
+    passes = sum(len(segments(line, segment)) * len(starts) for line in lines if not line.turning)
+    strides = sum(c for line, c in zip(lines, counts, strict=True) if line.turning)
+    pieces = sum(
+        1 + bool(part.down) + bool(part.up)
+        for line, c in zip(lines, counts, strict=True)
+        if not (line.turning or line.plain)
+        for part in cut(line.step_lengths, c)
+    )
+    return max(1, passes + strides, pieces)
+
+
+def _pool_width(pool, asked: int) -> int:
+    """How many workers the pool has: a Dask cluster's thread count, else the workers asked."""
+    client = getattr(pool, "client", None)
+    if client is None:
+        return asked
+    return max(1, sum(client.nthreads().values()))
+
+
+def _run(pool, store, lines, starts, progress, checking, unstored, cutting, facts):
+    """The schedule on ``pool``; on Ctrl-C the queued work is dropped and the workers stopped.
+    Returns the task graph (also written beside the library, however the sweep ends)."""
+    bar = progress_bar(sum(len(line.step_lengths) for line in lines), progress)
+    runner = TaskRunner(pool)
+    runner.save_to = tasks_path(store.path)
+    runner.graph.meta.update(_meta(facts, runner))
+    schedule = Schedule(runner, store, starts, checking, bar, unstored)
+    watch = Watch.of(pool)
+    segment, plan = cutting
     try:
-        _pipeline(pool, store, parts, starts, bar, checking, unstored)
-    except KeyboardInterrupt:
+        for line, count in zip(lines, line_cuts(lines, plan), strict=True):
+            schedule.add(line, segment, count)
+        runner.run(on_error=lambda future, exc: _lost(runner, watch, future, exc))
+    except KeyboardInterrupt as stop:
         pool.abort()
+        stop.graph = runner.graph
         raise
-    finally:
+    finally:  # an error or Ctrl-C: the points finished so far are stored all the same
+        runner.drain()
+        schedule.store_held()
+        watch.stop()
+        watch.account(runner)
+        facts["lost_workers"] = sorted(watch.lost)
         pool.close()
         bar.close()
+        runner.graph.meta.update(_meta(facts, runner))
+        runner.graph.write(tasks_path(store.path))
+    return runner.graph
+
+
+def _lost(runner: TaskRunner, watch, future, exc: BaseException) -> bool:
+    """A task whose worker died under it too often for Dask to retry it: run it again."""
+    if not lost_worker_error(exc):
+        return False
+    watch.note_failure(runner.jobs[future].record.id)
+    runner.resubmit(future)
+    return True
+
+
+def _meta(facts: dict, runner: TaskRunner) -> dict:
+    return {
+        "executor": facts["executor"],
+        "workers": facts["workers"],
+        "wall_seconds": runner.clock(),
+        "lost_workers": facts.get("lost_workers", []),
+    }
+
+
+def _add_facts(report: SweepReport, graph, facts: dict, library) -> None:
+    """What parallelism bought: work, critical path and workers, from the task graph."""
+    report.workers = facts["workers"]
+    report.notes = list(facts["notes"])
+    if graph is None:
+        return
+    report.work_seconds = graph.work_seconds
+    report.critical_path_seconds = graph.critical_path_seconds
+    report.n_tasks = len(graph.tasks)
+    report.tasks_file = str(tasks_path(library))
+    report.lost_workers = list(facts.get("lost_workers", []))
+    report.resubmitted = sum(t.attempts - 1 for t in graph.tasks)
+    if report.lost_workers:
+        report.notes.append(
+            f"{len(report.lost_workers)} Dask worker(s) lost during the sweep "
+            f"({', '.join(report.lost_workers)}): {report.resubmitted} of its tasks were run "
+            "again on the others; every gait is stored once"
+        )
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -128,112 +221,3 @@ class SweepInterrupted(KeyboardInterrupt):
 
 def _line_done(store, line: Line) -> bool:
     return all(store.has(spec_of(line, s)) for s in line.step_lengths)
-
-
-def _pipeline(
-    pool, store, parts: list[Line], starts, bar, checking: tuple, unstored: list[str]
-) -> None:
-    """Passes → (per segment, when all its passes are back and the segment before it on its line
-    is finished) finish → follow back → store.
-
-    Why wait for the segment before: its last point's refined, verified gaits start the next
-    segment's refinement (continuation on the refined mesh). Refined cold, a segment's first
-    point cost the swing-angle line most of its time (measured, study grid: 41-119 s at TL
-    0.10, 0.31, 0.51 and 0.71, against 0-7 s for a continued point). Lines still run in
-    parallel, and the passes of all segments at once. A finished segment's lower branches are
-    followed back (:func:`follow_back`) in a job beside the next segment's finish, once the
-    segment before it has been followed back too (its costs are then final); a segment is
-    stored once the one after it has been followed back into it (a line's last at once).
-
-    A gait that cannot be stored (disk full, a damaged file) is counted in ``unstored`` with its
-    error and the sweep goes on: one storage error never costs the other gaits."""
-    tolerance, refine = checking
-    runs: dict[int, list[list[Gait]]] = defaultdict(list)
-    ready: dict[int, dict[float, list[Gait]]] = {}  # segments whose passes are all back
-    tails: dict[int, list[Gait]] = {}  # finished segments' last verified gaits, for the next
-    lowest: dict[int, dict[float, Gait | None]] = {}  # finished, to be followed back
-    held: dict[int, dict[float, list[Gait]]] = {}  # finished, stored when the next is followed
-    followed: set[int] = set()
-    before = _segment_before(parts)
-    after = {b: i for i, b in enumerate(before) if b is not None}
-    jobs = {}
-
-    def submit_finish(i: int) -> None:
-        if i not in ready or (before[i] is not None and before[i] not in tails):
-            return
-        seed = tails.pop(before[i]) if before[i] is not None else []
-        jobs[pool.submit(finish_segment, parts[i], ready.pop(i), *checking, seed)] = ("finish", i)
-
-    def submit_follow(i: int) -> None:
-        prev = before[i]
-        if i not in lowest or (prev is not None and prev not in followed):
-            return
-        behind = _lowest_costs(held[prev]) if prev is not None else None
-        args = (parts[i], lowest.pop(i), tolerance, behind)
-        jobs[pool.submit(follow_back, *args)] = ("follow", i)
-
-    def followed_back(i: int, found: dict[float, Gait]) -> None:
-        prev = before[i]
-        for step, gait in found.items():
-            points = held[i] if step in held[i] else held[prev]
-            points[step] = add_branch(points[step], gait)
-        followed.add(i)
-        if prev is not None:
-            store_segment(store, parts[prev], held.pop(prev), bar, unstored)
-        if i not in after:
-            store_segment(store, parts[i], held.pop(i), bar, unstored)
-        else:
-            submit_follow(after[i])
-
-    for i, part in enumerate(parts):
-        if part.turning:  # a line of strides: one job solves, refines and verifies it
-            jobs[pool.submit(solve_line, part, *checking)] = ("strides", i)
-            continue
-        for guess, descending in starts:
-            jobs[pool.submit(run_pass, part, guess, descending)] = ("pass", i)
-    try:
-        while jobs:
-            for future in pool.wait_any(list(jobs)):
-                kind, i = jobs.pop(future)
-                if kind == "strides":
-                    store_line(store, parts[i], future.result(), unstored)
-                    bar.update(len(parts[i].step_lengths))
-                elif kind == "pass":
-                    runs[i].append(future.result())
-                    if len(runs[i]) == len(starts):
-                        ready[i] = {
-                            s: distinct(g) or [g[0]] for s, g in by_point(runs.pop(i)).items()
-                        }
-                        submit_finish(i)
-                elif kind == "finish":
-                    finished = future.result()
-                    held[i] = finished.points
-                    if i in after:
-                        tails[i] = finished.tail
-                        submit_finish(after[i])
-                    if refine:
-                        lowest[i] = finished.lowest
-                        submit_follow(i)
-                    else:
-                        followed_back(i, {})
-                else:
-                    followed_back(i, future.result())
-    finally:  # an error or Ctrl-C: the finished segments still held are stored all the same
-        for i, points in held.items():
-            store_segment(store, parts[i], points, bar, unstored)
-
-
-def _lowest_costs(points: dict[float, list[Gait]]) -> dict[float, float | None]:
-    return {step: lowest_cost(gaits) for step, gaits in points.items()}
-
-
-def _segment_before(parts: list[Line]) -> list[int | None]:
-    """For each segment, the index of the one before it on the same line (None for a line's
-    first segment, and for stride lines, which are one job each)."""
-    out: list[int | None] = []
-    for i, part in enumerate(parts):
-        prev = parts[i - 1] if i else None
-        same = prev is not None and not part.turning and not prev.turning
-        same = same and replace(prev, step_lengths=()) == replace(part, step_lengths=())
-        out.append(i - 1 if same else None)
-    return out

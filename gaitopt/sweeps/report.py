@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,20 @@ class SweepReport:
     n_unstored: int = 0
     store_error: str | None = None
     interrupted: bool = False
+    #: What parallelism bought (see :mod:`gaitopt.sweeps.taskgraph`): the workers the sweep ran
+    #: on, the sum of its tasks' durations, and its longest chain of tasks that waited for one
+    #: another; ``wall_seconds`` is at least the larger of work / workers and the critical path.
+    workers: int = 1
+    work_seconds: float = 0.0
+    critical_path_seconds: float = 0.0
+    n_tasks: int = 0
+    #: The task graph (each task's duration and dependencies), written beside the library.
+    tasks_file: str | None = None
+    #: Dask workers lost mid-sweep, and how many task runs that cost (run again elsewhere).
+    lost_workers: list[str] = field(default_factory=list)
+    resubmitted: int = 0
+    #: Things the sweep decided that the user should hear once (e.g. fewer workers than asked).
+    notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -66,6 +80,17 @@ def sweep_report(
         library=str(Path(path)),
         n_unstored=len(unstored or ()),
         store_error=(unstored or [None])[0],
+    )
+
+
+def parallel_summary(report: SweepReport) -> str:
+    """One line on what the workers bought: wall time against work and critical path."""
+    if not report.n_tasks:
+        return f"{report.workers} workers"
+    return (
+        f"{report.workers} workers: {report.wall_seconds:.1f} s wall for "
+        f"{report.work_seconds:.1f} s of work in {report.n_tasks} tasks; critical path "
+        f"{report.critical_path_seconds:.1f} s (task graph: {report.tasks_file})"
     )
 
 

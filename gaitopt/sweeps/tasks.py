@@ -15,6 +15,7 @@ from gaitopt.model.robot import load_robot, pendulum_step_time
 from gaitopt.problem.formulation import GaitProblem
 from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
+from gaitopt.solving.mesh import verified_smoothing
 from gaitopt.solving.solver import GaitSolver
 from gaitopt.solving.stride import _turning
 from gaitopt.styles.synthesis import add_terms, uses_terms
@@ -107,6 +108,7 @@ def verify_many(
     tolerance: Tolerance | None = None,
     refine: bool = True,
     neighbours: list[Gait] = (),
+    predicted: list[Gait] = (),
 ) -> list[Gait]:
     """Verify each gait against ``tolerance``; with ``refine``, refine the meshes of those that
     miss it (CVODES verification: the sweep's engine). Returned gaits keep their solver state
@@ -114,7 +116,11 @@ def verify_many(
 
     ``neighbours``: refined, verified gaits of the neighbouring step length. A gait near one of
     them in step time is first re-solved on that neighbour's mesh, warm-started with its primal
-    and multipliers (continuation on the refined mesh: often one solve instead of a refinement)."""
+    and multipliers (continuation on the refined mesh: often one solve instead of a refinement).
+    ``predicted``: refined, verified gaits of a point farther along the line (a segment that
+    starts on its own, :mod:`gaitopt.sweeps.schedule`); a gait with no neighbour to continue
+    from is solved on the mesh of the one nearest to it in step time (:func:`start_on`) instead
+    of being refined up from its own mesh."""
     tolerance = tolerance or DEFAULT_TOLERANCE
     solver = solver_for(line)
     out, continued = [], {}
@@ -129,10 +135,43 @@ def verify_many(
             refined = None if id(guide) in continued else _continue(solver, gait, guide, tolerance)
             if guide is not None:
                 continued[id(guide)] = refined  # None: that continuation failed; refine instead
+            elif predicted:
+                refined = start_on(solver, gait, _nearest(gait, predicted), tolerance)
             gait = refined or solver.refine(gait, tolerance, engine="casadi")
         gait.verification["first_mesh_error"] = before  # the sweep's first solve, on its mesh
         out.append(gait)
     return out
+
+
+def start_on(solver, coarse: Gait, model: Gait, tolerance: Tolerance) -> Gait | None:
+    """``coarse`` (a pass's gait) re-solved on the refined mesh of ``model``, a verified gait of
+    another point of its line, with ``model``'s smoothing, then refined from there (keeping that
+    smoothing, as continuation does); None if that solve fails or the gait does not verify.
+
+    Why: a refinement climbs from the pass's 10 intervals through a dozen rounds (measured on
+    the study grid's swing-angle line, cold: 8-15 rounds and 400-960 IPOPT iterations per point),
+    while the mesh that verified at another point of the line is close to the one this point
+    needs (from TL 0.10's 80 intervals: 0-3 rounds and 83-311 iterations at TL 0.2-0.9, the
+    same optima to 0.01 %). Why the pass's own gait rather than ``model`` as the guess: it is
+    the branch the passes found at this point, where ``model`` is another point's."""
+    family = solver.on_mesh(model.spec.intervals, model.spec.degree)
+    spec = replace(coarse.spec, intervals=model.spec.intervals, degree=model.spec.degree)
+    start = family.solve_spec(
+        spec,
+        guess=coarse,
+        mesh=model.mesh,
+        smoothing=verified_smoothing(model),
+        engine="casadi",
+        tolerance=tolerance,
+    )
+    if not start.success:
+        return None
+    gait = family.refine(start, tolerance, engine="casadi", relax=False)
+    return gait if gait.verified else None
+
+
+def _nearest(gait: Gait, others: list[Gait]) -> Gait:
+    return min(others, key=lambda g: abs(g.step_time - gait.step_time))
 
 
 def _guide(coarse: Gait, neighbours) -> Gait | None:
