@@ -75,10 +75,13 @@ class _MovedModules(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return importlib.util.spec_from_loader(fullname, self)
 
     def create_module(self, spec):  # noqa: D102
-        return importlib.import_module(MOVED[spec.name])
+        module = importlib.import_module(MOVED[spec.name])
+        spec.loader_state = module.__spec__  # importlib is about to replace it by this spec
+        return module
 
-    def exec_module(self, module) -> None:  # noqa: D102 - already executed at its new path
-        pass
+    def exec_module(self, module) -> None:  # noqa: D102
+        # Already executed at its new path: give it back its own spec (name, file, search path).
+        module.__spec__ = module.__spec__.loader_state
 
 
 def install() -> None:

@@ -169,3 +169,41 @@ def test_the_store_knows_no_solver_stride_or_style():
 def test_domain_code_never_imports_the_command_line():
     below = [m for m in GRAPH if layer_of(m) < layer_of("gaitopt.cli")]
     assert [m for m in below if any(t.startswith("gaitopt.cli") for t in GRAPH[m])] == []
+
+
+def test_old_module_paths_are_the_moved_modules():
+    """Code written before the layers still imports: each old path is the very module at its new
+    home (so monkeypatching either patches both), which keeps its own name and spec."""
+    import importlib
+
+    from gaitopt._compat import MOVED
+
+    for old, new in MOVED.items():
+        module = importlib.import_module(old)
+        assert module is importlib.import_module(new), old
+        assert module.__name__ == module.__spec__.name == new
+    from gaitopt.sweep import Grid, extend_back
+
+    from gaitopt.library import Library, check_file  # a module that became a package
+    from gaitopt.problem import GaitProblem
+
+    assert Library.__module__ == "gaitopt.library.store" and check_file.__module__.endswith(
+        "health"
+    )
+    assert GaitProblem.__module__ == "gaitopt.problem.formulation"
+    assert Grid.__module__ == "gaitopt.sweeps.grid" and extend_back.__module__.endswith("branches")
+
+
+def test_the_facade_functions_stay_functions():
+    """gaitopt.solve and gaitopt.sweep are functions even once their packages are imported (a
+    fresh interpreter: importing the old module path gaitopt.sweep rebinds the name, as the
+    module of that name always did)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gaitopt, gaitopt.solving.solver, gaitopt.sweeps.pipeline\n"
+        "assert callable(gaitopt.solve) and callable(gaitopt.sweep)\n"
+        "assert gaitopt.sweep.__module__ == 'gaitopt.sweeps.pipeline'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT.parent)
