@@ -85,10 +85,25 @@ class LoopbackServer(ThreadingHTTPServer):
         thread.start()
         return thread
 
+    def release(self) -> None:
+        """Let go of what the server holds besides its socket (files, worker threads);
+        subclasses extend it."""
+
     def close(self) -> None:
-        """Stop serving (if serving) and release the socket."""
+        """Stop serving on its thread (see :meth:`start`), then release everything."""
         self.shutdown()
         self.server_close()
+        self.release()
+
+    def serve_until_interrupted(self) -> None:
+        """Serve in the foreground until Ctrl-C, then release everything (a command's server)."""
+        try:
+            self.serve_forever()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.server_close()
+            self.release()
 
 
 class JsonHandler(BaseHTTPRequestHandler):

@@ -93,13 +93,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             f"warning: listening on {args.host}: anyone who can reach it can take the study",
             file=sys.stderr,
         )
-    try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.server_close()
-        server.study.close()
+    server.serve_until_interrupted()
     return 0
 
 

@@ -250,8 +250,7 @@ class StudyServer(LoopbackServer):
         self.study = Study(study_dir)
         super().__init__(host, port, StudyHandler, allow_hosts)
 
-    def close(self) -> None:
-        super().close()
+    def release(self) -> None:
         self.study.close()
 
 

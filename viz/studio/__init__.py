@@ -68,13 +68,7 @@ def serve(
         import webbrowser
 
         webbrowser.open(server.url)
-    try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.server_close()
-        server.studio.close()
+    server.serve_until_interrupted()
     return 0
 
 

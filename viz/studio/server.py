@@ -63,8 +63,7 @@ class StudioServer(LoopbackServer):
         self.studio = Studio(library, library_dirs=library_dirs)
         super().__init__(host, port, StudioHandler)
 
-    def close(self) -> None:
-        super().close()
+    def release(self) -> None:
         self.studio.close()
 
 
