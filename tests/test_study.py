@@ -221,6 +221,8 @@ def synthetic_rows(seed: int = 3) -> tuple[list[Rating], dict[str, np.ndarray]]:
 
 
 def test_analysis_equals_scipy(tmp_path, capsys):
+    from statsmodels.stats.multitest import multipletests
+
     rows, valid = synthetic_rows()
     path = write_csv(rows, tmp_path / "responses.csv")
     assert read_csv(path) == rows
@@ -228,21 +230,51 @@ def test_analysis_equals_scipy(tmp_path, capsys):
     code, out, err = run(capsys, "study", "analyze", str(path), "--json", "--figure", str(figure))
     assert code == 0, err
     result = json.loads(out)
-    assert set(result) == {"labels", "n_participants", "n_excluded"}
+    assert {"design", "labels", "n_participants", "n_excluded", "tests"} <= set(result)
+    assert result["design"] == "rating" and result["tests"]["wilcoxon_zero_method"] == "zsplit"
     assert (result["n_participants"], result["n_excluded"]) == (35, 5)
-    for label, x in valid.items():
+    names = sorted(valid)
+    holm_t = multipletests([stats.ttest_1samp(valid[k], 4).pvalue for k in names], method="holm")
+    holm_w = multipletests(
+        [stats.wilcoxon(valid[k] - 4, zero_method="zsplit").pvalue for k in names], method="holm"
+    )
+    for i, label in enumerate(names):
+        x = valid[label]
         got = result["labels"][label]
-        assert set(got) == {"n", "mean", "sd", "ci95", "t", "p_t", "w", "p_w"}
         t = stats.ttest_1samp(x, 4)
-        w = stats.wilcoxon(x - 4)
+        w = stats.wilcoxon(x - 4, zero_method="zsplit")
         lo, hi = stats.t.interval(0.95, len(x) - 1, loc=np.mean(x), scale=stats.sem(x))
-        assert got["n"] == len(x)
+        # the rank-biserial correlation from scipy's one-sided statistic (R+) and n(n+1)/2
+        r_plus = stats.wilcoxon(x - 4, zero_method="zsplit", alternative="greater").statistic
+        r_rb = 2 * r_plus / (len(x) * (len(x) + 1) / 2) - 1
+        assert got["n"] == len(x) and got["n_at_mu"] == int(np.sum(x == 4)) > 0
         np.testing.assert_allclose(
             [got["mean"], got["sd"], *got["ci95"], got["t"], got["p_t"], got["w"], got["p_w"]],
             [x.mean(), x.std(ddof=1), lo, hi, t.statistic, t.pvalue, w.statistic, w.pvalue],
             rtol=1e-12,
         )
+        np.testing.assert_allclose(
+            [got["d"], got["r_rb"], got["p_t_holm"], got["p_w_holm"]],
+            [(x.mean() - 4) / x.std(ddof=1), r_rb, holm_t[1][i], holm_w[1][i]],
+            rtol=1e-12,
+        )
     assert figure.stat().st_size > 5000
+
+
+def test_ratings_of_four_are_kept():
+    """scipy's default Wilcoxon drops every rating of 4; the analysis keeps them (zsplit), so a
+    label rated 4 by most viewers is not reported as agreed with by the few others."""
+    x = np.array([4] * 9 + [5, 5, 6, 5, 6, 7, 5, 6, 5, 3, 6, 5, 5, 6, 5, 4])
+    s = label_stats(x)
+    assert s.n == len(x) == 25 and s.n_at_mu == 10
+    dropped = stats.wilcoxon(x - 4)  # scipy's default, zero_method="wilcox"
+    kept = stats.wilcoxon(x - 4, zero_method="zsplit")
+    assert s.p_w == pytest.approx(kept.pvalue, rel=1e-12) and s.w == kept.statistic
+    assert dropped.statistic != kept.statistic  # the 4s are ranked, not dropped
+    # the rank-biserial correlation counts the 4s half for and half against the label, so it is
+    # well below the one of the ratings without them
+    without = label_stats(x[x != 4])
+    assert without.n == 15 and s.r_rb < without.r_rb - 0.1
 
 
 def test_text_report_and_chart(tmp_path, capsys):
@@ -252,20 +284,24 @@ def test_text_report_and_chart(tmp_path, capsys):
     assert code == 0
     assert "35 participants counted, 5 excluded" in out
     assert "every label's mean above 4: no" in out  # skim's ratings centre on 3
+    assert "zero_method='zsplit'" in out and "Holm" in out
     assert "[7] comment" in out or "[6] comment" in out
     analysis = analyze_ratings(rows)
     svg = bar_chart(analysis, tmp_path / "c.svg").read_text()
     assert 'id="midline' in svg and 'id="bars' in svg
-    # what is drawn: bars at the means, error bars one SD either side, the midline at 4
+    # what is drawn: bars from 1 up to the means on a 1..7 axis, error bars one SD either side,
+    # the midline at 4
     ax = chart(analysis).axes[0]
+    assert ax.get_ylim() == (1, 7)
     labels = [t.get_text() for t in ax.get_xticklabels()]
     assert labels == sorted(valid)
-    heights = [bar.get_height() for bar in ax.patches]
-    np.testing.assert_allclose(heights, [valid[k].mean() for k in labels])
+    assert {bar.get_y() for bar in ax.patches} == {1}
+    tops = [bar.get_y() + bar.get_height() for bar in ax.patches]
+    np.testing.assert_allclose(tops, [valid[k].mean() for k in labels])
     (segments,) = [c for c in ax.collections if len(c.get_segments()) == len(labels)]
     spans = [(seg[0][1], seg[1][1]) for seg in segments.get_segments()]
     sds = [valid[k].std(ddof=1) for k in labels]
-    np.testing.assert_allclose(spans, [(m - s, m + s) for m, s in zip(heights, sds, strict=True)])
+    np.testing.assert_allclose(spans, [(m - s, m + s) for m, s in zip(tops, sds, strict=True)])
     (midline,) = [line for line in ax.lines if line.get_gid() == "midline"]
     assert set(midline.get_ydata()) == {4.0}
 

@@ -68,8 +68,15 @@ def new_participant(server) -> dict:
     return state
 
 
-def passed_participant(server) -> dict:
+def consenting_participant(server) -> dict:
     state = new_participant(server)
+    status, out = answer(server, state["participant"], "consent", "consent", True)
+    assert status == 200, out
+    return state
+
+
+def passed_participant(server) -> dict:
+    state = consenting_participant(server)
     quiz = {f"quiz{i + 1}": q["answer"] for i, q in enumerate(server.study.config["quiz"])}
     status, out = answer(server, state["participant"], "quiz", "1", quiz)
     assert status == 200 and out["correct"] is True
@@ -169,12 +176,19 @@ def test_answers_rules(server):
         ({"participant": "nobody", "kind": "rating", "item": gait, "value": good}, 404),
         ({"participant": pid, "kind": "rating", "item": gait, "value": good}, 409),  # no quiz yet
         ({"participant": pid, "kind": "vote", "item": gait, "value": good}, 400),
-        ({"participant": pid, "kind": "quiz", "item": "1", "value": {"quiz1": "2"}}, 400),
     ]
     for body, status in cases:
         got, out = request(server, "POST", "/api/answers", body)
         assert got == status, (body, out)
     quiz = {"quiz1": "3", "quiz2": "At the hip"}
+    status, out = answer(server, pid, "quiz", "1", quiz)
+    assert status == 409 and "consent page first" in out["error"]
+    for bad in ("yes", 1, None):
+        assert answer(server, pid, "consent", "consent", bad)[0] == 400
+    assert answer(server, pid, "consent", "agree", True)[0] == 400
+    assert answer(server, pid, "consent", "consent", True)[0] == 200
+    assert answer(server, pid, "consent", "consent", False)[0] == 409  # given once
+    assert answer(server, pid, "quiz", "1", {"quiz1": "2"})[0] == 400
     assert answer(server, pid, "quiz", "1", quiz)[1]["correct"] is False
     assert answer(server, pid, "quiz", "1", quiz)[0] == 409  # attempt 1 again
     quiz["quiz1"] = "2"
@@ -254,7 +268,17 @@ def test_completion_and_restart(study_dir):
 
     analysis = analyze_ratings(*load_responses(study_dir))
     from_csv = analyze_ratings(*load_responses(study_dir / "responses.csv"))
-    assert analysis.to_json() == from_csv.to_json()
+    assert analysis.to_json()["labels"] == from_csv.to_json()["labels"]
+    assert analysis.n_participants == from_csv.n_participants
+    # the directory knows everyone who started, so its exclusions are participants.csv's invalid
+    # rows; the CSV knows only those who answered a gait's page
+    import csv
+
+    with (study_dir / "participants.csv").open() as f:
+        table = list(csv.DictReader(f))
+    invalid = {r["participant"] for r in table if r["valid"] == "0"}
+    assert set(analysis.excluded) == invalid and analysis.n_started == len(table)
+    assert set(from_csv.excluded) <= invalid and from_csv.n_started is None
     assert pid not in analysis.excluded and analysis.n_participants >= 1
     assert all(why for why in analysis.excluded.values())
     assert all(
@@ -354,4 +378,4 @@ def test_answers_survive_a_killed_server(study_dir, tmp_path):
             "SELECT kind, item, value FROM answers WHERE participant = ?", (state["participant"],)
         ).fetchall()
     assert ("rating", key, json.dumps(value)) in rows
-    assert {kind for kind, _, _ in rows} == {"quiz", "rating"}
+    assert {kind for kind, _, _ in rows} == {"consent", "quiz", "rating"}

@@ -8,11 +8,13 @@ import sys
 from pathlib import Path
 
 DEFAULT_PORT = 8770
+#: The study designs (gaitopt.study.config.DESIGNS; repeated so registering imports nothing).
+DESIGNS = ("rating", "all-labels", "forced-choice")
 
 
 def register(subparsers) -> argparse.ArgumentParser:
     """Add the ``study`` sub-command (with its own sub-commands) to ``gaitopt``'s sub-parsers."""
-    parser = subparsers.add_parser("study", help="viewer rating studies of gait style labels")
+    parser = subparsers.add_parser("study", help="viewer studies of gait style labels")
     sub = parser.add_subparsers(dest="study_command", required=True)
 
     create = sub.add_parser("create", help="write a study directory from library gaits and labels")
@@ -25,6 +27,13 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     create.add_argument("--out", type=Path, required=True, help="the study directory to write")
     create.add_argument("--title", help="the study's title shown to participants")
+    create.add_argument(
+        "--design",
+        choices=DESIGNS,
+        default="rating",
+        help="rating: each gait against its own label 1..7 (the study's); all-labels: against "
+        "every label; forced-choice: which label fits best (default rating)",
+    )
     create.add_argument("--no-video", action="store_true", help="skip the MP4/GIF renders")
     create.set_defaults(func=cmd_create)
 
@@ -53,10 +62,19 @@ def register(subparsers) -> argparse.ArgumentParser:
     imp.add_argument("--out", type=Path, required=True, help="the interchange CSV to write")
     imp.set_defaults(func=cmd_import)
 
-    analyze = sub.add_parser("analyze", help="per-label statistics, chart and comments")
+    analyze = sub.add_parser("analyze", help="the design's statistics, chart and comments")
     analyze.add_argument("responses", type=Path, help="an interchange CSV or a study directory")
+    analyze.add_argument(
+        "--study", type=Path, help="the study directory a CSV belongs to (its rows are checked)"
+    )
     analyze.add_argument("--json", action="store_true", help="print one JSON object")
-    analyze.add_argument("--figure", type=Path, help="write the bar chart (PNG or SVG)")
+    analyze.add_argument("--figure", type=Path, help="write the design's chart (PNG or SVG)")
+    analyze.add_argument(
+        "--participants",
+        type=Path,
+        help="write one row per participant (demographics, validity, order) as CSV; "
+        "needs a study directory",
+    )
     analyze.set_defaults(func=cmd_analyze)
     return parser
 
@@ -68,7 +86,10 @@ def cmd_create(args: argparse.Namespace) -> int:
     if args.palette:
         gaits += read_palette(args.palette)
     print(f"gaitopt study: writing {args.out}")
-    out = create_study(args.library, gaits, args.out, video=not args.no_video, title=args.title)
+    out = create_study(
+        args.library, gaits, args.out, video=not args.no_video, title=args.title,
+        design=args.design,
+    )  # fmt: skip
     print(f"  edit {out / 'study.json'}, then run: gaitopt study serve {out}")
     return 0
 
@@ -86,6 +107,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     for g in server.study.config["gaits"]:
         if g.get("verified") is False:
             print(f"warning: gait {g['id']} ({g['label']}) is not verified", file=sys.stderr)
+    if server.study.default_consent:
+        print(
+            f"warning: the consent page shows gaitopt's placeholder text; put the text your "
+            f'ethics board approved into {args.dir / "study.json"} ("consent")',
+            file=sys.stderr,
+        )
     print(f"gaitopt study: {server.url}  (Ctrl-C to stop)", flush=True)
     print(f"  answers: {server.study.store.path}", flush=True)
     if not is_loopback(args.host):
@@ -123,12 +150,18 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
     if args.figure and args.figure.suffix.lower() not in (".png", ".svg"):
         raise ValueError(f"--figure must end in .png or .svg, got {args.figure}")
-    rows, reasons = load_responses(args.responses)
+    if args.participants and not args.responses.is_dir():
+        raise ValueError("--participants needs a study directory (its answer store), not a CSV")
+    if args.study and args.responses.is_dir():
+        raise ValueError("--study is for a CSV; a study directory is checked against itself")
+    rows, reasons = load_responses(args.responses, args.study)
     analysis = analyze_ratings(rows, reasons)
-    if not analysis.labels:
-        raise ValueError(f"{args.responses} has no valid ratings to analyse")
+    if analysis.empty:
+        raise ValueError(f"{args.responses} has no valid answers to analyse")
     if args.figure:
         bar_chart(analysis, args.figure)
+    if args.participants:
+        _write_participants(args.responses, args.participants)
     if args.json:
         print(json.dumps(analysis.to_json()))
     else:
@@ -136,3 +169,12 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         if args.figure:
             print(f"\nwrote {args.figure}")
     return 0
+
+
+def _write_participants(study_dir: Path, out: Path) -> None:
+    from gaitopt.study.config import load_config
+    from gaitopt.study.create import RESPONSES_NAME
+    from gaitopt.study.responses import ResponseStore, write_participants_csv
+
+    with ResponseStore(study_dir / RESPONSES_NAME) as store:
+        write_participants_csv(store, load_config(study_dir), out)

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from gaitopt.styles.catalogue import label as catalogue_label
 
-from .config import CONFIG_NAME, StudyError, default_config
+from .config import CONFIG_NAME, DESIGNS, StudyError, default_config
 
 STATIC = Path(__file__).resolve().parent / "static"
 RESPONSES_NAME = "responses.sqlite"
@@ -95,16 +95,23 @@ def create_study(
     *,
     video: bool = True,
     title: str | None = None,
+    design: str = "rating",
     log=print,
 ) -> Path:
     """Write a study directory (see the module docstring) and return its path.
 
-    Fails before writing anything on an unknown gait id or label, and refuses a directory that
-    already holds responses (they are finished work).
+    ``design``: ``rating`` (the study's: each gait against its own label), ``all-labels`` (each
+    gait against every label) or ``forced-choice`` (which label fits each gait best); see
+    :mod:`gaitopt.study.config`. Fails before writing anything on an unknown design, gait id or
+    label, and refuses a directory that already holds responses (they are finished work).
     """
     from gaitopt.library.store import Library
 
+    if design not in DESIGNS:
+        raise StudyError(f"unknown --design {design!r}; choose one of {', '.join(DESIGNS)}")
     check_gaits(gaits)
+    if design != "rating" and len(gaits) < 2:
+        raise StudyError(f"a {design} study compares labels: give two or more gaits")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise StudyError(f"--out {out} is a file; give a directory for the study")
@@ -139,7 +146,7 @@ def create_study(
             for g, entry in zip(gaits, entries, strict=True)
         ]
         _robot_figure(entries[0], www / "media" / "robot.png")
-    config = default_config(records, **({"title": title} if title else {}))
+    config = default_config(records, design=design, **({"title": title} if title else {}))
     config["library"] = str(library.resolve())
     (out / CONFIG_NAME).write_text(json.dumps(config, indent=2) + "\n", encoding="utf-8")
     if video:

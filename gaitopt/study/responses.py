@@ -7,12 +7,17 @@ Answers are kept exactly as given (``value`` is the submitted JSON); validity is
 them, never stored in their place.
 
 Validity (one rule for the served study and for imports): a participant's ratings are valid (1)
-when they passed the quiz, answered every attention check correctly and rated every gait; otherwise
-every rating of theirs is invalid (0), with the reasons listed by :func:`validity`.
+when they consented (if the study asks), passed the quiz, answered every attention check correctly
+and answered every gait's page; otherwise every rating of theirs is invalid (0), with the reasons
+listed by :func:`validity`.
 
-The interchange CSV has one row per rating: ``participant,gait,label,rating,explanation,valid``.
-It is what ``serve`` writes out (``DIR/responses.csv``), what the importer makes of a hosted
-survey's export, and what ``analyze`` reads.
+The interchange CSV has one row per answer:
+``participant,gait,label,rating,explanation,valid,design,rated,choice``. ``label`` is always the
+gait's own label in the study. A ``rating`` study has one row per gait; ``all-labels`` one per gait
+and label, ``rated`` naming the label rated; ``forced-choice`` one per gait, ``choice`` naming the
+label chosen and ``rating`` empty. A file with only the first six columns (written before designs)
+is a ``rating`` study. It is what ``serve`` writes out (``DIR/responses.csv``), what the importer
+makes of a hosted survey's export, and what ``analyze`` reads.
 """
 
 from __future__ import annotations
@@ -25,14 +30,19 @@ import sqlite3
 import threading
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .config import StudyError
+from .config import DESIGNS, StudyError, design, study_labels
+from .consistency import check_rows
 
-COLUMNS = ("participant", "gait", "label", "rating", "explanation", "valid")
-KINDS = ("quiz", "rating", "check", "demographic")
+COLUMNS = (
+    "participant", "gait", "label", "rating", "explanation", "valid", "design", "rated", "choice",
+)  # fmt: skip
+#: The columns every interchange CSV has (a file from before designs has only these).
+REQUIRED = COLUMNS[:6]
+KINDS = ("consent", "quiz", "rating", "check", "demographic")
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS participants (
@@ -41,7 +51,8 @@ CREATE TABLE IF NOT EXISTS participants (
     gait_order TEXT NOT NULL,
     completion_code TEXT NOT NULL,
     completed REAL,
-    external TEXT NOT NULL DEFAULT '{}'
+    external TEXT NOT NULL DEFAULT '{}',
+    label_order TEXT NOT NULL DEFAULT '[]'
 );
 CREATE TABLE IF NOT EXISTS answers (
     seq INTEGER PRIMARY KEY,
@@ -62,23 +73,40 @@ class DuplicateAnswer(StudyError):
 
 @dataclass(frozen=True)
 class Rating:
-    """One row of the interchange CSV."""
+    """One row of the interchange CSV: one answer about one gait (see the module docstring).
+
+    ``rated`` is empty in a ``rating`` study (the label rated is the gait's own) and ``choice`` is
+    set only in a ``forced-choice`` study, whose ``rating`` is None. ``line`` is the row number it
+    was read from (0 when not read from a file), so later checks can name the row.
+    """
 
     participant: str
     gait: str
     label: str
-    rating: int
+    rating: int | None
     explanation: str
     valid: bool
+    design: str = "rating"
+    rated: str = ""
+    choice: str = ""
+    line: int = field(default=0, compare=False, repr=False)
+
+    @property
+    def rated_label(self) -> str:
+        """The label this rating is of."""
+        return self.rated or self.label
 
     def as_row(self) -> list[str]:
         return [
             self.participant,
             self.gait,
             self.label,
-            str(self.rating),
+            "" if self.rating is None else str(self.rating),
             self.explanation,
             str(int(self.valid)),
+            self.design,
+            self.rated,
+            self.choice,
         ]
 
 
@@ -104,10 +132,12 @@ class ResponseStore:
         self._conn.execute("PRAGMA synchronous=FULL")
         self._conn.executescript(_SCHEMA)
         columns = {r[1] for r in self._conn.execute("PRAGMA table_info(participants)")}
-        if "external" not in columns:  # stores from before crowd ids were kept
-            self._conn.execute(
-                "ALTER TABLE participants ADD COLUMN external TEXT NOT NULL DEFAULT '{}'"
-            )
+        # stores from before crowd ids, then label orders, were kept
+        for name, default in (("external", "{}"), ("label_order", "[]")):
+            if name not in columns:
+                self._conn.execute(
+                    f"ALTER TABLE participants ADD COLUMN {name} TEXT NOT NULL DEFAULT '{default}'"
+                )
 
     def close(self) -> None:
         with self._lock:
@@ -120,23 +150,36 @@ class ResponseStore:
         self.close()
 
     def add_participant(
-        self, pid: str, order: list[str], code: str, external: dict[str, str] | None = None
+        self,
+        pid: str,
+        order: list[str],
+        code: str,
+        external: dict[str, str] | None = None,
+        label_order: list[str] | None = None,
     ) -> None:
-        """A new participant; ``external``: the crowd platform's ids from the study link."""
+        """A new participant; ``external``: the crowd platform's ids from the study link;
+        ``label_order``: the order their pages list the labels in (all-labels, forced-choice)."""
         with self._lock:
             self._conn.execute(
-                "INSERT INTO participants (id, created, gait_order, completion_code, external) "
-                "VALUES (?, ?, ?, ?, ?)",
-                (pid, time.time(), json.dumps(order), code, json.dumps(external or {})),
+                "INSERT INTO participants (id, created, gait_order, completion_code, external, "
+                "label_order) VALUES (?, ?, ?, ?, ?, ?)",
+                (
+                    pid,
+                    time.time(),
+                    json.dumps(order),
+                    code,
+                    json.dumps(external or {}),
+                    json.dumps(label_order or []),
+                ),
             )
 
     def participant(self, pid: str) -> dict[str, Any] | None:
-        """``{id, order, completion_code, completed, external, answers: {kind: {item: answer}}}``
-        or None."""
+        """``{id, created, order, label_order, completion_code, completed, external, answers:
+        {kind: {item: answer}}}`` or None."""
         with self._lock:
             row = self._conn.execute(
-                "SELECT id, gait_order, completion_code, completed, external FROM participants "
-                "WHERE id = ?",
+                "SELECT id, gait_order, completion_code, completed, external, label_order, "
+                "created FROM participants WHERE id = ?",
                 (pid,),
             ).fetchone()
             if row is None:
@@ -157,6 +200,8 @@ class ResponseStore:
             "completion_code": row[2],
             "completed": row[3],
             "external": json.loads(row[4]),
+            "label_order": json.loads(row[5]),
+            "created": row[6],
             "answers": grouped,
         }
 
@@ -192,10 +237,18 @@ def quiz_passed(answers: dict[str, Any]) -> bool:
     return any(a["correct"] for a in answers.get("quiz", {}).values())
 
 
+def consented(answers: dict[str, Any]) -> bool | None:
+    """True or False as the participant answered the consent page; None before they did."""
+    given = answers.get("consent", {}).get("consent")
+    return None if given is None else given["value"] is True
+
+
 def validity(participant: dict[str, Any], config: dict[str, Any]) -> list[str]:
     """Why this participant's ratings are invalid (an empty list: valid)."""
     answers = participant["answers"]
     reasons = []
+    if config.get("consent") and not consented(answers):
+        reasons.append("did not consent")
     if config.get("quiz") and not quiz_passed(answers):
         reasons.append("did not pass the quiz")
     for check in config.get("attention_checks") or []:
@@ -206,47 +259,98 @@ def validity(participant: dict[str, Any], config: dict[str, Any]) -> list[str]:
             reasons.append(f"failed attention check {check['id']}")
     rated = len(answers.get("rating", {}))
     if rated < len(config["gaits"]):
-        reasons.append(f"did not finish ({rated} of {len(config['gaits'])} gaits rated)")
+        verb = "rated" if design(config) == "rating" else "answered"
+        reasons.append(f"did not finish ({rated} of {len(config['gaits'])} gaits {verb})")
     return reasons
+
+
+def page_rows(
+    pid: str, gait: dict[str, Any], value: dict[str, Any], valid: bool, config: dict[str, Any]
+) -> list[Rating]:
+    """The interchange rows of one answer to a gait's page (its shape follows the design)."""
+    kind, gid, label = design(config), str(gait["id"]), gait["label"]
+    text = value.get("explanation") or ""
+    if kind == "all-labels":
+        return [
+            Rating(pid, gid, label, value["ratings"][name], text, valid, kind, rated=name)
+            for name in study_labels(config)
+            if name in value["ratings"]
+        ]
+    if kind == "forced-choice":
+        return [Rating(pid, gid, label, None, text, valid, kind, choice=value["choice"])]
+    return [Rating(pid, gid, label, value["rating"], text, valid)]
 
 
 def store_ratings(
     store: ResponseStore, config: dict[str, Any]
 ) -> tuple[list[Rating], dict[str, list[str]]]:
-    """Every stored rating as an interchange row, and each participant's exclusion reasons."""
-    label_of = {g["key"]: g["label"] for g in config["gaits"]}
-    gait_of = {g["key"]: str(g["id"]) for g in config["gaits"]}
+    """Every stored answer as interchange rows, and each participant's exclusion reasons."""
+    gaits = {g["key"]: g for g in config["gaits"]}
     rows, reasons = [], {}
     for p in store.participants():
         why = validity(p, config)
         reasons[p["id"]] = why
         for key, answer in p["answers"].get("rating", {}).items():
-            v = answer["value"]
-            rows.append(
-                Rating(p["id"], gait_of[key], label_of[key], v["rating"], v["explanation"], not why)
-            )
+            rows += page_rows(p["id"], gaits[key], answer["value"], not why, config)
     return rows, reasons
+
+
+#: The per-participant table's own columns; each demographic question's ``id`` follows them.
+PARTICIPANT_COLUMNS = (
+    "participant", "external", "completion_code", "completed", "valid", "reasons", "started",
+    "consent", "quiz_attempts", "answered", "gait_order", "label_order",
+)  # fmt: skip
+
+
+def _utc(stamp: float | None) -> str:
+    return "" if stamp is None else time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(stamp))
+
+
+def participant_table(
+    store: ResponseStore, config: dict[str, Any]
+) -> tuple[list[str], list[list[str]]]:
+    """(header, rows): one row per participant who ever opened the study, with their crowd ids,
+    completion code, validity and its reasons, consent, presentation order (gait ids and labels
+    in the order shown) and demographic answers. Its ``valid`` column is the rule the analysis
+    counts by, so the two always agree."""
+    ids = {g["key"]: str(g["id"]) for g in config["gaits"]}
+    questions = [d["id"] for d in config.get("demographics") or []]
+    header = [*PARTICIPANT_COLUMNS, *(q for q in questions if q not in PARTICIPANT_COLUMNS)]
+    rows = []
+    for p in store.participants():
+        why, answers = validity(p, config), p["answers"]
+        agreed = consented(answers)
+        given = answers.get("demographic", {})
+        rows.append(
+            [
+                p["id"],
+                json.dumps(p["external"]) if p["external"] else "",
+                p["completion_code"],
+                _utc(p["completed"]),
+                str(int(not why)),
+                "; ".join(why),
+                _utc(p["created"]),
+                "" if agreed is None else str(int(agreed)),
+                str(len(answers.get("quiz", {}))),
+                str(len(answers.get("rating", {}))),
+                " ".join(ids.get(k, k) for k in p["order"]),
+                " ".join(p["label_order"]),
+                *(str(given[q]["value"]) if q in given else "" for q in header[12:]),
+            ]
+        )
+    return header, rows
 
 
 def write_participants_csv(
     store: ResponseStore, config: dict[str, Any], path: str | os.PathLike
 ) -> Path:
-    """One row per participant: ids from the crowd platform, completion code and validity — what
-    a researcher needs to approve or pay crowd workers."""
+    """One row per participant (:func:`participant_table`): what a researcher needs to approve
+    or pay crowd workers, and to describe the sample."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["participant", "external", "completion_code", "completed", "valid", "reasons"])
-    for p in store.participants():
-        why = validity(p, config)
-        done = (
-            ""
-            if p["completed"] is None
-            else time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(p["completed"]))
-        )
-        external = json.dumps(p["external"]) if p["external"] else ""
-        writer.writerow(
-            [p["id"], external, p["completion_code"], done, int(not why), "; ".join(why)]
-        )
+    header, rows = participant_table(store, config)
+    writer.writerow(header)
+    writer.writerows(rows)
     return _write_atomic(buf.getvalue(), Path(path))
 
 
@@ -280,49 +384,61 @@ def parse_rating(text: Any, where: str) -> int:
     return int(value)
 
 
-def read_csv(path: str | os.PathLike) -> list[Rating]:
-    """Read and check an interchange CSV; errors name the row (1 = header) and the field."""
+def read_csv(path: str | os.PathLike, config: dict[str, Any] | None = None) -> list[Rating]:
+    """Read and check an interchange CSV; errors name the row (1 = header) and the field.
+
+    With ``config`` (its study's), the rows must also be of that study: its design, its gaits and
+    their labels (see :func:`gaitopt.study.consistency.check_rows`)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no responses file at {path}")
     try:
-        return _read_csv(path)
+        rows = _read_csv(path)
     except (UnicodeDecodeError, csv.Error) as exc:
         raise StudyError(f"{path} is not a readable CSV file (UTF-8): {exc}") from None
+    check_rows(rows, config, where=str(path))
+    return rows
 
 
 def _read_csv(path: Path) -> list[Rating]:
     with path.open(newline="", encoding="utf-8-sig") as f:
         reader = csv.DictReader(f)
-        missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+        missing = [c for c in REQUIRED if c not in (reader.fieldnames or [])]
         if missing:
             raise StudyError(
                 f"{path}: missing column(s) {', '.join(missing)}; expected {','.join(COLUMNS)}"
             )
-        rows, seen = [], {}
-        for n, rec in enumerate(reader, start=2):
-            where = f"{path} row {n}"
-            for c in ("participant", "gait", "label"):
-                if not (rec.get(c) or "").strip():
-                    raise StudyError(f"{where}: empty {c}")
-            valid = (rec["valid"] or "").strip()
-            if valid not in ("0", "1"):
-                raise StudyError(f"{where}: valid {rec['valid']!r} must be 1 or 0")
-            key = (rec["participant"].strip(), rec["gait"].strip())
-            if key in seen:
-                raise StudyError(
-                    f"{where}: participant {key[0]!r} rated gait {key[1]!r} again "
-                    f"(first in row {seen[key]})"
-                )
-            seen[key] = n
-            rows.append(
-                Rating(
-                    key[0],
-                    key[1],
-                    rec["label"].strip(),
-                    parse_rating(rec["rating"], where),
-                    rec["explanation"] or "",
-                    valid == "1",
-                )
-            )
-    return rows
+        return [_row(rec, f"{path} row {n}", n) for n, rec in enumerate(reader, start=2)]
+
+
+def _row(rec: dict[str, str | None], where: str, line: int) -> Rating:
+    """One CSV record as a :class:`Rating`, checked on its own (checks across rows follow)."""
+    cell = {c: (rec.get(c) or "").strip() for c in COLUMNS}
+    for c in ("participant", "gait", "label"):
+        if not cell[c]:
+            raise StudyError(f"{where}: empty {c}")
+    if cell["valid"] not in ("0", "1"):
+        raise StudyError(f"{where}: valid {rec['valid']!r} must be 1 or 0")
+    kind = cell["design"] or "rating"
+    if kind not in DESIGNS:
+        raise StudyError(f"{where}: design {kind!r} is not one of {', '.join(DESIGNS)}")
+    rated, choice = cell["rated"], cell["choice"]
+    if kind == "forced-choice":
+        if not choice:
+            raise StudyError(f"{where}: empty choice (a forced-choice row names the label chosen)")
+        if cell["rating"] or rated:
+            raise StudyError(f"{where}: a forced-choice row has a choice, not a rating")
+        rating = None
+    else:
+        if choice:
+            raise StudyError(f"{where}: a {kind} row has a rating, not a choice")
+        if kind == "all-labels" and not rated:
+            raise StudyError(f"{where}: empty rated (an all-labels row names the label rated)")
+        if kind == "rating" and rated not in ("", cell["label"]):
+            raise StudyError(f"{where}: rated {rated!r} in a rating study must be the gait's label")
+        rated = rated if kind == "all-labels" else ""
+        rating = parse_rating(rec.get("rating"), where)
+    return Rating(
+        cell["participant"], cell["gait"], cell["label"], rating, rec.get("explanation") or "",
+        cell["valid"] == "1", kind, rated, choice, line,
+    )  # fmt: skip

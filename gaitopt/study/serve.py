@@ -5,16 +5,21 @@ Endpoints (JSON; errors are ``{"error": message, "status": code}`` with a 4xx st
 =====  =====================  ===============================================================
 GET    / and DIR/www/<file>   the pages, vendored jsPsych, each gait's animation and videos
 GET    /api/config            the study config without the attention checks' answers
-POST   /api/participants      ``{participant?, external?}`` → a new participant (random id
-                              and gait order) or, for a known id (body, else cookie), their
-                              progress; ``external``: the link's other parameters (crowd ids)
+POST   /api/participants      ``{participant?, external?}`` → a new participant (random id,
+                              gait order and label order) or, for a known id (body, else
+                              cookie), their progress; ``external``: the link's other
+                              parameters (crowd ids, Mechanical Turk's assignmentId)
 POST   /api/answers           ``{participant, kind, item, value}`` → stored; 409 if answered
 POST   /api/complete          ``{participant}`` → ``{completion_code}`` once all is answered
 =====  =====================  ===============================================================
 
-``kind`` is ``quiz`` (item: attempt number, value: ``{quiz1: option, ...}``), ``rating`` (item:
-gait key, value: ``{rating: 1..7, explanation: text}``), ``check`` (item: check id, value: an
-option) or ``demographic`` (item: question id, value: text). Every answer is one SQLite transaction
+``kind`` is ``consent`` (item ``consent``, value true or false; when the study has a consent page,
+nothing else is taken before a true one, and nothing at all after a false one), ``quiz`` (item:
+attempt number, value: ``{quiz1: option, ...}``), ``rating`` (item: gait key; value by the study's
+design: ``rating`` ``{rating: 1..7, explanation}``, ``all-labels`` ``{ratings: {label: 1..7 for
+every label}, explanation}``, ``forced-choice`` ``{choice: label, explanation}``), ``check`` (item:
+check id, value: an option) or ``demographic`` (item: question id, value: text). Every answer is
+one SQLite transaction
 (see :mod:`gaitopt.study.responses`); after each rating, check or completion ``DIR/responses.csv``
 and ``DIR/participants.csv`` (crowd ids, completion codes, validity) are rewritten. Only files under ``DIR/www`` are served (the config with its check answers and the
 responses are not), resolved and checked so that no path, encoded or symlinked, leaves it.
@@ -35,11 +40,12 @@ from urllib.parse import unquote
 
 from gaitopt.loopback import ApiError, JsonHandler, LoopbackServer
 
-from .config import StudyError, client_config, load_config
+from .config import CONSENT, StudyError, client_config, design, load_config, study_labels
 from .create import RESPONSES_NAME
 from .responses import (
     DuplicateAnswer,
     ResponseStore,
+    consented,
     quiz_passed,
     store_ratings,
     write_csv,
@@ -73,6 +79,10 @@ class Study:
             raise StudyError(f"{self.dir} has no pages (www/index.html); make it with study create")
         self.store = ResponseStore(self.dir / RESPONSES_NAME)
         self.keys = [g["key"] for g in self.config["gaits"]]
+        self.design = design(self.config)
+        consent = self.config.get("consent") or {}
+        self.default_consent = consent.get("text") == CONSENT["text"]
+        self.labels = study_labels(self.config)
         self.checks = {c["id"]: c for c in self.config.get("attention_checks") or []}
         self.demographics = {d["id"]: d for d in self.config.get("demographics") or []}
         self._csv_lock = threading.Lock()
@@ -96,19 +106,27 @@ class Study:
         state = self.store.participant(pid) if pid and _ID.match(pid) else None
         if state is None:
             pid = secrets.token_hex(8)
-            order = list(self.keys)
-            if self.config.get("randomize", True):
-                secrets.SystemRandom().shuffle(order)
+            order = self._order(self.keys, "randomize")
+            labels = [] if self.design == "rating" else self._order(self.labels, "randomize_labels")
             code = secrets.token_hex(4).upper()
-            self.store.add_participant(pid, order, code, external)
+            self.store.add_participant(pid, order, code, external, labels)
             state = self.store.participant(pid)
         return self._progress(state)
+
+    def _order(self, items: list[str], option: str) -> list[str]:
+        """``items`` shuffled for a new participant (unless the config turns ``option`` off)."""
+        out = list(items)
+        if self.config.get(option, True):
+            secrets.SystemRandom().shuffle(out)
+        return out
 
     def _progress(self, state: dict[str, Any]) -> dict[str, Any]:
         answers = state["answers"]
         out = {
             "participant": state["id"],
             "order": state["order"],
+            "label_order": state["label_order"] or list(self.labels),
+            "consent": consented(answers),
             "quiz_passed": quiz_passed(answers),
             "quiz_attempts": len(answers["quiz"]),
             "answered": {kind: sorted(items) for kind, items in answers.items()},
@@ -134,13 +152,18 @@ class Study:
         if not isinstance(item, str) or not item:
             raise ApiError(400, '"item" must be a non-empty string')
         check = {
+            "consent": self._consent,
             "quiz": self._quiz,
             "rating": self._rating,
             "check": self._check,
             "demographic": self._demographic,
         }.get(kind)
         if check is None:
-            raise ApiError(400, f'"kind" must be quiz, rating, check or demographic, not {kind!r}')
+            raise ApiError(
+                400, f'"kind" must be consent, quiz, rating, check or demographic, not {kind!r}'
+            )
+        if kind != "consent":
+            self._need_consent(state)
         correct = check(state, item, value)
         try:
             self.store.add_answer(state["id"], kind, item, value, correct)
@@ -149,6 +172,23 @@ class Study:
         if kind in ("rating", "check"):
             self.write_csv()
         return {"stored": True, "kind": kind, "item": item, "correct": correct}
+
+    def _need_consent(self, state: dict) -> None:
+        """With a consent page, answers count only from someone who agreed to take part."""
+        if not self.config.get("consent"):
+            return
+        agreed = consented(state["answers"])
+        if agreed is None:
+            raise ApiError(409, "answer the consent page first")
+        if not agreed:
+            raise ApiError(409, "this participant declined to take part; answers are closed")
+
+    def _consent(self, state: dict, item: str, value: Any) -> None:
+        if not self.config.get("consent"):
+            raise ApiError(400, "this study has no consent page")
+        if item != "consent" or not isinstance(value, bool):
+            raise ApiError(400, 'a consent answer is item "consent" with value true or false')
+        return None
 
     def _quiz(self, state: dict, item: str, value: Any) -> bool:
         if quiz_passed(state["answers"]):
@@ -166,13 +206,26 @@ class Study:
             )
         if self.config.get("quiz") and not quiz_passed(state["answers"]):
             raise ApiError(409, "pass the quiz before rating")
-        if not isinstance(value, dict) or set(value) != {"rating", "explanation"}:
-            raise ApiError(400, 'a rating is {"rating": 1..7, "explanation": text}')
-        rating, text = value["rating"], value["explanation"]
-        if isinstance(rating, bool) or not isinstance(rating, int) or not 1 <= rating <= 7:
-            raise ApiError(400, f'"rating" must be a whole number 1..7, got {rating!r}')
+        shape = {
+            "rating": ("rating", '{"rating": 1..7, "explanation": text}'),
+            "all-labels": ("ratings", '{"ratings": {label: 1..7, ...}, "explanation": text}'),
+            "forced-choice": ("choice", '{"choice": label, "explanation": text}'),
+        }[self.design]
+        if not isinstance(value, dict) or set(value) != {shape[0], "explanation"}:
+            raise ApiError(400, f"an answer to a gait's page in this study is {shape[1]}")
+        answer = value[shape[0]]
+        if self.design == "rating":
+            _check_rating("rating", answer)
+        elif self.design == "all-labels":
+            if not isinstance(answer, dict) or set(answer) != set(self.labels):
+                raise ApiError(400, f'"ratings" must rate every label: {", ".join(self.labels)}')
+            for name, rating in answer.items():
+                _check_rating(f"ratings.{name}", rating)
+        elif answer not in self.labels:
+            raise ApiError(400, f'"choice" must be one of {", ".join(self.labels)}')
+        text = value["explanation"]
         if not isinstance(text, str) or not text.strip():
-            raise ApiError(400, '"explanation" is required: say in words why you chose the rating')
+            raise ApiError(400, '"explanation" is required: say in words why you answered so')
         if len(text) > MAX_TEXT:
             raise ApiError(413, f'"explanation" of {len(text)} characters; at most {MAX_TEXT}')
         return None
@@ -202,6 +255,8 @@ class Study:
         missing += [c for c in self.checks if c not in answers["check"]]
         if self.config.get("quiz") and not quiz_passed(answers):
             missing.insert(0, "quiz")
+        if self.config.get("consent") and not consented(answers):
+            missing.insert(0, "consent")
         if missing:
             raise ApiError(409, f"not finished: still to answer {', '.join(missing)}")
         self.store.complete(state["id"])
@@ -221,6 +276,11 @@ class Study:
         if path.suffix not in CONTENT_TYPES:
             raise ApiError(404, f"no such file: {url_path}")
         return path
+
+
+def _check_rating(name: str, rating: Any) -> None:
+    if isinstance(rating, bool) or not isinstance(rating, int) or not 1 <= rating <= 7:
+        raise ApiError(400, f'"{name}" must be a whole number 1..7, got {rating!r}')
 
 
 def _external(value: Any) -> dict[str, str]:
