@@ -29,10 +29,14 @@ def make_library(path: Path) -> list[int]:
         ]
 
 
-def make_study(root: Path, *, video: bool = False) -> tuple[Path, Path, list[int]]:
-    """(study dir, library path, gait ids) of a fresh study under ``root``."""
+def make_study(
+    root: Path, *, video: bool = False, design: str = "rating"
+) -> tuple[Path, Path, list[int]]:
+    """(study dir, library path, gait ids) of a fresh study of ``design`` under ``root``."""
     library = root / "gaits.sqlite"
     ids = make_library(library)
     gaits = [StudyGait(i, label) for i, (_, _, label) in zip(ids, GAITS, strict=True)]
-    out = create_study(library, gaits, root / "study", video=video, log=lambda *_: None)
+    out = create_study(
+        library, gaits, root / "study", video=video, design=design, log=lambda *_: None
+    )
     return out, library, ids

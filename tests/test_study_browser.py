@@ -1,7 +1,8 @@
 """A served viewer study taken end to end in headless Chromium by scripted participants.
 
-One participant fails the quiz first and retries, one fails an attention check, one stops midway
-and resumes (first by cookie, then by the ``?p=`` link in a fresh browser). The answer store must
+Each consents first. One participant fails the quiz first and retries, one fails an attention
+check, one stops midway and resumes (first by cookie, then by the ``?p=`` link in a fresh browser).
+The answer store must
 then hold exactly the answers typed, each participant's pages must follow their own server-drawn
 order, validity must follow the rule (quiz passed, checks right, every gait rated), and the CSV the
 server wrote, analysed by ``gaitopt study analyze --json``, must equal scipy computed directly on
@@ -77,6 +78,7 @@ class Participant:
         self.wait = WebDriverWait(driver, 20)
         self.given: set[tuple[str, str, str]] = set()
         self.pages: list[str] = []  # gait keys in the order their rating pages appeared
+        self.labels_seen: list[list[str]] = []  # per page, the labels in the order listed
         self.id = ""
 
     # --- plumbing ----------------------------------------------------------------------------
@@ -117,6 +119,27 @@ class Participant:
         return self.server.study.store.participant(self.id)["order"]
 
     # --- pages -------------------------------------------------------------------------------
+    def consent(self, agree: bool = True) -> None:
+        from selenium.webdriver.common.by import By
+
+        buttons = self.wait.until(
+            lambda d: d.find_elements(
+                By.CSS_SELECTOR, "#jspsych-html-button-response-btngroup button"
+            )
+        )
+        assert "Consent" in self.d.find_element(By.CSS_SELECTOR, ".consent").text
+        assert len(buttons) == 2
+        self.submit(
+            f"#jspsych-html-button-response-btngroup button[data-choice='{0 if agree else 1}']"
+        )
+        self.given.add(("consent", "consent", json.dumps(agree)))
+
+    def shown_labels(self, selector: str, attribute: str) -> list[str]:
+        """The labels of this page, in the order shown."""
+        from selenium.webdriver.common.by import By
+
+        return [e.get_attribute(attribute) for e in self.d.find_elements(By.CSS_SELECTOR, selector)]
+
     def tutorial(self, pages: int = 3) -> None:
         for _ in range(pages):
             self.submit("#jspsych-instructions-next")
@@ -153,6 +176,30 @@ class Participant:
         self.given.add(("rating", key, json.dumps(value, sort_keys=True)))
         return key
 
+    def rate_all(self, ratings: dict[str, dict[str, int]]) -> str:
+        """An all-labels page: every label of this gait rated, in the order the page lists them."""
+        key = self.css(".all-labels").get_attribute("data-gait")
+        self.pages.append(key)
+        self.labels_seen.append(self.shown_labels(".all-labels .rating-scale", "data-label"))
+        for name, value in ratings[key].items():
+            self.css(f'.rating-scale[data-label="{name}"] input[value="{value}"]').click()
+        return self._explain(key, {"ratings": ratings[key]})
+
+    def choose(self, choices: dict[str, str]) -> str:
+        """A forced-choice page: one label chosen."""
+        key = self.css(".choices").get_attribute("data-gait")
+        self.pages.append(key)
+        self.labels_seen.append(self.shown_labels('.choices input[name="choice"]', "value"))
+        self.css(f'.choices input[value="{choices[key]}"]').click()
+        return self._explain(key, {"choice": choices[key]})
+
+    def _explain(self, key: str, value: dict) -> str:
+        text = f"{self.name} on {key}: it moves like that"
+        self.css("textarea.explanation").send_keys(text)
+        self.submit("#jspsych-survey-html-form-next")
+        self.given.add(("rating", key, json.dumps({**value, "explanation": text}, sort_keys=True)))
+        return key
+
     def check(self, check_id: str, answer: str) -> None:
         self.css(f'input[name="jspsych-survey-multi-choice-response-0"][value="{answer}"]').click()
         self.submit("#jspsych-survey-multi-choice-next")
@@ -174,12 +221,13 @@ class Participant:
         return self.css("#completion-code").text
 
 
-def take_rest(p: Participant, config: dict, ratings: dict[str, int], checks: dict[str, str]):
-    """The rating pages from wherever the participant is, with the checks after their pages."""
+def take_rest(p: Participant, config: dict, ratings: dict, checks: dict[str, str], page=None):
+    """The gait pages from wherever the participant is, with the checks after their pages;
+    ``page``: how to answer one (``p.rate`` unless given)."""
     order = p.order()
     start = len([k for k in order if any(g[0] == "rating" and g[1] == k for g in p.given)])
     for number in range(start + 1, len(order) + 1):
-        p.rate(ratings)
+        (page or p.rate)(ratings)
         for c in config["attention_checks"]:
             if c["after"] == number:
                 p.check(c["id"], checks[c["id"]])
@@ -203,6 +251,7 @@ def test_scripted_participants(served, driver, capsys):
     # A: fails the quiz, retries, then does everything right.
     a = Participant("A", driver, server)
     a.open("?PROLIFIC_PID=worker-a", fresh=True)  # as a crowd platform links to a study
+    a.consent()
     a.tutorial()
     a.quiz(1, bad_quiz)
     a.retry()
@@ -217,6 +266,7 @@ def test_scripted_participants(served, driver, capsys):
     # B: fails the second attention check.
     b = Participant("B", driver, server)
     b.open(fresh=True)
+    b.consent()
     b.tutorial()
     b.quiz(1, good_quiz)
     b.training(len(keys))
@@ -230,6 +280,7 @@ def test_scripted_participants(served, driver, capsys):
     # comes back in a fresh browser through the link with ?p=.
     c = Participant("C", driver, server)
     pid = c.open(fresh=True)
+    c.consent()
     c.tutorial()
     c.quiz(1, good_quiz)
     c.training(len(keys))
@@ -298,7 +349,7 @@ def test_scripted_participants(served, driver, capsys):
         x = np.array([ratings_a[key], ratings_c[key]], dtype=float)
         got = result["labels"][label_of[key]]
         t = stats.ttest_1samp(x, 4.0)
-        w = stats.wilcoxon(x - 4.0)
+        w = stats.wilcoxon(x - 4.0, zero_method="zsplit")
         lo, hi = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
         assert got["n"] == 2
         np.testing.assert_allclose(
