@@ -9,3 +9,16 @@ import gaitopt
 def bolt():
     """ODRI Bolt from example-robot-data (loaded once: its URDF, meshes and dynamics)."""
     return gaitopt.load_robot("bolt")
+
+
+@pytest.fixture(scope="session")
+def rendered_study(tmp_path_factory):
+    """A viewer study of three hand-made gaits (animations, no videos), rendered once: tests copy
+    it (``study_fixtures.redesign``) rather than render their own."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from study_fixtures import make_study
+
+    return make_study(tmp_path_factory.mktemp("rendered"))[0]

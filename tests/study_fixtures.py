@@ -6,6 +6,8 @@ they are three distinct library points; the study rates them as drag, lope and s
 
 from __future__ import annotations
 
+import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -40,3 +42,17 @@ def make_study(
         library, gaits, root / "study", video=video, design=design, log=lambda *_: None
     )
     return out, library, ids
+
+
+def redesign(study_dir: Path, design: str, out: Path) -> Path:
+    """A copy of a study (no answers) as ``create_study(..., design=design)`` would have written
+    it: the same pages and media, the design's default config for the same gaits. Cheaper than
+    rendering the gaits again."""
+    from gaitopt.study.config import default_config
+
+    shutil.copytree(study_dir, out, ignore=shutil.ignore_patterns("responses.*", "*.csv"))
+    old = json.loads((study_dir / "study.json").read_text())
+    config = default_config(old["gaits"], design=design)
+    config["library"] = old["library"]
+    (out / "study.json").write_text(json.dumps(config, indent=2))
+    return out

@@ -19,15 +19,15 @@ from types import SimpleNamespace
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from study_fixtures import make_study  # noqa: E402
+from study_fixtures import redesign  # noqa: E402
 
 from gaitopt.study import load_config, make_server  # noqa: E402
 from gaitopt.study.serve import MAX_BODY  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def study_dir(tmp_path_factory):
-    return make_study(tmp_path_factory.mktemp("study"))[0]
+def study_dir(tmp_path_factory, rendered_study):
+    return redesign(rendered_study, "rating", tmp_path_factory.mktemp("study") / "study")
 
 
 @pytest.fixture
