@@ -9,7 +9,7 @@ import pytest
 EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.py"))
 #: Examples that take tens of seconds (a sweep, a 3D robot, a study with videos): run with the
 #: slow cases (``pytest -m slow``), as CI does.
-SLOW = {"small_palette", "walk_bolt", "viewer_study", "styles"}
+SLOW = {"small_palette", "walk_bolt", "viewer_study", "styles", "forced_choice_study"}
 
 
 @pytest.mark.parametrize(

@@ -246,9 +246,9 @@ def consented(answers: dict[str, Any]) -> bool | None:
 def validity(participant: dict[str, Any], config: dict[str, Any]) -> list[str]:
     """Why this participant's ratings are invalid (an empty list: valid)."""
     answers = participant["answers"]
-    reasons = []
     if config.get("consent") and not consented(answers):
-        reasons.append("did not consent")
+        return ["did not consent"]  # nothing else was asked of them
+    reasons = []
     if config.get("quiz") and not quiz_passed(answers):
         reasons.append("did not pass the quiz")
     for check in config.get("attention_checks") or []:
