@@ -59,6 +59,7 @@ centre = {"shuffle": 5.5, "lope": 5.0, "skim": 3.5}  # what these simulated view
 for person in range(12):
     state = post("api/participants", {})
     pid = state["participant"]
+    post("api/answers", {"participant": pid, "kind": "consent", "item": "consent", "value": True})
     quiz = {f"quiz{i + 1}": q["answer"] for i, q in enumerate(config["quiz"])}
     post("api/answers", {"participant": pid, "kind": "quiz", "item": "1", "value": quiz})
     for key in state["order"]:

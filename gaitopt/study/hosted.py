@@ -99,8 +99,14 @@ def _page_questions(config: dict, g: dict) -> list[tuple]:
     if kind == "all-labels":
         q = config["all_labels"]
         out = [
-            (f"{key}_rating_{name}", kind_text, f"{q['prompt']} {name}", scale, _video(g))
-            for name in study_labels(config)
+            (
+                f"{key}_rating_{name}",
+                kind_text,
+                rating["prompt"].format(label=name),
+                scale,
+                _video(g) if i == 0 else "",
+            )  # fmt: skip
+            for i, name in enumerate(study_labels(config))
         ]
         return [*out, (f"{key}_explanation", "text entry (required)", q.get("explain_prompt", ""))]
     return [
