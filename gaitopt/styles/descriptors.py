@@ -21,12 +21,18 @@ phrasing
     reverses; the number of reversals is the metric ``swing_reversals``) · ``pause_fraction`` the
     fraction of the step in which |θ̇| is below 10 % of its peak (the leg nearly stops) ·
     ``accel_peak_phase`` the phase where |θ̈| peaks · ``torque_peak_phase`` the phase where the
-    torque norm ‖u‖ peaks (emphasis).
+    torque norm ‖u‖ peaks (emphasis) · ``swings`` the number of forward strokes of the swing foot
+    along the step (its horizontal position projected on the line from where it lifts off to
+    where it lands; a change of direction counts once the foot has gone back ``SWING_BACK`` ℓ
+    and ``SWING_SHARE`` of the foot's whole range, so neither a tremor nor a small wiggle before
+    one big swing is a swing): 1 for a plain step (and for one swing past the landing point and
+    back), 3 or more for several swings before the step.
 shape
     ``swing_range`` max θ - min θ (rad) · ``lift`` swing-foot peak height / ℓ ·
     ``ground_fraction`` the fraction of the step the swing foot is within ``NEAR_GROUND`` ℓ of the
     ground or below it · ``excursion`` swing excursion past the landing point / ℓ · ``step_ratio`` step
-    length / ℓ · ``hip_variation`` (max - min hip height) / ℓ.
+    length / ℓ · ``hip_variation`` (max - min hip height) / ℓ · ``sway`` the hip's side-to-side
+    travel (max - min of world y) / ℓ, NaN for a planar robot (it has no side to sway to).
 Laban Effort proxies
     Weight ``strength`` = ½ (max|u| / (m g ℓ) + max λ_N / (m g)) (strong high, light low) ·
     Time ``suddenness`` = RMS(θ̈) T_p² / swing_range over the step (π²/(2√2 tempo²) for a
@@ -68,6 +74,8 @@ DESCRIPTORS: tuple[str, ...] = (
     "suddenness",
     "smoothness",
     "directness",
+    "swings",
+    "sway",
 )
 #: Metrics that style rules read next to the descriptors (one definition, in gaitopt.results.metrics).
 STYLE_METRICS: tuple[str, ...] = ("swing_reversals",)
@@ -75,6 +83,10 @@ STYLE_METRICS: tuple[str, ...] = ("swing_reversals",)
 NEAR_GROUND = 0.05
 #: |θ̇| below this fraction of its peak is a pause.
 PAUSE = 0.1
+#: The swing foot changes direction once it has gone back this fraction of the leg length...
+SWING_BACK = 0.05
+#: ... and this fraction of its whole range along the step.
+SWING_SHARE = 0.25
 
 
 class DescriptorError(ValueError):
@@ -161,8 +173,38 @@ def gait_descriptors(gait: Gait, robot: Robot, dense: int = metrics.DENSE) -> di
         "suddenness": _rms(t, accel) * 4 * ell / g / span if span > 0 else np.nan,
         "smoothness": _ldlj(t, jerk, T, span),
         "directness": float(np.linalg.norm(foot[-1] - foot[0]) / step) if step > 0 else 1.0,
+        "swings": _swings(_along_step(foot), ell),
+        "sway": float(np.ptp(hip[:, 1])) / ell if 1 in robot.contact_axes else np.nan,
     }
     return {name: float(out[name]) for name in DESCRIPTORS}
+
+
+def _along_step(foot: np.ndarray) -> np.ndarray:
+    """The foot's horizontal position along the step: projected on the line from its first to
+    its last position (the walking direction, turning or not)."""
+    direction = foot[-1, :2] - foot[0, :2]
+    norm = np.linalg.norm(direction)
+    unit = direction / norm if norm > 0 else np.array([1.0, 0.0])
+    return (foot[:, :2] - foot[0, :2]) @ unit
+
+
+def _swings(x: np.ndarray, ell: float) -> int:
+    """Forward strokes of the foot's position ``x`` along the step (see the module docstring)."""
+    return forward_strokes(x, max(SWING_BACK * ell, SWING_SHARE * float(np.ptp(x))))
+
+
+def forward_strokes(x: np.ndarray, back: float) -> int:
+    """How many times ``x`` moves forward (up) between changes of direction, a change counting
+    only once ``x`` has gone the other way by ``back`` (hysteresis: a zigzag filter)."""
+    direction, strokes = 0, 0
+    high = low = float(x[0])
+    for value in map(float, x[1:]):
+        high, low = max(high, value), min(low, value)
+        if direction <= 0 and value - low >= back:
+            direction, high, strokes = 1, value, strokes + 1
+        elif direction >= 0 and high - value >= back:
+            direction, low = -1, value
+    return strokes
 
 
 def _angle(hip: np.ndarray, foot: np.ndarray) -> np.ndarray:

@@ -75,31 +75,47 @@ def gait_features(gait, robot) -> dict[str, float]:
 
 
 def style_scores(gait, robot) -> dict[str, float]:
-    """Every label's score for a gait in memory: ``{label: score}``."""
-    return {name: s.score for name, s in rules.scores(gait_features(gait, robot)).items()}
+    """Every label's score for a gait in memory: ``{label: score}``. Only a verified gait has
+    style scores (an unverified one describes its mesh): :class:`StyleError` otherwise."""
+    return {name: s.score for name, s in gait_fit(gait, robot).scores.items()}
+
+
+def gait_fit(gait, robot) -> rules.Fit:
+    """A verified gait's :class:`~gaitopt.styles.rules.Fit` (label, margin, reason, scores);
+    :class:`StyleError` for a gait not verified at a tolerance."""
+    if not getattr(gait, "verified", False):
+        raise StyleError(
+            "style scores are only given to verified gaits; this one is not verified "
+            "(refine it: solve without --no-refine)"
+        )
+    return rules.fit(gait_features(gait, robot))
 
 
 def rank(library, labels: list[str] | None = None, top: int | None = None) -> dict[str, list]:
-    """Per label, the verified gaits by score (best first): ``{label: [{"id", "score", "reason",
-    "step_length", "cost"}, ...]}``; ``top`` keeps the best few."""
+    """Per label, the verified gaits by score (best first): ``{label: [{"id", "score", "margin",
+    "own", "reason", "step_length", "cost"}, ...]}`` — ``margin`` is the label's score minus the
+    gait's best other label's, ``own`` the gait's own label, ``"tie"`` or ``"none"``
+    (:attr:`Fit.verdict`); ``top`` keeps the best few."""
     names = [rules.label(n).name for n in labels] if labels else list(rules.RULES)
     entries = verified_entries(library)
     robots: dict = {}
-    feats = [(e, features(e, robots)) for e in entries]
+    fits = [(e, rules.fit(features(e, robots))) for e in entries]
     out: dict[str, list[dict[str, Any]]] = {}
     for name in names:
         rows = []
-        for e, f in feats:
-            s = rules.score(name, f)
+        for e, f in fits:
+            s = f.scores[name]
             rows.append(
                 {
                     "id": e.id,
                     "score": s.score,
+                    "margin": rules.margin(f.scores, name),
+                    "own": f.verdict,
                     "reason": s.reason,
                     "step_length": e.spec.step_length,
                     "cost": e.spec.cost_name,
                 }
             )
-        rows.sort(key=lambda r: (-r["score"], r["id"]))
+        rows.sort(key=lambda r: (-r["score"], -r["margin"], r["id"]))
         out[name] = rows[:top] if top else rows
     return out

@@ -2,8 +2,9 @@
 
 The plane is the first two principal components (scikit-learn's PCA) of the standardised
 descriptors (:func:`gaitopt.styles.palette.descriptor_matrix`): the two directions in which the
-library's gaits differ most. Each point carries every label's score; the map colours points by the
-best label, or by one label's score.
+library's gaits differ most. Each point carries every label's score and the gait's own label
+(:func:`gaitopt.styles.rules.fit`: best by a margin, else ``"tie"`` or ``"none"``); the map colours
+points by that, or by one label's score.
 """
 
 from __future__ import annotations
@@ -32,22 +33,25 @@ def embed(x: np.ndarray) -> tuple[np.ndarray, list[float]]:
 
 
 def style_map(library) -> dict[str, Any]:
-    """The map as JSON-able data: ``{"points": [{"id", "x", "y", "best", "scores",
-    "step_length", "cost"}...], "explained": [r1, r2], "labels": [...]}``."""
+    """The map as JSON-able data: ``{"points": [{"id", "x", "y", "best", "margin", "reason",
+    "scores", "step_length", "cost"}...], "explained": [r1, r2], "labels": [...]}``; ``best`` is
+    the gait's own label, ``"tie"`` or ``"none"`` (:attr:`~gaitopt.styles.rules.Fit.verdict`)."""
     entries = verified_entries(library)
     robots: dict = {}
     rows = [features(e, robots) for e in entries]
     xy, ratio = embed(descriptor_matrix(rows))
     points = []
     for e, f, (x, y) in zip(entries, rows, xy, strict=True):
-        scores = {k: s.score for k, s in rules.scores(f).items()}
+        fit = rules.fit(f)
         points.append(
             {
                 "id": e.id,
                 "x": float(x),
                 "y": float(y),
-                "best": max(scores, key=scores.get),
-                "scores": scores,
+                "best": fit.verdict,
+                "margin": fit.margin,
+                "reason": fit.describe(),
+                "scores": {k: s.score for k, s in fit.scores.items()},
                 "step_length": e.spec.step_length,
                 "cost": e.spec.cost_name,
             }
@@ -75,11 +79,13 @@ def style_map_png(library, path, color: str | None = None) -> str:
         import matplotlib
 
         cmap = matplotlib.colormaps["tab10"]
-        for i, name in enumerate(data["labels"]):
+        colours = {name: cmap(i % 10) for i, name in enumerate(data["labels"])}
+        colours.update({"tie": "0.45", "none": "0.8"})
+        for name, colour in colours.items():
             sel = [j for j, p in enumerate(pts) if p["best"] == name]
             if sel:
-                ax.scatter(x[sel], y[sel], color=cmap(i % 10), s=28, label=name)
-        ax.legend(title="best label", fontsize=8)
+                ax.scatter(x[sel], y[sel], color=colour, s=28, label=name)
+        ax.legend(title="own label", fontsize=8)
     r = data["explained"]
     ax.set_xlabel(f"PC 1 ({100 * r[0]:.0f} % of variance)")
     ax.set_ylabel(f"PC 2 ({100 * r[1]:.0f} % of variance)")
