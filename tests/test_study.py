@@ -181,6 +181,38 @@ def test_create_refuses_to_overwrite_responses(made, library, capsys):
         (study_dir / "responses.sqlite").unlink()
 
 
+def test_a_k_palette_with_unnamed_gaits_and_missing_labels_is_read(tmp_path):
+    """What ``gaitopt palette -k`` / ``--labels`` prints (a gait named null, labels missing) is
+    read: the named gaits, each once, with a warning per gait or label left out."""
+    from gaitopt.study.create import read_palette
+
+    palette = tmp_path / "palette.json"
+    palette.write_text(
+        json.dumps(
+            {
+                "gaits": [
+                    {"id": 3, "label": "drag", "score": 1.0, "margin": 0.9, "reason": "slow"},
+                    {"id": 5, "label": None, "score": None, "margin": None, "reason": "tie: ..."},
+                    {"id": 8, "label": "lope", "score": 0.7, "margin": 0.7, "reason": "long"},
+                ],
+                "missing": [{"label": "skim", "reason": "no verified gait fits skim"}],
+                "min_pairwise_distance": 1.2,
+                "figure": None,
+                "gallery": None,
+            }
+        )
+    )
+    warnings: list[str] = []
+    gaits = read_palette(palette, warn=warnings.append)
+    assert [(g.id, g.label) for g in gaits] == [(3, "drag"), (8, "lope")]
+    assert len(warnings) == 2
+    assert "gait 5 has no label of its own" in warnings[0]
+    assert "no gait for label 'skim'" in warnings[1]
+    palette.write_text(json.dumps({"gaits": [{"id": 5, "label": None}], "missing": []}))
+    with pytest.raises(ValueError, match="no gait with a label"):
+        read_palette(palette, warn=warnings.append)
+
+
 def test_bad_palette_and_config(tmp_path, capsys, library):
     path, _ = library
     palette = tmp_path / "p.json"

@@ -2,7 +2,8 @@
 
 One problem (compass, LGR 20 × 4, style terms registered) is built for the module; effort gaits at
 20 intervals verify at these step lengths, and so do the recipes' gaits tested here (the slow
-styles, stagger and saunter, at 40).
+styles, stagger and saunter, at 40). A recipe's gait, solved cold as ``solve --style`` does, must
+have its label as its own (best by the margin), not merely score higher than the effort gait.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from gaitopt.cli import main
 from gaitopt.library.store import Library
 from gaitopt.problem.formulation import GaitProblem
 from gaitopt.solving.solver import GaitSolver
-from gaitopt.styles import synthesis
-from gaitopt.styles.ranking import gait_features, style_scores
+from gaitopt.styles import rules, synthesis
+from gaitopt.styles.ranking import features, gait_features, style_scores
 from gaitopt.styles.rules import score
 
 
@@ -28,28 +29,31 @@ def solver():
 
 @pytest.fixture(scope="module")
 def gaits(solver):
-    """Effort gaits and style gaits: {(name, TL): gait}."""
+    """Effort gaits and style gaits (cold, as ``solve --style``): {(name, TL): gait}."""
     out = {}
     for step_length, labels in ((0.3, ("shuffle", "skim", "drag")), (0.6, ("lope",))):
-        base = solver.solve(step_length, "effort")
-        out["effort", step_length] = base
+        out["effort", step_length] = solver.solve(step_length, "effort")
         for name in labels:
-            out[name, step_length] = solver.solve(step_length, synthesis.recipe(name), guess=base)
+            out[name, step_length] = solver.solve(step_length, synthesis.recipe(name))
     return out
 
 
 @pytest.mark.parametrize(
     ("name", "step_length"), [("shuffle", 0.3), ("skim", 0.3), ("drag", 0.3), ("lope", 0.6)]
 )
-def test_a_style_solve_fits_its_label_better_than_the_effort_gait(gaits, solver, name, step_length):
+def test_a_style_solve_gets_its_label_and_the_effort_gait_does_not(
+    gaits, solver, name, step_length
+):
     robot = solver.problem.robot
     styled, base = gaits[name, step_length], gaits["effort", step_length]
     assert styled.success and styled.verified, styled.verification.get("verified_reasons")
     assert base.verified
-    mine = score(name, gait_features(styled, robot)).score
-    theirs = score(name, gait_features(base, robot)).score
-    assert mine > theirs + 0.1, (mine, theirs)
-    assert style_scores(styled, robot)[name] == pytest.approx(mine)
+    fit = rules.fit(gait_features(styled, robot))
+    assert fit.label == name and fit.margin >= rules.MARGIN, fit.describe()
+    assert style_scores(styled, robot)[name] == pytest.approx(fit.best.score)
+    base_label = rules.fit(gait_features(base, robot)).label
+    # A long stride is the step length's: the effort gait at TL 0.6 is a lope already.
+    assert (base_label == name) is (name == "lope"), base_label
 
 
 @pytest.fixture(scope="module")
@@ -64,8 +68,9 @@ def test_slow_styles_are_made_too(fine_solver, name):
     base = fine_solver.solve(0.4, "effort")
     styled = fine_solver.solve(0.4, synthesis.recipe(name))
     assert styled.verified and base.verified, styled.verification.get("verified_reasons")
-    mine = score(name, gait_features(styled, robot)).score
-    assert mine > score(name, gait_features(base, robot)).score + 0.5
+    fit = rules.fit(gait_features(styled, robot))
+    assert fit.label == name and fit.margin >= rules.MARGIN, fit.describe()
+    assert score(name, gait_features(base, robot)).score < 0.5
 
 
 def test_effort_qualities_parse_and_bad_ones_are_named():
@@ -126,15 +131,31 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
-def test_solve_with_a_style_reports_its_scores(capsys):
-    code, out, _ = run(
-        capsys, "solve", "--style", "shuffle", "--step-length", "0.3", "--intervals", "20", "--json"
+def test_solve_with_a_style_reports_its_label_score_and_margin(capsys):
+    code, out, err = run(
+        capsys, "solve", "--style", "shuffle", "--step-length", "0.2", "--intervals", "20", "--json"
     )
     s = json.loads(out)
-    assert code == 0 and s["verified"]
+    assert code == 0 and s["verified"] and not err
     assert "style-lift" in s["cost_name"]
     assert set(s["styles"]) >= {"drag", "lope", "saunter", "shuffle", "skim", "stagger"}
-    assert s["styles"]["shuffle"] == max(s["styles"].values())
+    others = max(v for k, v in s["styles"].items() if k != "shuffle")
+    assert s["style"]["label"] == "shuffle" and s["style"]["met"] is True
+    assert s["style"]["score"] == s["styles"]["shuffle"] >= 0.5
+    assert s["style"]["margin"] == pytest.approx(s["styles"]["shuffle"] - others)
+    assert s["style"]["margin"] >= 0.1 and s["style_fit"]["label"] == "shuffle"
+
+
+def test_a_style_solve_that_misses_its_label_exits_1_saying_why(capsys):
+    """Lope is a long stride: no cost makes a 0.3 m step one, and the solve says so."""
+    code, out, err = run(
+        capsys, "solve", "--style", "lope", "--step-length", "0.3", "--intervals", "20"
+    )
+    assert code == 1
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("gaitopt solve: --style lope missed: ")
+    assert "long stride: no (step_ratio 0.3)" in err
+    assert "--style MISSED" in out and "score 0.00" in out
 
 
 @pytest.mark.parametrize(
@@ -154,21 +175,35 @@ def test_styles_command_ranks_per_label(capsys, library):
     ranked = json.loads(out)
     assert code == 0
     assert set(ranked) == {"drag", "lope", "saunter", "shuffle", "skim", "stagger"}
-    for rows in ranked.values():
-        assert [set(r) for r in rows] == [{"id", "score", "reason", "step_length", "cost"}] * 6
+    keys = {"id", "score", "margin", "own", "reason", "step_length", "cost"}
+    for name, rows in ranked.items():
+        assert [set(r) for r in rows] == [keys] * 6
         assert [r["score"] for r in rows] == sorted((r["score"] for r in rows), reverse=True)
+        for r in rows:  # the margin is this label's score minus the gait's best other label's
+            others = max(
+                ranked[n][[x["id"] for x in ranked[n]].index(r["id"])]["score"]
+                for n in ranked
+                if n != name
+            )
+            assert r["margin"] == pytest.approx(r["score"] - others)
+            assert (r["own"] == name) == (r["score"] >= 0.5 and r["margin"] >= 0.1)
     assert "style-lift" in ranked["shuffle"][0]["cost"]
     code, out, _ = run(capsys, "styles", library, "--label", "saunter")
     assert code == 0 and "no gait fits this label well" in out
+
+
+GAIT_KEYS = {"id", "label", "score", "margin", "reason", "step_length", "cost"}
 
 
 def test_palette_command_writes_figure_and_gallery(capsys, library, tmp_path):
     code, out, _ = run(capsys, "palette", library, "-k", "3", "--out", tmp_path, "--json")
     p = json.loads(out)
     assert code == 0
-    assert set(p) == {"gaits", "min_pairwise_distance", "figure", "gallery"}
-    assert [set(g) for g in p["gaits"]] == [{"id", "label", "score", "step_length", "cost"}] * 3
+    assert set(p) == {"gaits", "missing", "min_pairwise_distance", "figure", "gallery"}
+    assert [set(g) for g in p["gaits"]] == [GAIT_KEYS] * 3
     assert len({g["id"] for g in p["gaits"]}) == 3 and p["min_pairwise_distance"] > 0
+    named = [g["label"] for g in p["gaits"] if g["label"]]
+    assert len(set(named)) == len(named)  # unique names, or none
     assert (tmp_path / "palette.png").stat().st_size > 10_000
     gallery = (tmp_path / "gallery" / "index.html").read_text()
     assert gallery.count("<iframe") == 3
@@ -176,11 +211,42 @@ def test_palette_command_writes_figure_and_gallery(capsys, library, tmp_path):
     assert code == 0 and (tmp_path / "map.png").stat().st_size > 10_000
 
 
+def test_palette_labels_gives_each_label_its_own_verified_gait(capsys, library, tmp_path):
+    """One distinct gait per label, each with that label as its own (by the margin); a label no
+    gait has is listed as missing with why, never given a gait scoring 0."""
+    labels = ["drag", "lope", "saunter", "shuffle", "skim", "stagger"]
+    code, out, _ = run(capsys, "palette", library, "--labels", ",".join(labels), "--json")
+    p = json.loads(out)
+    assert code == 0 and p["figure"] is None  # no --out: no figure
+    with Library(library) as lib:
+        fits = {e.id: rules.fit(features(e)) for e in lib.query(verified=True)}
+    for g in p["gaits"]:
+        fit = fits[g["id"]]
+        assert set(g) == GAIT_KEYS and fit.label == g["label"]
+        assert g["score"] == pytest.approx(fit.best.score) and g["margin"] >= 0.1
+    given = [g["label"] for g in p["gaits"]]
+    assert len({g["id"] for g in p["gaits"]}) == len(given) == len(set(given))
+    missing = [m["label"] for m in p["missing"]]
+    assert sorted(given + missing) == sorted(labels)
+    for name in missing:  # truly no verified gait has it as its own label
+        assert all(f.label != name for f in fits.values())
+    # what palette --json prints, study create --palette reads (issue 24: it exited 2)
+    (tmp_path / "palette.json").write_text(out)
+    from gaitopt.study.create import read_palette
+
+    assert [(g.id, g.label) for g in read_palette(tmp_path / "palette.json", warn=print)] == [
+        (g["id"], g["label"]) for g in p["gaits"]
+    ]
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
         (["palette", "{lib}", "-k", "0", "--out", "{tmp}"], "1 <= k <= 6"),
         (["palette", "{lib}", "-k", "7", "--out", "{tmp}"], "1 <= k <= 6"),
+        (["palette", "{lib}", "--labels", "drag,amble"], "unknown style label 'amble'"),
+        (["palette", "{lib}", "--labels", "drag,lope,drag"], "label 'drag' given twice"),
+        (["palette", "{lib}", "--labels", "drag", "-k", "2"], "give -k K"),
         (["styles", "{lib}", "--label", "amble"], "unknown style label 'amble'"),
         (["styles", "{tmp}/none.sqlite"], "no gait library at"),
     ],
@@ -189,6 +255,17 @@ def test_bad_requests_are_one_line_errors(capsys, library, tmp_path, argv, messa
     argv = [a.format(lib=library, tmp=tmp_path) for a in argv]
     code, _, err = run(capsys, *argv)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_more_labels_than_verified_gaits_is_refused(capsys, tmp_path, gaits, solver):
+    path = tmp_path / "two.sqlite"
+    with Library(path, create=True) as lib:
+        for key in (("effort", 0.3), ("lope", 0.6)):
+            lib.add(gaits[key], solver.problem.robot)
+    code, out, err = run(capsys, "palette", path, "--labels", "drag,lope,skim", "--out", tmp_path)
+    assert code == 2 and not out and len(err.strip().splitlines()) == 1
+    assert "--labels asks for 3 labels but" in err and "has only 2 verified gaits" in err
+    assert not (tmp_path / "palette.png").exists()
 
 
 def test_a_library_without_verified_gaits_says_so(capsys, tmp_path, gaits, solver):

@@ -17,8 +17,14 @@ from .animation import export_html
 from .snapshots import snapshot_figure
 
 
-def title(entry, s: rules.Score) -> str:
-    return f"{s.label} ({s.score:.2f})\nTL {entry.spec.step_length:.2f} m, {entry.spec.cost_name}"
+def title(palette: Palette, i: int) -> str:
+    """Gait ``i``'s caption: its name with score and margin, or why it has none."""
+    entry, fit, name = palette.entries[i], palette.fits[i], palette.names[i]
+    if name:
+        head = f"{name} ({fit.scores[name].score:.2f}, margin {rules.margin(fit.scores, name):.2f})"
+    else:
+        head = f"unnamed ({fit.verdict}: best {fit.best.label} {fit.best.score:.2f})"
+    return f"{head}\nTL {entry.spec.step_length:.2f} m, {entry.spec.cost_name}"
 
 
 def write_figure(palette: Palette, path, n: int = 8, columns: int = 3) -> str:
@@ -30,10 +36,10 @@ def write_figure(palette: Palette, path, n: int = 8, columns: int = 3) -> str:
     fig = Figure(figsize=(4.2 * cols, 3.4 * rows), layout="constrained")
     FigureCanvasAgg(fig)
     robots: dict = {}
-    for i, (entry, s) in enumerate(zip(palette.entries, palette.labels, strict=True)):
+    for i, entry in enumerate(palette.entries):
         ax = fig.add_subplot(rows, cols, i + 1)
         snapshot_figure(entry.gait(), entry_robot(entry, robots), n=n, ax=ax)
-        ax.set_title(title(entry, s), fontsize=9)
+        ax.set_title(title(palette, i), fontsize=9)
     fig.savefig(path, dpi=120)
     palette.figure = str(path)
     return str(path)
@@ -45,10 +51,10 @@ def write_gallery(palette: Palette, directory) -> str:
     directory.mkdir(parents=True, exist_ok=True)
     robots: dict = {}
     cells = []
-    for i, (entry, s) in enumerate(zip(palette.entries, palette.labels, strict=True)):
-        name = f"gait-{i + 1}-{s.label}-{entry.id}.html"
+    for i, entry in enumerate(palette.entries):
+        name = f"gait-{i + 1}-{palette.names[i] or 'unnamed'}-{entry.id}.html"
         export_html(entry.gait(), entry_robot(entry, robots), directory / name)
-        caption = html.escape(title(entry, s).replace("\n", " · "))
+        caption = html.escape(title(palette, i).replace("\n", " · "))
         cells.append(
             f'<figure><iframe src="{name}" title="{caption}"></iframe>'
             f"<figcaption>{caption}</figcaption></figure>"

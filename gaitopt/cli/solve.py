@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from gaitopt import inputs
@@ -115,7 +116,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if out:
         out = gait.save(out)
     _views(gait, robot, args)
-    summary = styles_cli.summary(gait, robot)  # gait.summary() with "styles": {label: score}
+    # gait.summary() with "styles": {label: score} (verified gaits only) and --style's verdict
+    summary = styles_cli.summary(gait, robot, getattr(args, "style", None))
     if args.json:
         print(json.dumps(jsonable(summary, nonfinite=str)))  # strict JSON: no inf
     else:
@@ -125,6 +127,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
             if path:
                 print(f"  {label:<17} {path}")
     ok = gait.success and (args.no_refine or gait.verified)
+    if summary.get("style") and not summary["style"]["met"]:
+        reason = summary["style"]["reason"]  # one line on stderr (and "style" in the JSON)
+        print(f"gaitopt solve: --style {args.style} missed: {reason}", file=sys.stderr)
+        ok = False
     return 0 if ok else EXIT_FAILED
 
 

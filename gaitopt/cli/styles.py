@@ -44,27 +44,67 @@ def solve_cost(problem, args: argparse.Namespace) -> str | dict[str, float]:
     return cost
 
 
-def summary(gait, robot) -> dict[str, Any]:
-    """``gait.summary()`` plus ``"styles": {label: score}`` (empty for a failed solve)."""
+def summary(gait, robot, style: str | None = None) -> dict[str, Any]:
+    """``gait.summary()`` plus ``"styles"``: ``{label: score}`` and ``"style_fit"`` (the gait's
+    label, margin and reason) — for a verified gait only (empty otherwise, with
+    ``"styles_note"`` saying why). With ``style`` (``--style``) also ``"style"``: that label's
+    score and margin and ``"style_met"``: whether it is the gait's own label."""
     out = dict(gait.summary())
+    out["styles"], out["style_fit"] = {}, None
     try:
-        from gaitopt.styles.ranking import style_scores
+        from gaitopt.styles.ranking import StyleError, gait_fit
 
-        out["styles"] = style_scores(gait, robot) if gait.success else {}
+        fit = gait_fit(gait, robot)
+    except StyleError as exc:  # not verified: no scores
+        out["styles_note"] = str(exc)
+        fit = None
     except Exception as exc:  # a finished solve is reported whatever its descriptors do
-        out["styles"] = {}
         out["styles_error"] = f"{type(exc).__name__}: {exc}"
+        fit = None
+    if fit is not None:
+        out["styles"] = {k: v.score for k, v in fit.scores.items()}
+        out["style_fit"] = fit.to_json()
+    if style:
+        out["style"] = _style_result(style, fit, gait)
     return out
 
 
+def _style_result(style: str, fit, gait) -> dict[str, Any]:
+    """``--style``'s verdict: the label's score and margin, whether it is met, and why not."""
+    from gaitopt.styles import rules
+
+    name = rules.label(style).name
+    if fit is None:
+        why = "the gait is not verified" if gait.success else "the solve did not converge"
+        return {"label": name, "score": None, "margin": None, "met": False, "reason": why}
+    score, margin = fit.scores[name].score, rules.margin(fit.scores, name)
+    met = fit.label == name
+    if met:
+        why = f"{name} is its label ({fit.describe()})"
+    elif fit.label:
+        why = f"its label is {fit.label}, not {name} ({fit.describe()}; {name}: {fit.scores[name].reason})"
+    else:
+        why = f"{name} is not its own label: {fit.describe()}; {name}: {fit.scores[name].reason}"
+    return {"label": name, "score": score, "margin": margin, "met": met, "reason": why}
+
+
 def print_styles(s: dict[str, Any]) -> None:
+    """The style lines of a solve's text summary."""
     if s.get("styles_error"):
         print(f"  styles            not scored ({s['styles_error']})")
+    elif s.get("styles_note"):
+        print("  styles            not scored (only verified gaits have style scores)")
     styles = s.get("styles") or {}
     if styles:
         text = ", ".join(f"{k} {v:.2f}" for k, v in sorted(styles.items(), key=lambda kv: -kv[1]))
-        note = "" if s.get("verified") else " (unverified gait: scores describe its mesh)"
-        print(f"  styles            {text}{note}")
+        print(f"  styles            {text}")
+        fit = s["style_fit"]
+        print(f"  style label       {fit['verdict']} (margin {fit['margin']:.2f})")
+    if s.get("style"):
+        st = s["style"]
+        if st["score"] is not None:
+            print(f"  --style {st['label']:<9} score {st['score']:.2f}, margin {st['margin']:.2f}")
+        print(f"  --style {'met' if st['met'] else 'MISSED'}{'':<7} {st['reason']}")
 
 
 # --- gaitopt styles ------------------------------------------------------------------------------
@@ -98,30 +138,60 @@ def cmd_styles(args: argparse.Namespace) -> int:
 
 # --- gaitopt palette -----------------------------------------------------------------------------
 def cmd_palette(args: argparse.Namespace) -> int:
+    from gaitopt.styles.assign import assign, parse_labels
     from gaitopt.styles.palette import select
     from gaitopt.styles.ranking import open_library
-    from viz.palette import write_figure, write_gallery
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
+    if args.labels is not None and args.k is not None:
+        raise ValueError("give -k K (the most distinct gaits) or --labels L1,L2 (one per label)")
+    labels = parse_labels(args.labels) if args.labels is not None else None
+    out = Path(args.out) if args.out else None
+    if out and out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file; give a directory for the figure and gallery")
-    suffix = "." + args.format
     with open_library(args.library) as library:
-        palette = select(library, args.k)
-        out.mkdir(parents=True, exist_ok=True)
-        write_figure(palette, out / f"palette{suffix}")
-        write_gallery(palette, out / "gallery")
+        k = 6 if args.k is None else args.k
+        palette = assign(library, labels) if labels else select(library, k)
+        if not palette.entries:
+            raise ValueError(
+                "no label is any verified gait's own: "
+                + "; ".join(f"{k}: {v}" for k, v in palette.missing.items())
+            )
+        if out:
+            _draw(palette, out, args.format)
     if args.json:
         print(json.dumps(palette.to_json()))
         return 0
-    for entry, s in zip(palette.entries, palette.labels, strict=True):
-        print(
-            f"{s.label:<8} {s.score:.2f}  gait {entry.id:<5} TL {entry.spec.step_length:.2f} "
-            f"{entry.spec.cost_name}"
-        )
-    print(f"min pairwise distance {palette.min_pairwise_distance:.3g}")
-    print(f"figure  -> {palette.figure}\ngallery -> {palette.gallery}")
+    print_palette(palette)
     return 0
+
+
+def _draw(palette, out: Path, fmt: str) -> None:
+    from viz.palette import write_figure, write_gallery
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_figure(palette, out / f"palette.{fmt}")
+    write_gallery(palette, out / "gallery")
+
+
+def print_palette(palette) -> None:
+    """The palette as text: one line per gait (label, score, margin, reason), then the missing."""
+    for i, entry in enumerate(palette.entries):
+        g = palette.gait_json(i)
+        head = (
+            f"{g['label']:<8} {g['score']:.2f} margin {g['margin']:.2f}"
+            if g["label"]
+            else f"{'-':<8} unnamed{'':>12}"
+        )
+        print(
+            f"{head}  gait {entry.id:<5} TL {entry.spec.step_length:.2f} "
+            f"{entry.spec.cost_name}: {g['reason']}"
+        )
+    for name, why in palette.missing.items():
+        print(f"missing  {name}: {why}")
+    if len(palette.entries) > 1:
+        print(f"min pairwise distance {palette.min_pairwise_distance:.3g}")
+    if palette.figure:
+        print(f"figure  -> {palette.figure}\ngallery -> {palette.gallery}")
 
 
 def _positive_int(text: str) -> int:
@@ -146,10 +216,20 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_styles)
 
-    p = sub.add_parser("palette", help="pick the k most distinct verified gaits of a library")
+    p = sub.add_parser(
+        "palette", help="pick the k most distinct verified gaits, or one gait per label"
+    )
     p.add_argument("library", type=Path)
-    p.add_argument("-k", type=_positive_int, default=6, help="how many gaits")
-    p.add_argument("--out", type=Path, required=True, help="directory for the figure and gallery")
+    p.add_argument(
+        "-k", type=_positive_int, default=None, help="how many gaits (default 6; not with --labels)"
+    )
+    p.add_argument(
+        "--labels",
+        default=None,
+        metavar="L1,L2,...",
+        help="one distinct verified gait per label, e.g. drag,lope,saunter,shuffle,skim,stagger",
+    )
+    p.add_argument("--out", type=Path, default=None, help="directory for the figure and gallery")
     p.add_argument("--format", choices=["png", "svg"], default="png", help="figure format")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_palette)

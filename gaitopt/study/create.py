@@ -50,8 +50,12 @@ def parse_gait(text: str) -> StudyGait:
     return StudyGait(gait_id, catalogue_label(name).name)
 
 
-def read_palette(path: str | Path) -> list[StudyGait]:
-    """The gaits and labels of a ``gaitopt palette --json`` file (its ``gaits``: id and label)."""
+def read_palette(path: str | Path, warn=None) -> list[StudyGait]:
+    """The gaits and labels of a ``gaitopt palette --json`` file (its ``gaits``: id and label).
+
+    Whatever ``gaitopt palette --json`` prints is read: a gait it left unnamed (``"label":
+    null``: a tie, a poor fit, or a label another gait has) has no label to rate, so it is left
+    out with a warning; ``"missing"`` labels are reported the same way."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no palette file at {path}")
@@ -60,13 +64,24 @@ def read_palette(path: str | Path) -> list[StudyGait]:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise StudyError(f"{path} is not valid JSON: {exc}") from None
     gaits = data.get("gaits") if isinstance(data, dict) else None
-    if not isinstance(gaits, list) or not gaits:
+    if not isinstance(gaits, list):
         raise StudyError(f'{path}: expected {{"gaits": [{{"id", "label", ...}}, ...]}}')
+    warn = warn or (lambda message: print(f"warning: {message}", file=sys.stderr))
     out = []
     for i, item in enumerate(gaits):
         if not isinstance(item, dict) or "id" not in item or "label" not in item:
             raise StudyError(f'{path}: "gaits"[{i}] needs an "id" and a "label"')
+        if item["label"] is None:
+            warn(f"{path}: gait {item['id']} has no label of its own; it is left out")
+            continue
         out.append(parse_gait(f"{item['id']}:{item['label']}"))
+    for item in data.get("missing") or []:
+        if isinstance(item, dict) and item.get("label"):
+            warn(f"{path}: no gait for label {item['label']!r} ({item.get('reason', '')})")
+    if not out:
+        raise StudyError(
+            f"{path}: no gait with a label (a study rates each gait against its label)"
+        )
     return out
 
 

@@ -18,7 +18,10 @@ farthest-point traversal — start from the farthest pair, then repeatedly add t
 from those chosen (Gonzalez; within a factor 2 of optimal) — followed by single swaps that raise the
 sorted pairwise distances (smallest first) until none does; for small libraries (at most
 ``EXACT`` k-subsets) every subset is tried instead, which is exactly optimal. Each chosen gait is
-named by its best-scoring label.
+named by its own label (:func:`gaitopt.styles.rules.fit`: best by a margin) if no better-fitting
+chosen gait has it, else left unnamed: names are unique, so a palette is a study's gait list.
+
+One gait per requested label (``gaitopt palette --labels``) is :mod:`gaitopt.styles.assign`.
 """
 
 from __future__ import annotations
@@ -42,32 +45,77 @@ EXACT = 20000
 
 @dataclass
 class Palette:
-    """The chosen gaits (library entries), their names, and how far apart they are."""
+    """The chosen gaits (library entries), what each is called, and how far apart they are.
+
+    ``fits`` holds each gait's :class:`~gaitopt.styles.rules.Fit` (its scores, best label and
+    margin); ``names`` the label each gait is given in this palette — unique, or None for a gait
+    with no label of its own (a tie, a poor fit, or a label a better-fitting chosen gait has);
+    ``missing`` the requested labels no verified gait was given, each with why."""
 
     entries: list
-    labels: list[rules.Score]
+    fits: list[rules.Fit]
+    names: list[str | None]
     min_pairwise_distance: float
     distances: np.ndarray = field(repr=False)
+    missing: dict[str, str] = field(default_factory=dict)
     figure: str | None = None
     gallery: str | None = None
 
-    def to_json(self) -> dict[str, Any]:
-        """The palette as the CLI's ``--json`` prints it (and the viewer study reads)."""
+    @property
+    def labels(self) -> list[rules.Score]:
+        """Each gait's score for its name (for an unnamed gait: its top label's score)."""
+        return [f.scores[n] if n else f.best for f, n in zip(self.fits, self.names, strict=True)]
+
+    def gait_json(self, i: int) -> dict[str, Any]:
+        """Gait ``i`` as ``--json`` prints it: its label's score, margin and reason (null
+        score and margin without a label; the reason then says why)."""
+        e, f, name = self.entries[i], self.fits[i], self.names[i]
         return {
-            "gaits": [
-                {
-                    "id": e.id,
-                    "label": s.label,
-                    "score": s.score,
-                    "step_length": e.spec.step_length,
-                    "cost": e.spec.cost_name,
-                }
-                for e, s in zip(self.entries, self.labels, strict=True)
-            ],
+            "id": e.id,
+            "label": name,
+            "score": f.scores[name].score if name else None,
+            "margin": rules.margin(f.scores, name) if name else None,
+            "reason": f.scores[name].reason if name else self._unnamed(i),
+            "step_length": e.spec.step_length,
+            "cost": e.spec.cost_name,
+        }
+
+    def _unnamed(self, i: int) -> str:
+        """Why gait ``i`` has no name: its label is a better-fitting chosen gait's, or it has
+        no label of its own (a tie, a poor fit)."""
+        f = self.fits[i]
+        if f.label and f.label in self.names:
+            other = self.entries[self.names.index(f.label)].id
+            return f"{f.label} is gait {other}'s, which fits it as well or better ({f.describe()})"
+        return f.describe()
+
+    def to_json(self) -> dict[str, Any]:
+        """The palette as the CLI's ``--json`` prints it (and ``gaitopt study create`` reads)."""
+        return {
+            "gaits": [self.gait_json(i) for i in range(len(self.entries))],
+            "missing": [{"label": k, "reason": v} for k, v in self.missing.items()],
             "min_pairwise_distance": self.min_pairwise_distance,
             "figure": self.figure,
             "gallery": self.gallery,
         }
+
+
+def unique_names(fits: list[rules.Fit]) -> list[str | None]:
+    """Each gait's own label (:attr:`Fit.label`), unique: where chosen gaits share a label, the
+    one it fits best (score + margin) keeps it and the others are left unnamed."""
+    names: list[str | None] = [f.label for f in fits]
+    for i, name in enumerate(names):
+        rivals = [j for j, n in enumerate(names) if n == name and j != i]
+        if name and any(_fit_value(fits[j]) > _fit_value(fits[i]) for j in rivals):
+            names[i] = None
+    for i, name in enumerate(names):  # equal values: the first keeps the label
+        if name and name in names[:i]:
+            names[i] = None
+    return names
+
+
+def _fit_value(f: rules.Fit) -> float:
+    return f.best.score + f.margin
 
 
 # --- distances -----------------------------------------------------------------------------
@@ -177,18 +225,26 @@ def check_k(k: int, n: int) -> None:
         raise StyleError(f"a palette needs 1 <= k <= {n} (the number of verified gaits), got k={k}")
 
 
+def distances(entries: list, rows: list[dict[str, float]], robots: dict) -> np.ndarray:
+    """The combined distance matrix of library entries (see the module docstring)."""
+    traj = np.array([trajectory_features(e.gait(), entry_robot(e, robots)) for e in entries])
+    return combined_distance(descriptor_matrix(rows), traj)
+
+
 def select(library, k: int = 6) -> Palette:
-    """The palette of ``k`` gaits of ``library`` (verified gaits only)."""
+    """The palette of ``k`` gaits of ``library`` (verified gaits only), each with a unique name
+    or none (:func:`unique_names`)."""
     entries = verified_entries(library)
     check_k(k, len(entries))
     robots: dict = {}
     rows = [features(e, robots) for e in entries]
-    traj = np.array([trajectory_features(e.gait(), entry_robot(e, robots)) for e in entries])
-    d = combined_distance(descriptor_matrix(rows), traj)
+    d = distances(entries, rows, robots)
     chosen = farthest_point(d, k)
+    fits = [rules.fit(rows[i]) for i in chosen]
     return Palette(
         entries=[entries[i] for i in chosen],
-        labels=[rules.best(rows[i]) for i in chosen],
+        fits=fits,
+        names=unique_names(fits),
         min_pairwise_distance=min_distance(d, chosen) if k > 1 else 0.0,
         distances=d[np.ix_(chosen, chosen)],
     )

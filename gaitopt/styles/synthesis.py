@@ -22,8 +22,11 @@ ground), ``style-leisure`` ∫ -1 dt = -T (slow), ``style-quick`` ∫ 1 dt = T (
 ∫ -(x_foot - x_hip)/ℓ dt (swing the foot far forward, past where it lands), ``style-swing``
 ∫ -θ̇² ℓ/g dt (keep the swing leg moving: several swings).
 
-A label's recipe (:data:`RECIPES`) is a cost mix over these terms and the study's ``effort``;
-``gaitopt solve --style LABEL`` solves with it and reports the gait's style scores.
+A label's recipe (:data:`RECIPES`) is a cost mix over these terms and the study's costs;
+``gaitopt solve --style LABEL`` solves with it and reports whether the gait got that label
+(:func:`gaitopt.styles.rules.fit`: its best by a margin). A recipe cannot make every step length
+fit its label: lope is a long stride, shuffle a small step (see ``docs/styles.md`` for where each
+recipe gives its label).
 """
 
 from __future__ import annotations
@@ -52,15 +55,18 @@ EFFORTS = {q: f"laban-{q}" for pair in FACTORS.values() for q in pair}
 #: reference gait (compass, TL 0.5 m, effort), so an Effort weight of 1 matters about as much.
 GAINS = {"laban-light": 100.0, "laban-sustained": 2.5, "laban-free": 3.0, "laban-direct": 70.0}
 
-#: Cost mixes that make a gait look like a label (weights found on the compass, TL 0.3-0.6,
-#: 20 LGR intervals; the lift weight is large because ∫(z/ℓ)² dt is small next to ∫‖u‖² dt).
+#: Cost mixes that make a gait look like a label (weights found on the compass, 20 LGR
+#: intervals, the slow styles at 40; the lift weight is large because ∫(z/ℓ)² dt is small next to
+#: ∫‖u‖² dt). Each gives its label from a cold start at these step lengths (m): drag 0.3 (the
+#: study's swing-velocity cost keeps the foot down and the step at its time bound), lope 0.6-0.7,
+#: saunter 0.4, shuffle 0.2-0.3, skim 0.3, stagger 0.3-0.4.
 RECIPES: dict[str, dict[str, float]] = {
-    "drag": {"effort": 1.0, "style-lift": 50000.0},
-    "lope": {"effort": 1.0, "style-swing": 20.0},
+    "drag": {"swing-velocity": 1.0, "style-lift": 1000.0},
+    "lope": {"effort": 1.0, "style-quick": 100.0},
     "saunter": {"effort": 1.0, "style-reach": 300.0, "style-leisure": 20.0},
     "shuffle": {"effort": 1.0, "style-lift": 10000.0},
-    "skim": {"effort": 1.0, "style-lift": 10000.0, "style-quick": 100.0},
-    "stagger": {"effort": 1.0, "style-lift": 5000.0, "style-leisure": 100.0},
+    "skim": {"effort": 1.0, "style-lift": 1000.0, "style-quick": 100.0},
+    "stagger": {"effort": 1.0, "style-leisure": 100.0},
 }
 
 
