@@ -8,6 +8,7 @@ they are skipped, with the reason, only where those are missing.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -178,17 +179,55 @@ def test_solve_returns_the_same_gait_as_a_direct_solve(client, robot, scheme, co
     assert gait["robot"]["contact_axes"] == ["x", "z"]
 
 
-def test_second_solve_of_a_solver_is_warm_started(client):
-    first = client.solve(step_length=0.50, cost="effort")
-    second = client.solve(step_length=0.52, cost="effort")
-    assert (first["start"], second["start"]) == ("cold", "warm")
-    assert second["summary"]["success"]
-    # every solve counted, refinement included (both refine the same way)
-    assert second["summary"]["total_iterations"] < first["summary"]["total_iterations"]
-    assert first["summary"]["verified"] and second["summary"]["verified"]
-    # Another scheme is another solver: its first solve is cold again.
-    other = client.solve(step_length=0.52, cost="effort", scheme="hermite-simpson")
-    assert other["start"] == "cold"
+def _trajectories(client, job) -> dict:
+    return client.get(f"/api/gaits/{job['gait_id']}")[1]["trajectories"]
+
+
+def test_the_same_request_gives_the_same_gait_whatever_came_before(client):
+    """History-free: TL 0.35 effort, then a swing-velocity solve, then TL 0.35 effort again is
+    the same gait twice — and the gait a direct cold solve (what ``gaitopt solve`` does) gives.
+    (A studio that warm-started from its last gait gave T 3.0 s, cost 1.865 after the
+    swing-velocity solve; the CLI's gait is T 0.525 s, cost 1.798.)"""
+    first = client.solve(step_length=0.35, cost="effort")
+    between = client.solve(step_length=0.5, cost="swing-velocity")
+    again = client.solve(step_length=0.35, cost="effort")
+    assert between["summary"]["success"] and between["summary"]["cost_name"] == "swing-velocity"
+    assert first["start"] == again["start"] == "cold"
+    assert first["gait_id"] != again["gait_id"]  # solved again, not looked up
+    a, b = _trajectories(client, first), _trajectories(client, again)
+    for key in ("times", "q", "v", "u"):
+        assert a[key] == b[key], key  # the very same numbers
+    direct = GaitSolver(GaitProblem(load_robot("compass"), "lgr")).solve(0.35, "effort")
+    assert again["summary"]["step_time"] == pytest.approx(direct.step_time, rel=1e-9)
+    assert again["summary"]["cost"] == pytest.approx(direct.cost, rel=1e-9)
+    assert again["summary"]["verified"] is bool(direct.verified) is True
+
+
+def test_a_failed_cold_start_is_retried_from_the_nearest_verified_gait_of_its_family(
+    client, monkeypatch
+):
+    """Only a cold start that does not converge is retried warm, and only from a verified gait
+    of the same cost and limits (here the cold start is made to fail, to see the retry)."""
+    effort_near = client.solve(step_length=0.40, cost="effort")
+    client.solve(step_length=0.45, cost="effort", torque_limit=20.0)  # another family
+    client.solve(step_length=0.44, cost="swing-velocity")  # another cost, nearer still
+    client.solve(step_length=0.30, cost="effort")  # same family, farther
+    slot = client.server.studio._slot("compass", "lgr")
+    real, guesses = slot.solver.solve_spec, []
+
+    def cold_fails(spec, guess=None, **kwargs):
+        guesses.append(guess)
+        gait = real(spec, guess=guess, **kwargs)
+        if guess is None:  # as if IPOPT had not converged from the default guess
+            gait = dataclasses.replace(gait, success=False, status="Maximum_Iter")
+        return gait
+
+    monkeypatch.setattr(slot.solver, "solve_spec", cold_fails)
+    job = client.solve(step_length=0.46, cost="effort")
+    assert job["start"] == f"cold, then warm from {effort_near['gait_id']}"
+    assert job["summary"]["success"] and job["summary"]["verified"]
+    neighbour = client.server.studio.stored(effort_near["gait_id"]).gait
+    assert guesses[0] is None and guesses[1] is neighbour
 
 
 BAD_REQUESTS = [
@@ -249,7 +288,7 @@ def test_an_infeasible_solve_is_a_result_with_success_false(client):
     status, gait = client.get(f"/api/gaits/{job['gait_id']}")
     assert status == 200 and gait["summary"]["success"] is False
     assert gait["limits"]["torque"] == 0.5
-    # A failed gait is never the next warm start.
+    # A failed gait is never a warm start: a solve starts cold.
     assert client.solve(step_length=0.5, cost="effort")["start"] == "cold"
 
 
@@ -598,7 +637,7 @@ def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
     assert shown_u == pytest.approx(gait["trajectories"]["u"][i][0], rel=1e-3, abs=1e-3)
     screenshot(driver, tmp_path, "studio-results")
 
-    # "Solve on every change": releasing the slider solves, warm-started from the last gait.
+    # "Solve on every change": releasing the slider solves (cold, as every solve starts).
     click_tab(driver, "parameters")
     driver.find_element("id", "auto-solve").click()
     driver.execute_script(
@@ -616,8 +655,8 @@ def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
         what="the automatic solve",
     )
     status, again = shared.get(f"/api/gaits/{new_id}")
-    assert again["summary"]["step_length"] == 0.44 and again["source"]["start"] == "warm"
-    assert shown(driver, "start")[1] == "warm"
+    assert again["summary"]["step_length"] == 0.44 and again["source"]["start"] == "cold"
+    assert shown(driver, "start")[1] == "cold"
     driver.find_element("id", "auto-solve").click()
     assert not js_errors(driver)
 

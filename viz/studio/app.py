@@ -4,16 +4,26 @@ Why a separate layer: every request the page makes is one method here taking and
 JSON-able values, raising :class:`ApiError` (an HTTP status and a message naming the problem) for a
 request that cannot be served. The HTTP handler only routes; tests can call these methods directly.
 
-Solving: one :class:`~gaitopt.solving.solver.GaitSolver` per (robot, scheme), built on first use and kept.
-A request is validated at once (``solver.spec`` raises ``GaitError`` before any work) and then runs
-as a :class:`Job` on a worker thread, so a long solve never blocks a request; the page polls the
-job. Each solver has a lock (one solve at a time per solver, and its warm start is its own last
-successful gait). IPOPT's bundled MUMPS is not safe to run in two threads at once, so every IPOPT
-call additionally holds one process-wide lock; solves of different solvers queue behind each other.
+Solving: one :class:`~gaitopt.solving.solver.GaitSolver` per (robot, scheme, styled), built on
+first use and kept (a styled solver has the style cost terms, :mod:`gaitopt.styles.synthesis`, for
+requests with a ``style`` label). A request is validated at once (``solver.spec`` raises
+``GaitError`` before any work) and then runs as a :class:`Job` on a worker thread, so a long solve
+never blocks a request; the page polls the job. Each solver has a lock (one solve at a time per
+solver). IPOPT's bundled MUMPS is not safe to run in two threads at once, so every IPOPT call
+additionally holds one process-wide lock; solves of different solvers queue behind each other.
 
-A warm start that fails (IPOPT started from a neighbour and did not converge) is retried once from
-the default guess; the job says which start gave the result (``"warm"``, ``"cold"`` or
-``"warm, then cold"``). An infeasible request is not an error: it is a gait with success = False.
+History-free: every solve starts cold, from the default guess, exactly as ``gaitopt solve`` does,
+so the same request gives the same gait whatever was solved before (a warm start from the last
+gait, whatever its cost, once gave TL 0.35 effort T 3.0 s and cost 1.865 after a swing-velocity
+solve, where the CLI gives T 0.525 s and 1.798). Only if the cold start does not converge is the
+request retried once, warm, from the nearest verified gait of the same family (everything of its
+spec but the step length and mesh equal: same cost or style recipe, limits and bounds) in the
+session; the job says which start gave the result (``"cold"`` or ``"cold, then warm from g12"``).
+An infeasible request is not an error: it is a gait with success = False.
+
+Style scores (:func:`gaitopt.styles.ranking.gait_fit`) are part of a verified gait's payload; a
+gait can be downloaded (:mod:`viz.studio.downloads`) and added to a library in the library
+directories (:meth:`Studio.library_add`, stored with its style descriptors).
 """
 
 from __future__ import annotations
@@ -48,7 +58,16 @@ STEP_LENGTH_SLIDER = {"min": 0.10, "max": 0.90, "step": 0.01, "value": 0.50}
 MAX_GAITS, MAX_ANIMATIONS, MAX_JOBS = 200, 12, 500
 #: Longest a ``"wait"`` solve request may block (seconds).
 MAX_WAIT = 120.0
-SOLVE_FIELDS = ("robot", "scheme", "step_length", "cost", "torque_limit", "friction", "wait")
+SOLVE_FIELDS = (
+    "robot",
+    "scheme",
+    "step_length",
+    "cost",
+    "style",
+    "torque_limit",
+    "friction",
+    "wait",
+)
 #: Library columns whose ranges the library tab offers as filters, before the metrics.
 LIBRARY_RANGE_FIELDS = ("step_length", "objective", "iterations")
 
@@ -98,6 +117,61 @@ def _string(body: dict, name: str, default: str | None = None) -> str:
     return value
 
 
+def _style(body: dict) -> str | None:
+    """The request's ``style`` label (None without one); 400 for an unknown label."""
+    value = body.get("style")
+    if value in (None, ""):
+        return None
+    if not isinstance(value, str):
+        raise ApiError(400, f"style must be a label name, got {_short(value)}")
+    from gaitopt.styles.rules import label
+
+    try:
+        return label(value).name
+    except ValueError as exc:
+        raise ApiError(400, _short_message(str(exc))) from None
+
+
+def _recipes() -> list[str]:
+    """The labels a style solve can ask for (those with a cost recipe)."""
+    from gaitopt.styles.synthesis import RECIPES
+
+    return list(RECIPES)
+
+
+def _style_cost(style: str) -> dict[str, float]:
+    """The cost mix ``gaitopt solve --style`` solves with."""
+    from gaitopt.styles.synthesis import style_cost
+
+    return style_cost(style)
+
+
+def _family(spec) -> str:
+    """What two gaits must share for one to warm-start the other: all of the spec but the step
+    length and the mesh (zero-weight cost terms dropped)."""
+    import json
+
+    d = spec.to_dict()
+    for name in ("step_length", "intervals", "degree"):
+        d.pop(name, None)
+    d["cost"] = {k: w for k, w in d["cost"].items() if w}
+    return json.dumps(d, sort_keys=True, default=str)
+
+
+def style_json(gait: Gait, robot: Robot) -> dict[str, Any]:
+    """A gait's style fit for the page (:meth:`gaitopt.styles.rules.Fit.to_json`, plus
+    ``"describe"``); only a verified gait has one — otherwise ``{"note": why not}``."""
+    from gaitopt.styles.ranking import StyleError, gait_fit
+
+    try:
+        fit = gait_fit(gait, robot)
+    except StyleError as exc:
+        return {"note": str(exc)}
+    except Exception as exc:  # a robot without the frames the descriptors need
+        return {"note": f"not scored: {type(exc).__name__}: {exc}"}
+    return {**fit.to_json(), "describe": fit.describe()}
+
+
 # --- records ---------------------------------------------------------------------------------
 @dataclass
 class SolverSlot:
@@ -107,8 +181,6 @@ class SolverSlot:
     scheme: str
     solver: Any  # gaitopt.solving.solver.GaitSolver (imported lazily: CasADi is heavy)
     lock: threading.Lock = field(default_factory=threading.Lock)
-    #: The last successful gait of this solver: the next solve's warm start.
-    last: Gait | None = None
 
 
 @dataclass
@@ -159,6 +231,8 @@ class StoredGait:
     robot: Robot
     source: dict[str, Any]
     payload: dict[str, Any] | None = None
+    #: The grid point a library files it under: the spec asked for, before refinement.
+    point: Any = None
 
 
 # --- the studio ------------------------------------------------------------------------------
@@ -231,6 +305,7 @@ class Studio:
             {
                 "robots": robots,
                 "costs": list(BUILTIN_COSTS),
+                "styles": _recipes(),
                 "schemes": list(SCHEMES),
                 "default_intervals": DEFAULT_INTERVALS,
                 "step_length": STEP_LENGTH_SLIDER,
@@ -241,17 +316,22 @@ class Studio:
         )
 
     # --- solving -----------------------------------------------------------------------------
-    def _slot(self, robot_name: str, scheme: str) -> SolverSlot:
+    def _slot(self, robot_name: str, scheme: str, styled: bool = False) -> SolverSlot:
         if scheme not in SCHEMES:
             raise ApiError(400, f"unknown scheme {scheme!r}; choose one of {_choices(SCHEMES)}")
         robot = self.robot(robot_name)
-        key = (robot_name, scheme)
+        key = (robot_name, scheme, styled)
         with self._lock:
             if key not in self._slots:
                 from gaitopt.problem.formulation import GaitProblem
                 from gaitopt.solving.solver import GaitSolver
 
-                self._slots[key] = SolverSlot(robot, scheme, GaitSolver(GaitProblem(robot, scheme)))
+                problem = GaitProblem(robot, scheme)
+                if styled:  # the style terms, as ``gaitopt solve --style`` registers them
+                    from gaitopt.styles.synthesis import add_terms
+
+                    add_terms(problem)
+                self._slots[key] = SolverSlot(robot, scheme, GaitSolver(problem))
             return self._slots[key]
 
     def submit(self, body: Any) -> Job:
@@ -268,6 +348,7 @@ class Studio:
         robot = _string(body, "robot", "compass")
         scheme = _string(body, "scheme", "lgr")
         cost = _string(body, "cost", "effort")
+        style = _style(body)
         step_length = _number(body, "step_length", required=True)
         torque_limit = _number(body, "torque_limit", required=False, positive=True)
         friction = _number(body, "friction", required=False, positive=True)
@@ -278,16 +359,18 @@ class Studio:
             isinstance(wait, bool) or not isinstance(wait, int | float) or not wait >= 0
         ):
             raise ApiError(400, f"wait must be true, false or seconds >= 0, got {_short(wait)}")
-        slot = self._slot(robot, scheme)
+        slot = self._slot(robot, scheme, styled=style is not None)
         try:
-            spec = slot.solver.spec(step_length, cost, friction=friction, torque_limit=torque_limit)
+            mix = _style_cost(style) if style else cost
+            spec = slot.solver.spec(step_length, mix, friction=friction, torque_limit=torque_limit)
         except ValueError as exc:  # GaitError, InputError
             raise ApiError(400, _short_message(str(exc))) from None
         request = {
             "robot": robot,
             "scheme": scheme,
             "step_length": step_length,
-            "cost": cost,
+            "cost": spec.cost_name,
+            "style": style,
             "torque_limit": spec.torque_limit,
             "friction": spec.friction,
         }
@@ -304,22 +387,25 @@ class Studio:
     def _run(self, job: Job, slot: SolverSlot, spec) -> None:
         try:
             with slot.lock:
-                guess = slot.last
                 with _IPOPT_LOCK:
                     job.started = time.time()
                     job.state = "running"
-                    # the plain problem first, then refinement, as GaitSolver.solve does
-                    gait = slot.solver.solve_spec(spec, guess=guess, coarse=True)
-                    start = "cold" if guess is None else "warm"
-                    if guess is not None and not gait.success:
-                        gait = slot.solver.solve_spec(spec, coarse=True)
-                        start = "warm, then cold"
+                    # cold, as gaitopt solve starts: the plain problem first, then refinement
+                    gait = slot.solver.solve_spec(spec, coarse=True)
+                start = "cold"
+                neighbour = None if gait.success else self._neighbour(spec)
+                if neighbour is not None:
+                    with _IPOPT_LOCK:
+                        warm = slot.solver.solve_spec(spec, guess=neighbour.gait, coarse=True)
+                    if warm.success:
+                        gait, start = warm, f"cold, then warm from {neighbour.id}"
                 if gait.success:
-                    slot.last = gait  # the next solve warm-starts from this mesh's gait
                     with _IPOPT_LOCK:
                         gait = slot.solver.refine(gait)  # verified to the default tolerance
-            stored = self._store(gait, slot.robot, {"kind": "solve", "job": job.id, "start": start})
-            job.start, job.gait_id, job.summary = start, stored.id, jsonable(gait.summary())
+            source = {"kind": "solve", "job": job.id, "start": start, "style": job.request["style"]}
+            stored = self._store(gait, slot.robot, source, point=spec)
+            job.start, job.gait_id = start, stored.id
+            job.summary = jsonable({**gait.summary(), "styles": style_json(gait, slot.robot)})
             job.state = "done"
         except Exception as exc:  # a bug or a solver crash: report it, keep serving
             traceback.print_exc()
@@ -327,6 +413,17 @@ class Studio:
         finally:
             job.finished = time.time()
             job.done.set()
+
+    def _neighbour(self, spec) -> StoredGait | None:
+        """The session's verified gait of ``spec``'s family nearest in step length (see the
+        module docstring), the earliest stored of equals; None if there is none."""
+        family = _family(spec)
+        with self._lock:
+            known = list(self._gaits.values())
+        same = [g for g in known if g.gait.verified and _family(g.gait.spec) == family]
+        if not same:
+            return None
+        return min(same, key=lambda g: abs(g.gait.spec.step_length - spec.step_length))
 
     def job(self, job_id: str) -> Job:
         with self._lock:
@@ -336,8 +433,8 @@ class Studio:
         return job
 
     # --- gaits -------------------------------------------------------------------------------
-    def _store(self, gait: Gait, robot: Robot, source: dict[str, Any]) -> StoredGait:
-        stored = StoredGait(f"g{next(self._ids)}", gait, robot, source)
+    def _store(self, gait: Gait, robot: Robot, source: dict[str, Any], point=None) -> StoredGait:
+        stored = StoredGait(f"g{next(self._ids)}", gait, robot, source, point=point)
         with self._lock:
             self._gaits[stored.id] = stored
             while len(self._gaits) > MAX_GAITS:
@@ -376,6 +473,20 @@ class Studio:
                     while len(self._animations) > MAX_ANIMATIONS:
                         self._animations.popitem(last=False)
             return self._animations[gait_id]
+
+    def gait_npz(self, gait_id: str) -> bytes:
+        """The gait's own file (``Gait.load`` reads it back), for the page's download link."""
+        from .downloads import gait_npz
+
+        return gait_npz(self.stored(gait_id).gait)
+
+    def gait_csv(self, gait_id: str) -> bytes:
+        """The gait's trajectories as CSV (t, q, v, u by coordinate and actuator name)."""
+        from .downloads import trajectories_csv
+
+        stored = self.stored(gait_id)
+        actuated = list(stored.robot.description.actuated)
+        return trajectories_csv(stored.gait, actuated).encode("utf-8")
 
     def plots_png(self, gait_id: str) -> bytes:
         """``viz.result_plots`` of the gait as PNG bytes."""
@@ -517,6 +628,51 @@ class Studio:
             except ValueError as exc:  # no verified gaits, or a robot without the frames
                 raise ApiError(400, str(exc)) from None
 
+    def library_add(self, body: Any) -> dict[str, Any]:
+        """Add a session gait (``{"gait": "g12", "path": ..., "create": false}``) to a library
+        in the library directories, with its style descriptors (as a sweep stores them); a new
+        file only with ``create``. A gait whose grid point the library has is not added twice."""
+        if not isinstance(body, dict):
+            raise ApiError(400, f"a library request is a JSON object, got {type(body).__name__}")
+        gait_id = body.get("gait")
+        if not isinstance(gait_id, str):
+            raise ApiError(
+                400, f"gait must be a session gait id (e.g. 'g3'), got {_short(gait_id)}"
+            )
+        stored = self.stored(gait_id)
+        if not stored.gait.success:
+            raise ApiError(400, f"gait {gait_id} did not converge: there is nothing to keep")
+        create = body.get("create", False)
+        if not isinstance(create, bool):
+            raise ApiError(400, f"create must be true or false, got {_short(create)}")
+        path = body.get("path") or self.library
+        if not path or not isinstance(path, str):
+            raise ApiError(400, "no library file: give 'path' (or open a library first)")
+        path = self._allowed(path)
+        if not Path(path).is_file() and not create:
+            raise ApiError(404, f"no gait library file at {path} (ask to create it)")
+        return jsonable({"path": path, **self._add(stored, path, create)})
+
+    def _add(self, stored: StoredGait, path: str, create: bool) -> dict[str, Any]:
+        from gaitopt.library.store import Library, LibraryError, point_key
+        from gaitopt.styles.descriptors import gait_descriptors
+
+        point = stored.point or stored.gait.spec
+        try:
+            with Library(path, create=create, derive=gait_descriptors) as library:
+                library.check_writable()
+                existing = library.has(point_key(point))
+                library_id = library.add(stored.gait, stored.robot, point=point)
+                count = len(library)
+        except (LibraryError, OSError, sqlite3.Error) as exc:
+            raise ApiError(400, _short_message(" ".join(str(exc).split()))) from None
+        return {
+            "id": library_id,
+            "added": not existing,
+            "count": count,
+            "verified": bool(stored.gait.verified),
+        }
+
     def library_gait(self, body: Any) -> dict[str, Any]:
         """Load one library gait into the session (to animate, plot, compare); its payload."""
         path, library = self._open_library(body)
@@ -615,6 +771,7 @@ def gait_payload(stored: StoredGait) -> dict[str, Any]:
             "id": stored.id,
             "source": {k: v for k, v in stored.source.items() if k != "metrics"},
             "summary": gait.summary(),
+            "styles": style_json(gait, robot),
             "spec": gait.spec.to_dict(),
             "verification": gait.verification,
             "metrics": metrics,
@@ -640,6 +797,8 @@ def gait_payload(stored: StoredGait) -> dict[str, Any]:
             "urls": {
                 "animation": f"/api/gaits/{stored.id}/animation.html",
                 "plots_png": f"/api/gaits/{stored.id}/plots.png",
+                "npz": f"/api/gaits/{stored.id}/gait.npz",
+                "csv": f"/api/gaits/{stored.id}/trajectories.csv",
             },
         }
     )

@@ -6,17 +6,22 @@ Endpoints (JSON unless said otherwise; errors are ``{"error": message}`` with a 
 GET      /                                   the page (``static/index.html``)
 GET      /static/<file>                      the page's JS and CSS
 GET      /api/options                        robots (with reach and limits), costs, schemes, slider
-POST     /api/solve                          ``{robot, step_length, cost, scheme[, torque_limit,
-                                             friction, wait]}`` → 202 and the job (200 and the
-                                             finished job with ``wait``: true or seconds)
+POST     /api/solve                          ``{robot, step_length, cost, scheme[, style,
+                                             torque_limit, friction, wait]}`` → 202 and the job
+                                             (200 and the finished job with ``wait``: true or
+                                             seconds); ``style``: a label's recipe, not ``cost``
 GET      /api/jobs/<id>                      a job: state queued/running/done/error, gait_id
-GET      /api/gaits/<id>                     a gait: summary, spec, metrics, trajectories
+GET      /api/gaits/<id>                     a gait: summary, styles, spec, metrics, trajectories
 GET      /api/gaits/<id>/animation.html      its self-contained meshcat animation (HTML)
 GET      /api/gaits/<id>/plots.png           its ``viz.result_plots`` figure (PNG)
+GET      /api/gaits/<id>/gait.npz            its gait file (download)
+GET      /api/gaits/<id>/trajectories.csv    its t, q, v, u as CSV (download)
 POST     /api/library/open                   ``{path}`` → size and ranges of a library file
 POST     /api/library/query                  ``{path, filters: {name: [lo, hi]}, robot, cost,
                                              scheme, success, order_by, limit}`` → entries
 POST     /api/library/gait                   ``{path, id}`` → that gait, loaded into the session
+POST     /api/library/add                    ``{gait, path[, create]}`` → a session gait stored
+                                             in that library (its id, added, count)
 POST     /api/library/stylemap               ``{path}`` → its verified gaits' style map: points
                                              (x, y, best label, scores), explained variance
 =======  ==================================  ====================================================
@@ -46,7 +51,9 @@ CONTENT_TYPES = {
     ".svg": "image/svg+xml",
     ".png": "image/png",
 }
-_GAIT_URL = re.compile(r"^/api/gaits/([A-Za-z0-9_-]+)(/animation\.html|/plots\.png)?$")
+_GAIT_URL = re.compile(
+    r"^/api/gaits/([A-Za-z0-9_-]+)(/animation\.html|/plots\.png|/gait\.npz|/trajectories\.csv)?$"
+)
 _JOB_URL = re.compile(r"^/api/jobs/([A-Za-z0-9_-]+)$")
 
 
@@ -92,6 +99,8 @@ class StudioHandler(JsonHandler):
                 )
             if view == "/plots.png":
                 return self.send_body(200, studio.plots_png(gait_id), "image/png", cache=True)
+            if view in DOWNLOADS:
+                return self._download(gait_id, view)
             return self.send_json(200, studio.gait(gait_id))
         if path in POST_ROUTES:
             raise ApiError(405, f"{path} takes POST with a JSON body")
@@ -111,9 +120,17 @@ class StudioHandler(JsonHandler):
             "/api/library/open": studio.library_open,
             "/api/library/query": studio.library_query,
             "/api/library/gait": studio.library_gait,
+            "/api/library/add": studio.library_add,
             "/api/library/stylemap": studio.library_stylemap,
         }[path]
         return self.send_json(200, handler(body))
+
+    def _download(self, gait_id: str, view: str) -> None:
+        """A gait file or CSV as an attachment named after the gait (``gaitopt-g3.npz``)."""
+        make, content_type = DOWNLOADS[view]
+        name = f"gaitopt-{gait_id}.{view.rpartition('.')[2]}"
+        headers = {"Content-Disposition": f'attachment; filename="{name}"'}
+        self.send_body(200, make(self.server.studio, gait_id), content_type, headers)
 
     def _static(self, name: str) -> None:
         if not re.fullmatch(r"[A-Za-z0-9_-]+\.[a-z]+", name):
@@ -124,11 +141,21 @@ class StudioHandler(JsonHandler):
         self.send_body(200, path.read_bytes(), CONTENT_TYPES[path.suffix])
 
 
+#: Download views of a gait: how each is made and its content type.
+DOWNLOADS = {
+    "/gait.npz": (lambda studio, gait_id: studio.gait_npz(gait_id), "application/octet-stream"),
+    "/trajectories.csv": (
+        lambda studio, gait_id: studio.gait_csv(gait_id),
+        "text/csv; charset=utf-8",
+    ),
+}
+
 POST_ROUTES = (
     "/api/solve",
     "/api/library/open",
     "/api/library/query",
     "/api/library/gait",
+    "/api/library/add",
     "/api/library/stylemap",
 )
 

@@ -109,6 +109,10 @@ function fillParameters(options) {
       el("label", {}, el("input", { type: "radio", name: "cost", value: c, checked: c === options.defaults.cost }), c)
     )
   );
+  $("#style").replaceChildren(
+    el("option", { value: "", text: "none: solve the cost above" }),
+    ...(options.styles || []).map((name) => el("option", { value: name, text: `${name} (its cost recipe)` }))
+  );
   const s = options.step_length;
   for (const input of [$("#tl"), $("#tl-number")]) {
     Object.assign(input, { min: s.min, max: s.max, step: s.step, value: s.value.toFixed(2) });
@@ -131,6 +135,8 @@ function solveRequest() {
     step_length: Number($("#tl").value),
     cost: ($("input[name=cost]:checked") || {}).value,
   };
+  const style = $("#style").value;
+  if (style) request.style = style; // the label's recipe replaces the cost
   const torque = $("#torque-limit").value.trim();
   const friction = $("#friction").value.trim();
   if (torque) request.torque_limit = Number(torque);
@@ -295,7 +301,59 @@ function renderResultCard(gait) {
   const children = [el("h2", {}, "Result ", badge(gait.summary), " ", verifiedBadge(gait.summary))];
   if (!gait.summary.success) children.push(banner(gait));
   children.push(el("div", { class: "kv-grid", id: "result-table" }, ...groups));
+  children.push(styleSection(gait), keepSection(gait));
   $("#result-card").replaceChildren(...children);
+}
+
+// Style scores: only a verified gait has them (the server says why not otherwise).
+function styleSection(gait) {
+  const st = gait.styles || {};
+  const box = el("div", { class: "kv-group", id: "result-styles" }, el("h3", { text: "Style" }));
+  if (st.note) {
+    box.append(el("p", { class: "muted", id: "styles-note", text: st.note }));
+    return box;
+  }
+  const asked = gait.source.style;
+  const line = el("p", { id: "style-verdict", "data-verdict": st.verdict, text: st.describe });
+  box.append(line);
+  if (asked) {
+    const met = st.label === asked;
+    box.append(el("p", { class: met ? "" : "error", id: "style-asked", "data-met": String(met), text: met ? `asked for ${asked}: met` : `asked for ${asked}: missed (${st.describe})` }));
+  }
+  const rows = Object.entries(st.scores)
+    .sort((a, b) => b[1] - a[1])
+    .map(([name, score]) => el("tr", {}, el("th", { text: name }), el("td", { "data-key": `style-${name}`, "data-value": String(score), text: fixed(score, 2) })));
+  box.append(el("table", { class: "kv" }, el("tbody", {}, ...rows)));
+  return box;
+}
+
+// Download the gait, or add it to a library in the studio's library directories.
+function keepSection(gait) {
+  const box = el("div", { class: "kv-group", id: "result-keep" }, el("h3", { text: "Keep" }));
+  box.append(
+    el("p", {},
+      el("a", { id: "download-npz", href: gait.urls.npz, download: "", text: "gait (.npz)" }), " · ",
+      el("a", { id: "download-csv", href: gait.urls.csv, download: "", text: "trajectories (.csv)" })
+    )
+  );
+  if (!gait.summary.success || !state.options.library_available) return box;
+  const path = el("input", { type: "text", id: "add-path", placeholder: "/path/to/gaits.sqlite", spellcheck: "false", value: state.lib.path || state.options.library || "" });
+  const create = el("input", { type: "checkbox", id: "add-create" });
+  const status = el("span", { id: "add-status", class: "muted", "aria-live": "polite" });
+  const button = el("button", { type: "button", id: "add-library", text: "Add to library" });
+  button.addEventListener("click", async () => {
+    status.textContent = "adding…";
+    try {
+      const r = await api("POST", "/api/library/add", { gait: gait.id, path: path.value.trim(), create: create.checked });
+      status.textContent = r.added ? `added as gait #${r.id} (${r.count} in ${r.path})` : `already there as gait #${r.id} (${r.path})`;
+      status.className = "muted";
+    } catch (err) {
+      status.textContent = err.message;
+      status.className = "error";
+    }
+  });
+  box.append(el("p", {}, path), el("p", {}, el("label", { class: "inline" }, create, " create the file if missing"), " ", button), status);
+  return box;
 }
 
 // --- animation -------------------------------------------------------------------------------
@@ -662,7 +720,8 @@ function renderLibraryTable() {
 }
 
 // --- style map -------------------------------------------------------------------------------
-const LABEL_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"];
+const LABEL_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#bcbd22"];
+const NO_LABEL_COLOURS = { tie: "#737373", none: "#c7c7c7" };
 
 async function loadStyleMap() {
   const box = $("#stylemap");
@@ -676,7 +735,7 @@ async function loadStyleMap() {
   }
   const select = $("#stylemap-colour");
   select.replaceChildren(
-    el("option", { value: "", text: "best label" }),
+    el("option", { value: "", text: "own label (best by a margin)" }),
     ...state.lib.map.labels.map((name) => el("option", { value: name, text: `${name} score` }))
   );
   renderStyleMap();
@@ -699,20 +758,20 @@ function renderStyleMap() {
     label.textContent = text;
     root.append(label);
   }
+  // p.best is the gait's own label (best by a margin), "tie" or "none": those two are grey.
+  const labelColour = (name) => (map.labels.includes(name) ? LABEL_COLOURS[map.labels.indexOf(name) % LABEL_COLOURS.length] : NO_LABEL_COLOURS[name]);
   for (const p of map.points) {
-    const colour = by
-      ? `hsl(${(1 - p.scores[by]) * 240}, 70%, 45%)`
-      : LABEL_COLOURS[map.labels.indexOf(p.best) % LABEL_COLOURS.length];
-    const dot = svg("circle", { cx: px(p.x), cy: py(p.y), r: 6, fill: colour, "data-id": p.id, class: "map-point" });
+    const colour = by ? `hsl(${(1 - p.scores[by]) * 240}, 70%, 45%)` : labelColour(p.best);
+    const dot = svg("circle", { cx: px(p.x), cy: py(p.y), r: 6, fill: colour, "data-id": p.id, "data-label": p.best, class: "map-point" });
     const t = svg("title");
-    t.textContent = `gait #${p.id}: ${p.best} (${fixed(p.scores[p.best], 2)}), TL ${fixed(p.step_length, 2)} m, ${p.cost}`;
+    t.textContent = `gait #${p.id}: ${p.reason}, TL ${fixed(p.step_length, 2)} m, ${p.cost}`;
     dot.append(t);
     dot.addEventListener("click", () => showLibraryGait(p.id));
     root.append(dot);
   }
   const legend = by
     ? [el("span", { class: "muted", text: `colour: ${by} score, blue 0 → red 1` })]
-    : map.labels.map((name, i) => el("span", { class: "legend", style: `color:${LABEL_COLOURS[i % LABEL_COLOURS.length]}`, text: `● ${name} ` }));
+    : [...map.labels, "tie", "none"].map((name) => el("span", { class: "legend", style: `color:${labelColour(name)}`, text: `● ${name} ` }));
   const [r1, r2] = map.explained.map((r) => Math.round(100 * r));
   $("#stylemap-info").textContent = `${map.points.length} verified gaits; PC1 ${r1} %, PC2 ${r2} % of variance`;
   $("#stylemap").replaceChildren(root, el("div", {}, ...legend));
@@ -814,6 +873,7 @@ function wire() {
   });
   $("#scheme").addEventListener("change", auto);
   $("#costs").addEventListener("change", auto);
+  $("#style").addEventListener("change", auto);
   $("#params").addEventListener("submit", (ev) => {
     ev.preventDefault();
     solve();
