@@ -51,6 +51,15 @@ def test_cosine_swing_phrasing_and_effort_in_closed_form(compass, k):
     assert gait_metrics(cosine_swing(k), compass)["swing_reversals"] == k - 1
 
 
+@pytest.mark.parametrize("k", [1, 3, 5, 7])
+def test_swings_count_the_forward_strokes_of_the_swing_leg(compass, k):
+    """θ_b = α cos(kπs) swings the leg forward on (k + 1) / 2 of its k half-periods and back on
+    the others; each back-swing is a whole 2α, so each counts. A planar robot has no sway."""
+    d = gait_descriptors(cosine_swing(k), compass)
+    assert d["swings"] == (k + 1) // 2
+    assert math.isnan(d["sway"])
+
+
 def test_timing_and_size_are_normalised(compass):
     d = gait_descriptors(cosine_swing(1), compass)
     assert d["tempo"] == pytest.approx(T / (2 * math.sqrt(1.0 / G)))
@@ -120,7 +129,7 @@ def test_library_stores_descriptors_and_an_old_library_gets_them(tmp_path, compa
         entry = lib.get(lib.add(gait, compass))
         assert "tempo" in lib.to_dataframe().columns
     expected = gait_descriptors(gait, compass)
-    assert entry.descriptors == pytest.approx(expected)
+    assert entry.descriptors == pytest.approx(expected, nan_ok=True)  # sway: NaN, planar
     # A library made before descriptors: the columns are missing, added empty on opening, and
     # the styles code computes the values from the stored trajectories.
     conn = sqlite3.connect(path)
@@ -132,8 +141,16 @@ def test_library_stores_descriptors_and_an_old_library_gets_them(tmp_path, compa
         old = lib.get(entry.id)
         assert all(math.isnan(v) for v in old.descriptors.values())
         f = features(old)
-    assert {k: f[k] for k in DESCRIPTORS} == pytest.approx(expected)
+    assert {k: f[k] for k in DESCRIPTORS} == pytest.approx(expected, nan_ok=True)
     assert f["swing_reversals"] == 2
+    # A library written with every descriptor is read as stored (a planar NaN sway included):
+    # nothing is recomputed.
+    with Library(tmp_path / "new.sqlite", create=True, derive=gait_descriptors) as lib:
+        stored = lib.get(lib.add(gait, compass))
+    gaitopt_descriptors = "gaitopt.styles.descriptors.gait_descriptors"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(gaitopt_descriptors, lambda *a: pytest.fail("recomputed"))
+        assert features(stored)["swings"] == expected["swings"]
 
 
 def test_a_scaled_robot_walking_the_same_angles_has_the_same_shape():

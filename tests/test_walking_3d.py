@@ -162,3 +162,23 @@ def test_warm_start_guesses_stay_on_the_manifold(gait, bolt):
     Q = other.x.get(w, "q")
     np.testing.assert_allclose(_foot(bolt, Q[:, 0], "FL_FOOT"), 0.0, atol=1e-6)
     np.testing.assert_allclose(_foot(bolt, Q[:, -1], "FR_FOOT"), [STEP, -WIDTH, 0], atol=1e-6)
+
+
+def test_the_sway_descriptor_is_the_hips_sideways_travel_over_the_leg(gait, bolt):
+    """Stagger's 3D clause reads ``sway``: the hip frame's world-y travel (here by numeric
+    forward kinematics at the gait's points; the descriptor samples between them too) over the
+    leg length along the chain (:func:`gaitopt.model.robot.leg_length`)."""
+    import pinocchio as pin
+
+    from gaitopt.model.robot import leg_length
+    from gaitopt.styles.descriptors import gait_descriptors
+
+    data = bolt.model.createData()
+    hip = bolt.model.getFrameId(bolt.description.hip_frame)
+    ys = []
+    for q in gait.q:
+        pin.framesForwardKinematics(bolt.model, data, q)
+        ys.append(data.oMf[hip].translation[1])
+    sway = gait_descriptors(gait, bolt)["sway"]
+    assert sway * leg_length(bolt) == pytest.approx(np.ptp(ys), rel=0.02)
+    assert sway > 0

@@ -126,10 +126,10 @@ def cmd_styles(args: argparse.Namespace) -> int:
         best = rows[0]["score"] if rows else 0.0
         fit = "" if best >= rules.GOOD_FIT else "  (no gait fits this label well)"
         print(f"{name}: {rules.LABELS[name].why or rules.LABELS[name].meaning}{fit}")
-        for r in rows[: args.top or 5]:
+        for r in rows[: args.top or 5]:  # own: the gait's own label, "tie" or "none"
             print(
-                f"  {r['score']:.2f}  gait {r['id']:<5} TL {r['step_length']:.2f} "
-                f"{r['cost']:<16} {r['reason']}"
+                f"  {r['score']:.2f} margin {r['margin']:+.2f} own {r['own']:<8} gait "
+                f"{r['id']:<5} TL {r['step_length']:.2f} {r['cost']:<16} {r['reason']}"
             )
     if args.map:
         print(f"style map -> {args.map}")

@@ -77,6 +77,9 @@ DESCRIPTORS: tuple[str, ...] = (
     "swings",
     "sway",
 )
+#: Descriptors that are NaN where the robot has no such motion (a planar robot cannot sway): a
+#: stored NaN of these is the value, not a missing column (readers do not recompute for it).
+UNDEFINED_OK: tuple[str, ...] = ("sway",)
 #: Metrics that style rules read next to the descriptors (one definition, in gaitopt.results.metrics).
 STYLE_METRICS: tuple[str, ...] = ("swing_reversals",)
 #: "Within a few cm of the ground": this fraction of the leg length (5 cm for a 1 m leg).

@@ -13,7 +13,12 @@ import os
 from typing import Any
 
 from gaitopt.styles import rules
-from gaitopt.styles.descriptors import DESCRIPTORS, STYLE_METRICS, DescriptorError
+from gaitopt.styles.descriptors import (
+    DESCRIPTORS,
+    STYLE_METRICS,
+    UNDEFINED_OK,
+    DescriptorError,
+)
 
 
 class StyleError(ValueError):
@@ -41,8 +46,9 @@ def features(entry, robots: dict | None = None) -> dict[str, float]:
     """The descriptors and style metrics of a library entry (computed if the library lacks them)."""
     out = {name: entry.metrics.get(name, math.nan) for name in STYLE_METRICS}
     stored = entry.descriptors
-    if stored and not any(math.isnan(stored.get(n, math.nan)) for n in DESCRIPTORS):
-        return {**out, **stored}
+    needed = [n for n in DESCRIPTORS if n not in UNDEFINED_OK]
+    if stored and not any(math.isnan(stored.get(n, math.nan)) for n in needed):
+        return {**out, **{n: stored.get(n, math.nan) for n in DESCRIPTORS}}
     from gaitopt.styles.descriptors import gait_descriptors
 
     return {**out, **gait_descriptors(entry.gait(), entry_robot(entry, robots))}

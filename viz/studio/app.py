@@ -506,12 +506,7 @@ class Studio:
             raise ApiError(
                 501, "the gait library (gaitopt.library.store) is not available in this gaitopt yet"
             )
-        if not isinstance(body, dict):
-            raise ApiError(400, f"a library request is a JSON object, got {type(body).__name__}")
-        path = body.get("path") or self.library
-        if not path or not isinstance(path, str):
-            raise ApiError(400, "no library file: give 'path' (or start the studio with --library)")
-        path = self._allowed(path)
+        path = self._library_path(body)
         if not Path(path).is_file():
             raise ApiError(404, f"no gait library file at {path}")
         try:
@@ -519,6 +514,16 @@ class Studio:
             return path, module.Library(path)
         except (module.LibraryError, OSError, sqlite3.Error) as exc:
             raise ApiError(400, _short_message(" ".join(str(exc).split()))) from None
+
+    def _library_path(self, body: Any) -> str:
+        """The request's library ``path`` (or the open library's), resolved inside the library
+        directories (:meth:`_allowed`)."""
+        if not isinstance(body, dict):
+            raise ApiError(400, f"a library request is a JSON object, got {type(body).__name__}")
+        path = body.get("path") or self.library
+        if not path or not isinstance(path, str):
+            raise ApiError(400, "no library file: give 'path' (or start the studio with --library)")
+        return self._allowed(path)
 
     def _allowed(self, path: str) -> str:
         """``path`` resolved, if it lies in a library directory; else 403 — the same answer for
@@ -632,8 +637,7 @@ class Studio:
         """Add a session gait (``{"gait": "g12", "path": ..., "create": false}``) to a library
         in the library directories, with its style descriptors (as a sweep stores them); a new
         file only with ``create``. A gait whose grid point the library has is not added twice."""
-        if not isinstance(body, dict):
-            raise ApiError(400, f"a library request is a JSON object, got {type(body).__name__}")
+        path = self._library_path(body)
         gait_id = body.get("gait")
         if not isinstance(gait_id, str):
             raise ApiError(
@@ -645,10 +649,6 @@ class Studio:
         create = body.get("create", False)
         if not isinstance(create, bool):
             raise ApiError(400, f"create must be true or false, got {_short(create)}")
-        path = body.get("path") or self.library
-        if not path or not isinstance(path, str):
-            raise ApiError(400, "no library file: give 'path' (or open a library first)")
-        path = self._allowed(path)
         if not Path(path).is_file() and not create:
             raise ApiError(404, f"no gait library file at {path} (ask to create it)")
         return jsonable({"path": path, **self._add(stored, path, create)})
