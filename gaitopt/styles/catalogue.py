@@ -1,7 +1,9 @@
 """The study's style labels: walking verbs with the meaning and training sentence viewers were shown.
 
 Source: the study's Table "train_words" (meanings from the Oxford dictionary, sentences from the
-cited texts) and the paragraph after it, which says why each of the six gaits got its label. These
+cited texts) and the paragraph after it, which says why each of the six gaits got its label (for
+saunter also its results, which name "the swing leg moving past the landing position and coming
+back to it" as what set that gait apart). These
 words are data shared by everything that names a gait (style scores, palettes, viewer studies), so
 they live in one place.
 """
@@ -42,7 +44,8 @@ CATALOGUE: dict[str, Label] = {
             "Walk leisurely and with no apparent aim.",
             "In June, some flights were delayed at Kennedy when about 100 turtles, seeking a "
             "place to lay their eggs, sauntered across a runway.",
-            "the leg movement appeared leisurely",
+            "the leg movement appeared leisurely, the swing leg moving past the landing "
+            "position and coming back to it",
         ),
         Label(
             "shuffle",
