@@ -203,6 +203,7 @@ def test_the_same_request_gives_the_same_gait_whatever_came_before(client):
     assert again["summary"]["verified"] is bool(direct.verified) is True
 
 
+@pytest.mark.slow  # five solves
 def test_a_failed_cold_start_is_retried_from_the_nearest_verified_gait_of_its_family(
     client, monkeypatch
 ):

@@ -152,6 +152,7 @@ def test_a_verified_studio_gait_has_its_style_fit_an_unverified_one_none(server,
     assert "scores" not in other and "only given to verified gaits" in other["note"]
 
 
+@pytest.mark.slow  # builds the problem with the style terms
 def test_a_style_request_solves_its_recipe_and_says_whether_it_got_its_label(server):
     job = server.solve(step_length=0.3, style="shuffle")
     assert job["request"]["style"] == "shuffle" and "style-lift" in job["request"]["cost"]
