@@ -56,7 +56,7 @@ def design_comparison(
     rows: dict[tuple[str, str], DesignRange] = {}
     values: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     loaded = {}
-    with Library(library, create=False) as lib:
+    with Library(library, readonly=True) as lib:
         for entry in lib.query():
             spec = entry.spec
             if robots is not None and spec.robot not in robots:

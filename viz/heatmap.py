@@ -19,7 +19,9 @@ def heat_map(library: str | os.PathLike, path: str | os.PathLike, metric: str = 
     import matplotlib.pyplot as plt
 
     best: dict[tuple[str, float], tuple[float, float]] = {}
-    for e in Library(library, create=False).query(success=True):
+    with Library(library, readonly=True) as store:
+        entries = store.query(success=True)
+    for e in entries:
         if (e.summary.get("stride") or {}).get("step") == "B":
             continue  # a stride is shown by its step A
         key = (e.spec.cost_name, round(e.spec.step_length, 6))

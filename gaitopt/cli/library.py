@@ -1,9 +1,10 @@
 """``gaitopt library check|repair FILE``: find and salvage the damage in a gait library.
 
-A thin layer over :func:`gaitopt.library.health.check_file` and :func:`gaitopt.library.health.repair`. ``check``
-prints one problem per line and exits 1 if there is any (0 for a sound file); ``repair`` copies
-every readable gait into a new file (``--out``, default ``FILE.repaired.sqlite``) and says how many
-it kept and how many it could not read.
+A thin layer over :func:`gaitopt.library.health.check_file` and
+:func:`gaitopt.library.health.salvage`. ``check`` prints each problem (a few lines, whatever the
+damage) and exits 1 if there is any (0 for a sound file); ``repair`` copies every readable gait
+into a new file (``--out``, default ``FILE.repaired.sqlite``), says which ids it kept and what it
+could not read, and exits 1 when it could keep nothing (then no file is written).
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import argparse
 from pathlib import Path
 
 from gaitopt import inputs
-from gaitopt.library.health import check_file, repair
+from gaitopt.cli.common import EXIT_FAILED
+from gaitopt.library.health import check_file, id_ranges, salvage
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -20,16 +22,23 @@ def cmd_check(args: argparse.Namespace) -> int:
     for problem in problems:
         print(problem)
     print(f"{args.file}: {'sound' if not problems else f'{len(problems)} problem(s)'}")
-    return 1 if problems else 0
+    return EXIT_FAILED if problems else 0
 
 
 def cmd_repair(args: argparse.Namespace) -> int:
     out = args.out or args.file.with_name(args.file.stem + ".repaired.sqlite")
     inputs.output_file(out, "--out")
-    copied, problems = repair(args.file, out)
-    for problem in problems:
+    result = salvage(args.file, out)
+    for problem in result.problems:
         print(f"lost: {problem}")
-    print(f"copied {copied} readable gaits from {args.file} into {out}; {len(problems)} lost")
+    if not result.copied:
+        print(f"nothing salvaged from {args.file}: no readable gait; {out} not written")
+        return EXIT_FAILED
+    print(
+        f"copied {len(result.copied)} readable gaits (ids {id_ranges(result.copied)}) from "
+        f"{args.file} into {out}"
+        + (f"; {len(result.problems)} problem(s) above" if result.problems else "")
+    )
     return 0
 
 

@@ -37,8 +37,8 @@ import math
 import os
 import shutil
 import sqlite3
-import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -47,6 +47,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from gaitopt.library.reading import (
+    MAX_ID,
+    MIN_ID,
+    RowError,
+    check_connection,
+    connect_read_only,
+    decode_entry,
+    gait_from_bytes,
+    gait_to_bytes,
+)
 from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.metrics import METRICS
 
@@ -128,6 +138,11 @@ class LibraryError(ValueError):
     which file and what is wrong."""
 
 
+class DamagedGaitWarning(UserWarning):
+    """A stored gait a reader skipped because its row cannot be read (the message names the file
+    and the id; ``gaitopt library check`` lists every such row)."""
+
+
 # --- keys and serialisation ------------------------------------------------------------------
 def point_key(spec: GaitSpec | str) -> str:
     """The grid point of ``spec``: canonical JSON, equal for specs that pose the same problem."""
@@ -140,20 +155,6 @@ def point_key(spec: GaitSpec | str) -> str:
         d[name] = float(d[name])
     d["step_time"] = [float(x) for x in d["step_time"]]
     return _canonical_json(d)
-
-
-def gait_to_bytes(gait: Gait) -> bytes:
-    """The exact bytes :meth:`Gait.save` writes (one file format for files and libraries)."""
-    with tempfile.TemporaryDirectory(prefix="gaitopt-") as tmp:
-        return gait.save(Path(tmp) / "gait.npz").read_bytes()
-
-
-def gait_from_bytes(blob: bytes) -> Gait:
-    """A gait from :func:`gait_to_bytes` output, checked as :meth:`Gait.load` checks files."""
-    with tempfile.TemporaryDirectory(prefix="gaitopt-") as tmp:
-        path = Path(tmp) / "gait.npz"
-        path.write_bytes(blob)
-        return Gait.load(path)
 
 
 def _float_dict(d: dict[str, Any]) -> dict[str, float]:
@@ -221,12 +222,22 @@ class Library:
     ``create=False`` (the default) opens an existing library and fails on a missing file, so a
     mistyped path is an error rather than a new, empty library.
 
+    ``readonly``: open the file so that it is never written (queries, views, the studio).
+    By default a library is opened read-only exactly when this process cannot write its file or
+    its directory (a read-only directory or mount, another user's file); writes then fail at
+    once saying "read-only". Why: a WAL library needs a writable directory for its side files,
+    so a read-write open of such a file would fail although it can be read.
+
     ``derive``: a function of (gait, robot) whose numbers are stored with each gait added, one
     REAL column each (created on first use), and read back as :attr:`LibraryEntry.descriptors`.
     Why the writer gives it: what is derived (style descriptors) belongs to layers above the
     store, which stores and queries and knows no solver or style; sweeps pass
     :func:`gaitopt.styles.descriptors.gait_descriptors`. It never fails an add (readers
     recompute what is missing from the trajectories).
+
+    A row that cannot be read (a spec or summary that is not JSON) never stops a reader:
+    :meth:`query` skips it, records it in :attr:`damaged` ({id: reason}) and warns once with a
+    :class:`DamagedGaitWarning` naming the file and the id.
     """
 
     def __init__(
@@ -235,15 +246,23 @@ class Library:
         create: bool = False,
         timeout: float = BUSY_TIMEOUT,
         derive: Derive | None = None,
+        readonly: bool | None = None,
     ):
         self.path = Path(path)
         self.derive = derive
         self._robots: dict[str, Robot] = {}
         self._derived: tuple[str, ...] = ()
+        #: The rows readers skipped so far, {id: why it cannot be read}.
+        self.damaged: dict[int, str] = {}
         _check_file(self.path, create)
+        self.readonly = _cannot_write(self.path) if readonly is None else bool(readonly)
+        if self.readonly and not self.path.exists():
+            raise LibraryError(f"no gait library at {self.path} (a read-only open creates none)")
         try:
-            self._conn: sqlite3.Connection | None = sqlite3.connect(
-                str(self.path), timeout=timeout, isolation_level=None
+            self._conn: sqlite3.Connection | None = (
+                connect_read_only(self.path, timeout)
+                if self.readonly
+                else sqlite3.connect(str(self.path), timeout=timeout, isolation_level=None)
             )
         except sqlite3.Error as exc:
             raise LibraryError(f"cannot open gait library {self.path}: {exc}") from exc
@@ -268,12 +287,13 @@ class Library:
                 raise LibraryError(
                     f"gait library {self.path} is damaged ({exc}); see `gaitopt library check`"
                 ) from None
-                time.sleep(delay)
-                delay = min(2 * delay, 0.5)
+            time.sleep(delay)
+            delay = min(2 * delay, 0.5)
 
     # --- opening -----------------------------------------------------------------------------
     def _prepare(self, create: bool) -> None:
-        """Check the marker (or make a new library), then switch on WAL and full sync."""
+        """Check the marker (or make a new library), then switch on WAL and full sync (a
+        read-only library is only checked)."""
         tables = self._tables()
         if "gaitopt_library" not in tables:
             if tables:
@@ -281,7 +301,7 @@ class Library:
                     f"{self.path} is an SQLite database but not a gait library: it has no "
                     f"gaitopt_library marker table (its tables: {', '.join(sorted(tables))})"
                 )
-            if not create:
+            if not create or self.readonly:
                 raise LibraryError(
                     f"{self.path} is an empty SQLite database, not a gait library "
                     "(open it with create=True to make it one)"
@@ -289,6 +309,9 @@ class Library:
             self._conn.execute("PRAGMA journal_mode=WAL")
             self._create_schema()
         self._check_marker()
+        if self.readonly:
+            self._view_missing_columns()
+            return
         self._conn.execute("PRAGMA journal_mode=WAL")
         self._conn.execute("PRAGMA synchronous=FULL")  # a commit survives even a power cut
         self._add_missing_columns()
@@ -363,10 +386,19 @@ class Library:
                 for name in missing:
                     conn.execute(f"ALTER TABLE gaits ADD COLUMN {name} {SCALAR_COLUMNS[name]}")
                     if name in _FROM_SPEC:  # what each row's spec says, not the default
-                        conn.execute(
-                            f"UPDATE gaits SET {name} = "
-                            f"COALESCE(json_extract(spec, '$.{name}'), {name})"
-                        )
+                        conn.execute(f"UPDATE gaits SET {name} = {_from_spec(name, name)}")
+        self._read_derived()
+
+    def _view_missing_columns(self) -> None:
+        """A read-only library from before some columns existed: a temporary view of its table
+        adds them (as :meth:`_add_missing_columns` would, without writing the file)."""
+        have = {name for name, _ in self._columns()}
+        missing = [name for name in SCALAR_COLUMNS if name not in have]
+        if missing:
+            extra = ", ".join(f"{_missing_value(name)} AS {name}" for name in missing)
+            self._connection().execute(
+                f"CREATE TEMP VIEW gaits AS SELECT *, {extra} FROM main.gaits"
+            )
         self._read_derived()
 
     def _add_derived_columns(self, conn: sqlite3.Connection, names: list[str]) -> None:
@@ -392,6 +424,11 @@ class Library:
         """One write transaction; BEGIN IMMEDIATE takes the write lock up front (waiting for other
         writers), so two processes never deadlock upgrading a read to a write."""
         conn = self._connection()
+        if self.readonly:
+            raise LibraryError(
+                f"gait library {self.path} is read-only here (opened read-only, or its file or "
+                "directory cannot be written); nothing can be stored in it"
+            )
         conn.execute("BEGIN IMMEDIATE")
         try:
             yield conn
@@ -586,11 +623,26 @@ class Library:
         sql = f"SELECT {', '.join(columns)} FROM gaits{where} ORDER BY {self._order(order_by)}"
         if limit is not None:
             sql += f" LIMIT {int(limit)}"
-        return [self._entry(row, columns) for row in self._connection().execute(sql, params)]
+        rows = self._connection().execute(sql, params).fetchall()
+        return [entry for row in rows if (entry := self._readable(row, columns)) is not None]
+
+    def _readable(self, row: tuple, columns: tuple[str, ...]) -> LibraryEntry | None:
+        """The entry of ``row``, or None for a damaged row (recorded in :attr:`damaged`, warned
+        once per row)."""
+        try:
+            return self._entry(row, columns)
+        except RowError as exc:
+            gait_id = int(row[0])
+            if gait_id not in self.damaged:
+                self.damaged[gait_id] = str(exc)
+                warnings.warn(
+                    f"{self.path}: skipped gait {gait_id}: {exc}", DamagedGaitWarning, stacklevel=3
+                )
+            return None
 
     def get(self, id: int) -> LibraryEntry:
         """The entry with this id (``KeyError`` if there is none)."""
-        found = self.query(id=int(id))
+        found = self.query(id=_gait_id(id, self.path))
         if not found:
             raise KeyError(f"no gait with id {id} in {self.path}")
         return found[0]
@@ -615,14 +667,14 @@ class Library:
         """The full gait stored under ``id``."""
         found = (
             self._connection()
-            .execute("SELECT trajectories FROM gaits WHERE id = ?", (int(id),))
+            .execute("SELECT trajectories FROM gaits WHERE id = ?", (_gait_id(id, self.path),))
             .fetchone()
         )
         if found is None:
             raise KeyError(f"no gait with id {id} in {self.path}")
         try:
             return gait_from_bytes(bytes(found[0]))
-        except ValueError as exc:
+        except (TypeError, ValueError) as exc:
             raise LibraryError(
                 f"{self.path}: gait {id} has unreadable trajectories ({exc})"
             ) from exc
@@ -656,18 +708,20 @@ class Library:
 
     def _entry(self, row: tuple, columns: tuple[str, ...]) -> LibraryEntry:
         values = dict(zip(columns, row, strict=True))
-        return LibraryEntry(
-            id=int(values["id"]),
-            point=values["point"],
-            branch=int(values["branch"]),
-            spec=GaitSpec.from_dict(json.loads(values["spec"])),
-            summary=json.loads(values["summary"]),
-            metrics={k: math.nan if values[k] is None else float(values[k]) for k in METRICS},
-            _library=self,
-            descriptors={
-                k: math.nan if values[k] is None else float(values[k]) for k in self._derived
-            },
-        )
+        spec, summary = decode_entry(values["spec"], values["summary"])
+        try:
+            return LibraryEntry(
+                id=int(values["id"]),
+                point=str(values["point"]),
+                branch=int(values["branch"]),
+                spec=spec,
+                summary=summary,
+                metrics={k: _real(values[k]) for k in METRICS},
+                _library=self,
+                descriptors={k: _real(values[k]) for k in self._derived},
+            )
+        except (TypeError, ValueError) as exc:  # a column of the wrong type
+            raise RowError(f"a column holds a value of the wrong type ({exc})") from None
 
     def _where(self, filters: dict[str, Any]) -> tuple[str, list[Any]]:
         return _where(filters, self._derived)
@@ -718,11 +772,16 @@ class Library:
         SQLite's full integrity check, then (``deep``) every gait's spec, summary and
         trajectories read back as :meth:`load_gait` would. :func:`repair` salvages what is
         readable into a new file."""
-        return check_connection(self._connection(), self.path, deep)
+        return check_connection(self._connection(), deep)
 
     def check_writable(self) -> None:
         """Raise :class:`LibraryError` now if a gait could not be stored (read-only file or
         directory, a full disk): a sweep calls it before solving, so no solve is lost."""
+        if self.readonly:
+            raise LibraryError(
+                f"gait library {self.path} is read-only (its file or directory cannot be "
+                "written); make it writable or choose another file"
+            )
         try:
             with self._transaction() as conn:
                 conn.execute(
@@ -791,61 +850,39 @@ def linked_steps(stride: Stride, keys: tuple[str, str], branch: int) -> list[Gai
 MIN_FREE_BYTES = 20_000_000
 
 
-# --- checking and salvaging damaged files ----------------------------------------------------
-def check_connection(conn: sqlite3.Connection, path: Path, deep: bool = True) -> list[str]:
-    """The problems of the library behind ``conn`` (see :meth:`Library.check`)."""
-    problems: list[str] = []
-    try:
-        rows = [r[0] for r in conn.execute("PRAGMA integrity_check")]
-        if rows != ["ok"]:
-            problems += [f"integrity: {r}" for r in rows]
-    except sqlite3.DatabaseError as exc:
-        problems.append(f"integrity check failed: {exc}")
-    if not deep:
-        return problems
-    ids, unreadable = _readable_ids(conn)
-    problems += unreadable
-    for gait_id in ids:
-        try:
-            _read_row(conn, gait_id)
-        except Exception as exc:
-            problems.append(f"gait {gait_id}: {exc}")
-    return problems
+def _gait_id(value: Any, path: Path) -> int:
+    """A gait id as SQLite stores it; ``KeyError`` for one no library can hold (e.g. 10**23)."""
+    gait_id = int(value)
+    if not MIN_ID <= gait_id <= MAX_ID:
+        raise KeyError(f"no gait with id {gait_id} in {path}")
+    return gait_id
 
 
-def _readable_ids(conn: sqlite3.Connection) -> tuple[list[int], list[str]]:
-    """The gait ids that can be listed, and the problems listing them; when the table's b-tree is
-    damaged, ids are probed one range at a time so the readable ones are still found."""
-    try:
-        return [int(i) for (i,) in conn.execute("SELECT id FROM gaits ORDER BY id")], []
-    except sqlite3.DatabaseError as exc:
-        problems = [f"cannot list the gaits: {exc}"]
-    try:
-        top = int(conn.execute("SELECT seq FROM sqlite_sequence WHERE name='gaits'").fetchone()[0])
-    except (sqlite3.DatabaseError, TypeError):
-        top = 100_000
-    ids = []
-    for gait_id in range(1, top + 1):
-        try:
-            if conn.execute("SELECT 1 FROM gaits WHERE id = ?", (gait_id,)).fetchone():
-                ids.append(gait_id)
-        except sqlite3.DatabaseError:
-            problems.append(f"gait {gait_id}: unreadable row")
-    return ids, problems
+def _real(value: Any) -> float:
+    return math.nan if value is None else float(value)
 
 
-def _read_row(conn: sqlite3.Connection, gait_id: int) -> dict[str, Any]:
-    """One gait's row, every part checked (JSON, trajectories as a gait file)."""
-    cursor = conn.execute("SELECT * FROM gaits WHERE id = ?", (gait_id,))
-    names = [d[0] for d in cursor.description]
-    values = cursor.fetchone()
-    if values is None:
-        raise LibraryError("row vanished")
-    row = dict(zip(names, values, strict=True))
-    GaitSpec.from_dict(json.loads(row["spec"]))
-    json.loads(row["summary"])
-    gait_from_bytes(bytes(row["trajectories"]))
-    return row
+def _cannot_write(path: Path) -> bool:
+    """Whether this process cannot write an existing library file or the directory beside it
+    (where SQLite keeps the WAL side files); ``os.access`` also sees read-only mounts."""
+    if not path.exists():
+        return False
+    return not (os.access(path, os.W_OK) and os.access(path.resolve().parent, os.W_OK))
+
+
+def _from_spec(name: str, default: str) -> str:
+    """SQL for a spec field of each row, ``default`` where the spec lacks it or is not JSON (a
+    damaged row must not stop the others)."""
+    return (
+        f"COALESCE(CASE WHEN json_valid(spec) THEN json_extract(spec, '$.{name}') END, {default})"
+    )
+
+
+def _missing_value(name: str) -> str:
+    """SQL for a column a library from before it lacks: its spec's value or its default."""
+    declared = SCALAR_COLUMNS[name].split()
+    default = declared[declared.index("DEFAULT") + 1] if "DEFAULT" in declared else "NULL"
+    return _from_spec(name, default) if name in _FROM_SPEC else default
 
 
 def _check_file(path: Path, create: bool) -> None:
@@ -857,6 +894,10 @@ def _check_file(path: Path, create: bool) -> None:
             raise LibraryError(f"no gait library at {path} (pass create=True to make one)")
         if not path.parent.is_dir():
             raise LibraryError(f"cannot open gait library {path}: no directory {path.parent}")
+        if not os.access(path.parent, os.W_OK):
+            raise LibraryError(
+                f"cannot create gait library {path}: its directory is read-only; choose another"
+            )
         return
     with open(path, "rb") as fh:
         head = fh.read(len(SQLITE_HEADER))
@@ -874,6 +915,8 @@ def _sql_scalar(value: Any) -> Any:
         return _canonical_json(_float_dict(value))
     if isinstance(value, GaitSpec):
         return point_key(value)
+    if isinstance(value, int) and not MIN_ID <= value <= MAX_ID:  # beyond SQLite's integers
+        return math.copysign(math.inf, value)
     return value
 
 

@@ -115,7 +115,7 @@ def create_study(
     library = Path(library)
     if not library.is_file():
         raise FileNotFoundError(f"no gait library file at {library}")
-    with Library(library) as lib:
+    with Library(library, readonly=True) as lib:
         entries = []
         for g in gaits:
             try:

@@ -21,10 +21,10 @@ class StyleError(ValueError):
 
 
 def open_library(path: str | os.PathLike):
-    """The library at ``path`` (a clear error for a missing or foreign file)."""
+    """The library at ``path``, read-only (a clear error for a missing or foreign file)."""
     from gaitopt.library.store import Library
 
-    return Library(path)
+    return Library(path, readonly=True)
 
 
 def verified_entries(library) -> list:

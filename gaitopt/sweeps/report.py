@@ -89,7 +89,9 @@ def summary_table(library: str | os.PathLike) -> str:
     """Per cost: points, verified points ("solved": solved *and* verified), gaits stored, verified
     gaits, and the range of step times of the verified gaits, as text."""
     rows: dict[str, dict[str, Any]] = {}
-    for e in Library(library, create=False).query():
+    with Library(library, readonly=True) as store:
+        entries = store.query()
+    for e in entries:
         if (e.summary.get("stride") or {}).get("step") == "B":
             continue  # a stride counts once, by its step A
         r = rows.setdefault(e.spec.cost_name, {"points": set(), "solved": set(), "n": 0, "T": []})

@@ -86,4 +86,4 @@ def _check_library(path: Path) -> None:
         from gaitopt.library.store import Library
     except ImportError:
         return  # the library tab says it is unavailable
-    Library(path).close()
+    Library(path, readonly=True).close()
