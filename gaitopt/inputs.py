@@ -63,6 +63,35 @@ def positive(value: Any, name: str) -> float:
     return out
 
 
+#: The range each kind of limit must lie in, exclusive, and what it measures. Why ranges and not
+#: just "> 0": a degenerate limit is refused before any solve, because it breaks the problem
+#: instead of constraining it (a velocity limit of 1e-300 made IPOPT's bounds cross, a friction
+#: coefficient of 1e300 ran for minutes); each range is far wider than any walking robot needs.
+LIMITS: dict[str, tuple[float, float, str]] = {
+    "torque": (1e-9, 1e7, "N m"),
+    "velocity": (1e-9, 1e6, "rad/s or m/s"),
+    "friction": (1e-9, 1e3, "a friction coefficient"),
+    "step_time": (1e-3, 1e3, "s"),
+    "step_length": (0.0, 1e3, "m"),
+}
+#: The kind of limit of each named solve input (the Python API's keyword arguments).
+LIMIT_OF = {
+    "friction": "friction",
+    "torque_limit": "torque",
+    "velocity_limit": "velocity",
+    "step_length": "step_length",
+}
+
+
+def limit(value: Any, name: str, kind: str) -> float:
+    """A finite number strictly inside the range of this kind of limit (:data:`LIMITS`)."""
+    lo, hi, unit = LIMITS[kind]
+    out = positive(value, name)
+    if not lo < out < hi:
+        raise InputError(f"{name} must be between {lo:g} and {hi:g} ({unit}), got {out:g}")
+    return out
+
+
 def tolerance(value: Any, name: str = "tolerance") -> float:
     """A refinement or verification tolerance: a finite number > 0."""
     return positive(value, name)
@@ -93,10 +122,13 @@ def choice(value: Any, name: str, choices: Iterable[str]) -> str:
 
 
 def step_time(value: Any, name: str = "step_time") -> tuple[float, float]:
-    """A step-time window (MIN, MAX) with 0 < MIN <= MAX; text is ``"MIN,MAX"``."""
+    """A step-time window (MIN, MAX) with 0 < MIN <= MAX, both within the step-time range of
+    :data:`LIMITS`; text is ``"MIN,MAX"``."""
     lo, hi = pair(value, name)
     if not 0 < lo <= hi:
         raise InputError(f"{name} must satisfy 0 < MIN <= MAX, got {lo:g},{hi:g}")
+    limit(lo, f"{name} MIN", "step_time")
+    limit(hi, f"{name} MAX", "step_time")
     return lo, hi
 
 
@@ -144,19 +176,21 @@ def number_list(text: str, name: str) -> tuple[float, ...]:
     return tuple(number(x, name) for x in items)
 
 
-def positive_list(text: str, name: str) -> tuple[float, ...]:
+def positive_list(text: str, name: str, kind: str | None = None) -> tuple[float, ...]:
+    """:func:`number_list` of values > 0 (and inside the range of ``kind`` of :data:`LIMITS`)."""
     values = number_list(text, name)
     for v in values:
-        positive(v, name)
+        positive(v, name) if kind is None else limit(v, name, kind)
     return values
 
 
 # --- groups of inputs, as the Python API takes them -------------------------------------------
 def limits(**values: Any) -> None:
-    """Solve limits that must be positive when given (``friction=``, ``torque_limit=``, ...)."""
+    """Solve limits, when given, inside their ranges (``friction=``, ``torque_limit=``, ... see
+    :data:`LIMIT_OF`; other names need only be positive)."""
     for name, value in values.items():
         if value is not None:
-            positive(value, name)
+            positive(value, name) if name not in LIMIT_OF else limit(value, name, LIMIT_OF[name])
 
 
 # --- files -------------------------------------------------------------------------------------

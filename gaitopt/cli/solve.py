@@ -47,8 +47,8 @@ def register(sub) -> None:
     p.add_argument(
         "--cost", default="effort", help="swing-angle, swing-velocity, constant or effort"
     )
-    p.add_argument("--friction", type=arg(inputs.positive, "--friction"), default=None)
-    p.add_argument("--torque-limit", type=arg(inputs.positive, "--torque-limit"), default=None)
+    p.add_argument("--friction", type=arg(inputs.limit, "--friction", "friction"), default=None)
+    p.add_argument("--torque-limit", type=arg(inputs.limit, "--torque-limit", "torque"), default=None)
     p.add_argument(
         "--step-time",
         type=arg(inputs.step_time, "--step-time"),
@@ -57,13 +57,13 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--velocity-limit",
-        type=arg(inputs.positive, "--velocity-limit"),
+        type=arg(inputs.limit, "--velocity-limit", "velocity"),
         default=None,
         help="joint velocity limit",
     )
     add_position_bound_argument(p)
     p.add_argument(
-        "--step-time-guess", type=arg(inputs.positive, "--step-time-guess"), default=None
+        "--step-time-guess", type=arg(inputs.limit, "--step-time-guess", "step_time"), default=None
     )
     add_verification_arguments(p)
     p.add_argument("--out", type=Path, help="save the gait (.npz)")

@@ -4,10 +4,20 @@ Why a description beside the URDF: a URDF says what the body is, not how it walk
 feet, which joints are driven, how the left/right symmetry relabels the state at each step and what
 the default limits are, are facts about the walker, kept as data (``robots/<name>/robot.toml``) so
 that no robot-specific equation ever appears in the formulation code.
+
+Every key a ``robot.toml`` may hold is declared once, with its type, range and default, in
+:data:`KEYS` (a new key is one entry there). A description is read against it: an unknown key is
+an error with a "did you mean", a value of the wrong type (numbers as strings too) or outside its
+range is an error naming the file and the key, and a list of names may not name one thing twice.
+What needs the URDF (frames, joints, the mirror map's geometry) is checked by
+:class:`gaitopt.model.robot.Robot`.
 """
 
 from __future__ import annotations
 
+import difflib
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +29,8 @@ from gaitopt.model.errors import RobotError
 from gaitopt.model.urdf import ROOT_JOINTS, resolve_urdf
 
 CONTACTS = {"planar": (0, 2), "point": (0, 1, 2)}  # world axes of the foot's reaction force
+#: Root joints whose robot moves in the sagittal plane only: their feet take planar contact.
+PLANAR_ROOTS = ("sagittal", "sagittal-translation")
 
 
 @dataclass(frozen=True)
@@ -31,6 +43,220 @@ class Bounds:
     step_time: tuple[float, float] = (0.2, 3.0)
     friction: float = 0.7
     position: dict[str, tuple[float, float]] = field(default_factory=dict)
+
+
+# --- how one value is read -----------------------------------------------------------------------
+#: A reader: (value, "file: key") -> the checked value, or :class:`RobotError` naming the key.
+Reader = Callable[[Any, str], Any]
+
+
+def _fail(where: str, expected: str, value: Any) -> RobotError:
+    text = repr(value)
+    text = text if len(text) < 60 else text[:57] + "..."
+    return RobotError(f"{where} must be {expected}, got {text}")
+
+
+def text(empty: bool = False) -> Reader:
+    """A string (non-empty unless ``empty``)."""
+
+    def read(value: Any, where: str) -> str:
+        if not isinstance(value, str) or (not value and not empty):
+            raise _fail(where, "a string" if empty else "a non-empty string", value)
+        return value
+
+    return read
+
+
+def choice(options) -> Reader:
+    """One of ``options`` (their names)."""
+
+    def read(value: Any, where: str) -> str:
+        if not isinstance(value, str) or value not in options:
+            raise _fail(where, f"one of {', '.join(options)}", value)
+        return value
+
+    return read
+
+
+def boolean(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise _fail(where, "true or false", value)
+    return value
+
+
+def number(lo: float = -math.inf, hi: float = math.inf, kind: str | None = None) -> Reader:
+    """A TOML number (text is refused: ``"50"`` is a typo in a file) with ``lo <= x <= hi``, or
+    inside the range of ``kind`` of :data:`gaitopt.inputs.LIMITS`."""
+
+    def read(value: Any, where: str) -> float:
+        if isinstance(value, str):
+            hint = ", not text: drop the quotes" if _is_number_text(value) else ""
+            raise RobotError(f"{where} must be a number{hint}, got {value[:40]!r}")
+        try:
+            out = inputs.number(value, where) if kind is None else inputs.limit(value, where, kind)
+        except inputs.InputError as exc:
+            raise RobotError(str(exc)) from None
+        if not lo <= out <= hi:
+            raise RobotError(f"{where} must be between {lo:g} and {hi:g}, got {out:g}")
+        return out
+
+    return read
+
+
+def _is_number_text(value: str) -> bool:
+    try:
+        float(value)
+    except ValueError:
+        return False
+    return True
+
+
+def names(count: int | None = None, at_least: int = 0) -> Reader:
+    """A list of distinct names: exactly ``count`` of them, or at least ``at_least``."""
+
+    def read(value: Any, where: str) -> tuple[str, ...]:
+        if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+            raise _fail(where, "a list of names", value)
+        if count is not None and len(value) != count:
+            raise RobotError(f"{where} must name {count} things, got {len(value)}: {value}")
+        if len(value) < at_least:
+            raise RobotError(f"{where} must name at least {at_least}, got an empty list")
+        twice = sorted({v for v in value if value.count(v) > 1})
+        if twice:
+            raise RobotError(f"{where} names {', '.join(map(repr, twice))} twice; name each once")
+        return tuple(value)
+
+    return read
+
+
+def pairs(value: Any, where: str) -> tuple[tuple[str, str], ...]:
+    """Pairs of distinct names, no name in two pairs (a swap of each pair's two coordinates)."""
+    ok = isinstance(value, list) and all(
+        isinstance(p, list) and len(p) == 2 and all(isinstance(n, str) and n for n in p)
+        for p in value
+    )
+    if not ok:
+        raise _fail(where, 'a list of name pairs, e.g. [["hip_a", "hip_b"]]', value)
+    for a, b in value:
+        if a == b:
+            raise RobotError(f"{where} swaps {a!r} with itself; a pair names two coordinates")
+    flat = [n for p in value for n in p]
+    twice = sorted({n for n in flat if flat.count(n) > 1})
+    if twice:
+        raise RobotError(f"{where} names {', '.join(map(repr, twice))} in two pairs")
+    return tuple((a, b) for a, b in value)
+
+
+def step_window(value: Any, where: str) -> tuple[float, float]:
+    if isinstance(value, list) and any(isinstance(v, str) for v in value):
+        raise RobotError(f"{where} must be two numbers [MIN, MAX], not text: drop the quotes")
+    try:
+        return inputs.step_time(value, where)
+    except inputs.InputError as exc:
+        raise RobotError(str(exc)) from None
+
+
+def interval(value: Any, where: str) -> tuple[float, float]:
+    """[MIN, MAX], two numbers."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise _fail(where, "two numbers [MIN, MAX]", value)
+    lo, hi = (number()(v, f"{where} {end}") for v, end in zip(value, ("MIN", "MAX"), strict=True))
+    if lo > hi:
+        raise RobotError(f"{where} must have MIN <= MAX, got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
+def table_of(read: Reader) -> Reader:
+    """A table of free names (joints, parameters), each value read by ``read``."""
+
+    def read_table(value: Any, where: str) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise _fail(where, "a table", value)
+        return {name: read(v, f"{where}.{name}") for name, v in value.items()}
+
+    return read_table
+
+
+def either(table: Reader, one: Reader) -> Reader:
+    """A table read by ``table`` or a single value read by ``one``."""
+    return lambda value, where: (table if isinstance(value, dict) else one)(value, where)
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of a ``robot.toml``: how its value is read, and its default (none if
+    ``required``)."""
+
+    read: Reader
+    default: Any = None
+    required: bool = False
+
+
+def required(read: Reader) -> Key:
+    return Key(read, required=True)
+
+
+#: Every key of a ``robot.toml``: a :class:`Key`, or a table of keys. One line per key; the
+#: dotted name (``bounds.torque``) is what errors say.
+KEYS: dict[str, Any] = {
+    "name": required(text()),
+    "urdf": required(text()),
+    "root_joint": required(choice(ROOT_JOINTS)),
+    "feet": required(names(count=2)),
+    "hip_frame": required(text()),
+    "actuated": required(names(at_least=1)),
+    "contact": Key(choice(CONTACTS), "planar"),
+    "swing_clearance": Key(boolean, False),
+    "clearance_height": Key(number(0.0, 10.0), 0.0),
+    "summary": Key(text(empty=True), ""),
+    "armature": Key(either(table_of(number(0.0)), number(0.0)), {}),
+    "consistent_guess": Key(boolean, False),
+    "symmetry": {"swap": Key(pairs, ()), "negate": Key(names(), ())},
+    "parameters": Key(table_of(number()), {}),
+    "nominal": Key(table_of(number()), {}),
+    "bounds": {
+        "torque": Key(number(kind="torque"), Bounds.torque),
+        "joint_velocity": Key(number(kind="velocity"), Bounds.joint_velocity),
+        "base_velocity": Key(number(kind="velocity"), Bounds.base_velocity),
+        "step_time": Key(step_window, Bounds.step_time),
+        "friction": Key(number(kind="friction"), Bounds.friction),
+        "position": Key(table_of(interval), {}),
+    },
+}
+
+
+def read_keys(data: Any, keys: dict[str, Any], source: str, prefix: str = "") -> dict[str, Any]:
+    """``data`` read against ``keys`` (see :data:`KEYS`): every value checked, defaults filled
+    in; an unknown key, a missing required one or a bad value is a :class:`RobotError`."""
+    where = prefix.rstrip(".") or "the description"
+    if not isinstance(data, dict):
+        raise _fail(f"{source}: {where}", "a table", data)
+    for name in data:
+        if name not in keys:
+            raise RobotError(f"{source}: unknown key {prefix}{name}{_did_you_mean(name, keys)}")
+    missing = [f"{prefix}{k}" for k, key in keys.items() if _required(key) and k not in data]
+    if missing:
+        raise RobotError(f"{source} lacks required keys: {', '.join(missing)}")
+    out = {}
+    for name, key in keys.items():
+        if isinstance(key, dict):
+            out[name] = read_keys(data.get(name, {}), key, source, f"{prefix}{name}.")
+        else:
+            out[name] = (
+                key.read(data[name], f"{source}: {prefix}{name}") if name in data else key.default
+            )
+    return out
+
+
+def _required(key: Any) -> bool:
+    return isinstance(key, Key) and key.required
+
+
+def _did_you_mean(name: str, keys) -> str:
+    close = difflib.get_close_matches(name, list(keys), n=1, cutoff=0.6)
+    if close:
+        return f" (did you mean {close[0]}?)"
+    return f"; the keys here are {', '.join(keys)}"
 
 
 @dataclass(frozen=True)
@@ -64,6 +290,8 @@ class RobotDescription:
     #: the stance foot. Off by default: measured, it helps the core prototype (cold start 151 ->
     #: 50 IPOPT iterations) but not Bolt (61 -> 114) or the compass (about even).
     consistent_guess: bool = False
+    #: Where the description came from (its file), for the errors of checks that need the URDF.
+    source: str = field(default="", compare=False)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotDescription:
@@ -71,153 +299,67 @@ class RobotDescription:
         if not path.is_file():
             raise RobotError(f"robot description not found: {path}")
         try:
-            data = tomllib.loads(path.read_text())
+            data = tomllib.loads(path.read_bytes().decode("utf-8"))
+        except UnicodeDecodeError as exc:
+            raise RobotError(
+                f"robot description {path} is not UTF-8 text (byte {exc.start}); save it as UTF-8"
+            ) from None
         except tomllib.TOMLDecodeError as exc:
             raise RobotError(f"malformed robot description {path}: {exc}") from exc
         return cls.from_dict(data, base=path.parent, source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict, base: Path = Path("."), source: str = "description"):
-        """A description from a parsed ``robot.toml``; every key's type and value is checked, and
-        an error names the file and the key."""
-        required = ("name", "urdf", "root_joint", "feet", "hip_frame", "actuated")
-        missing = [k for k in required if k not in data]
-        if missing:
-            raise RobotError(f"{source} lacks required keys: {', '.join(missing)}")
-        get = _Keys(data, source)
-        feet = get.strings("feet")
-        if len(feet) != 2:
-            raise RobotError(f"{source}: 'feet' must name two frames, [stance, swing]")
-        sym = get.table("symmetry")
-        swap = _Keys(sym, source, "symmetry.").pairs("swap")
-        negate = _Keys(sym, source, "symmetry.").strings("negate", ())
-        parameters = get.table("parameters")
-        contact = get.string("contact", "planar")
-        if contact not in CONTACTS:
-            raise RobotError(f"{source}: contact must be one of {', '.join(CONTACTS)}")
-        root_joint = get.string("root_joint")
-        if root_joint not in ROOT_JOINTS:
-            raise RobotError(
-                f"{source}: root_joint {root_joint!r} is not one of {', '.join(ROOT_JOINTS)}"
-            )
+        """A description from a parsed ``robot.toml``: every key read against :data:`KEYS`,
+        then the facts that tie keys together checked (see :func:`_check_together`)."""
+        d = read_keys(data, KEYS, source)
+        _check_together(d, source)
+        armature = d["armature"]
+        if not isinstance(armature, dict):  # one number: every actuated joint's
+            armature = {name: armature for name in d["actuated"]}
+        b = d["bounds"]
         return cls(
-            name=get.string("name"),
-            urdf=resolve_urdf(get.string("urdf"), base, source),
-            root_joint=root_joint,
-            feet=tuple(feet),
-            hip_frame=get.string("hip_frame"),
-            actuated=tuple(get.strings("actuated")),
-            contact=contact,
-            swing_clearance=get.boolean("swing_clearance", False),
-            clearance_height=get.number("clearance_height", 0.0),
-            swap=swap,
-            negate=tuple(negate),
-            parameters={k: _Keys(parameters, source, "parameters.").number(k) for k in parameters},
-            bounds=_bounds(get.table("bounds"), source),
-            summary=get.string("summary", "", empty=True),
-            nominal={
-                k: _Keys(get.table("nominal"), source, "nominal.").number(k)
-                for k in get.table("nominal")
-            },
-            armature=_armature(data, get.strings("actuated"), source),
-            consistent_guess=get.boolean("consistent_guess", False),
+            name=d["name"],
+            urdf=resolve_urdf(d["urdf"], base, source),
+            root_joint=d["root_joint"],
+            feet=d["feet"],
+            hip_frame=d["hip_frame"],
+            actuated=d["actuated"],
+            contact=d["contact"],
+            swing_clearance=d["swing_clearance"],
+            clearance_height=d["clearance_height"],
+            swap=d["symmetry"]["swap"],
+            negate=d["symmetry"]["negate"],
+            parameters=d["parameters"],
+            bounds=Bounds(
+                torque=b["torque"],
+                joint_velocity=b["joint_velocity"],
+                base_velocity=b["base_velocity"],
+                step_time=tuple(b["step_time"]),
+                friction=b["friction"],
+                position=b["position"],
+            ),
+            summary=d["summary"],
+            nominal=d["nominal"],
+            armature=armature,
+            consistent_guess=d["consistent_guess"],
+            source=source,
         )
 
 
-def _armature(data: dict, actuated: list[str], source: str) -> dict[str, float]:
-    """``armature``: one number for every actuated joint, or a table by joint name; kg m² >= 0."""
-    value = data.get("armature", {})
-    if not isinstance(value, dict):
-        value = {name: value for name in actuated}
-    out = {}
-    for name, amount in value.items():
-        try:
-            out[name] = inputs.number(amount, f"{source}: armature.{name}")
-        except inputs.InputError as exc:
-            raise RobotError(str(exc)) from None
-        if out[name] < 0:
-            raise RobotError(
-                f"{source}: armature.{name} must be >= 0 (a rotor inertia in kg m²), got {amount}"
-            )
-    return out
-
-
-class _Keys:
-    """Typed reads of one TOML table; a wrong type is a :class:`RobotError` naming file and key."""
-
-    def __init__(self, data: dict, source: str, prefix: str = "") -> None:
-        self.data, self.source, self.prefix = data, source, prefix
-
-    def _fail(self, key: str, expected: str, value: Any) -> RobotError:
-        text = repr(value)
-        text = text if len(text) < 60 else text[:57] + "..."
-        return RobotError(f"{self.source}: {self.prefix}{key} must be {expected}, got {text}")
-
-    def string(self, key: str, default: str | None = None, empty: bool = False) -> str:
-        value = self.data.get(key, default)
-        if not isinstance(value, str) or (not value and not empty):
-            raise self._fail(key, "a non-empty string" if not empty else "a string", value)
-        return value
-
-    def strings(self, key: str, default: tuple = ()) -> list[str]:
-        value = self.data.get(key, list(default))
-        if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
-            raise self._fail(key, "a list of names", value)
-        return value
-
-    def pairs(self, key: str) -> tuple[tuple[str, str], ...]:
-        value = self.data.get(key, [])
-        ok = isinstance(value, list) and all(
-            isinstance(p, list) and len(p) == 2 and all(isinstance(n, str) for n in p)
-            for p in value
+def _check_together(d: dict[str, Any], source: str) -> None:
+    """What no single key says: a sagittal robot's contact is planar (a point contact's lateral
+    force has nothing to push against, the dynamics are singular), and a walker's mirror map
+    swaps its legs (an empty swap list relabels nothing, so each step would start on the wrong
+    leg)."""
+    if d["contact"] == "point" and d["root_joint"] in PLANAR_ROOTS:
+        raise RobotError(
+            f'{source}: contact = "point" needs a 3D root joint (free-flyer or '
+            f"floating-euler); a {d['root_joint']} robot moves in the sagittal plane only, so "
+            'use contact = "planar"'
         )
-        if not ok:
-            raise self._fail(key, 'a list of name pairs, e.g. [["hip_a", "hip_b"]]', value)
-        return tuple(tuple(p) for p in value)
-
-    def table(self, key: str) -> dict:
-        value = self.data.get(key, {})
-        if not isinstance(value, dict):
-            raise self._fail(key, "a table", value)
-        return value
-
-    def boolean(self, key: str, default: bool) -> bool:
-        value = self.data.get(key, default)
-        if not isinstance(value, bool):
-            raise self._fail(key, "true or false", value)
-        return value
-
-    def number(self, key: str, default: float | None = None) -> float:
-        try:
-            return inputs.number(self.data.get(key, default), f"{self.source}: {self.prefix}{key}")
-        except inputs.InputError as exc:
-            raise RobotError(str(exc)) from None
-
-
-def _bounds(b: dict, source: str) -> Bounds:
-    """The ``[bounds]`` table, every value checked, errors naming the file and key."""
-
-    def key(name: str, default: float) -> float:
-        try:
-            return inputs.positive(b.get(name, default), f"{source}: bounds.{name}")
-        except inputs.InputError as exc:
-            raise RobotError(str(exc)) from None
-
-    try:
-        step_time = inputs.step_time(
-            b.get("step_time", list(Bounds().step_time)), f"{source}: bounds.step_time"
+    if d["root_joint"] != "fixed" and not d["symmetry"]["swap"]:
+        raise RobotError(
+            f"{source}: [symmetry] swap is empty; the mirror map must swap the legs' joints, "
+            'e.g. swap = [["hip_a", "hip_b"]]'
         )
-        positions = _Keys(b, source, "bounds.").table("position")
-        position = {
-            k: inputs.pair(v, f"{source}: bounds.position.{k}") for k, v in positions.items()
-        }
-    except inputs.InputError as exc:
-        raise RobotError(str(exc)) from None
-    return Bounds(
-        torque=key("torque", Bounds.torque),
-        joint_velocity=key("joint_velocity", Bounds.joint_velocity),
-        base_velocity=key("base_velocity", Bounds.base_velocity),
-        step_time=step_time,
-        friction=key("friction", Bounds.friction),
-        position=position,
-    )

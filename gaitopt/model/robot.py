@@ -12,6 +12,7 @@ error instead of a parser crash.
 
 from __future__ import annotations
 
+import difflib
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -21,7 +22,7 @@ import pinocchio as pin
 
 from gaitopt.model.description import CONTACTS, RobotDescription
 from gaitopt.model.errors import RobotError
-from gaitopt.model.symmetry import check_mirror, q_index_of_v
+from gaitopt.model.symmetry import check_mirror, check_reflection, q_index_of_v
 from gaitopt.model.urdf import (
     ROOT_JOINTS,
     _is_number,
@@ -29,6 +30,7 @@ from gaitopt.model.urdf import (
     model_from_xml,
     render_urdf,
     validate_urdf,
+    xacro_arguments,
 )
 
 
@@ -58,11 +60,12 @@ class Robot:
                 f"its parameters are: {known}"
             )
         self.description = description
+        _check_arguments(description)
         self.parameters = {**description.parameters, **(parameters or {})}
         overrides = {k: v for k, v in self.parameters.items()}
         self.urdf_xml = render_urdf(description.urdf, overrides if overrides else None)
         validate_urdf(self.urdf_xml, str(description.urdf))
-        self.model = model_from_xml(self.urdf_xml, description.root_joint)
+        self.model = model_from_xml(self.urdf_xml, description.root_joint, str(description.urdf))
         self._check()
         self._set_armature()
         try:
@@ -251,6 +254,7 @@ class Robot:
         if d.root_joint != "fixed" and "base_x" not in self.coordinate_names:
             raise RobotError(f"robot {d.name!r}: a walking robot needs a root joint with base_x")
         check_mirror(self, f"robot {d.name!r}")
+        check_reflection(self, d.source or f"robot {d.name!r}")
 
     def _check_legs(self) -> None:
         """A foot at the hip (a zero-length leg) cannot take a step: refuse it before any solve."""
@@ -272,6 +276,22 @@ class Robot:
         from gaitopt.model.dynamics import symbolic_dynamics
 
         return symbolic_dynamics(self.model)
+
+
+def _check_arguments(description: RobotDescription) -> None:
+    """Every ``[parameters]`` name is an argument of the xacro file: xacro ignores an argument
+    it does not declare, so a misspelt one would silently leave the robot unchanged."""
+    urdf = description.urdf
+    declared = xacro_arguments(urdf) if urdf.name.endswith(".xacro") and urdf.is_file() else None
+    unknown = sorted(set(description.parameters) - (declared or set()))
+    if declared is None or not unknown:
+        return
+    close = difflib.get_close_matches(unknown[0], sorted(declared), n=1, cutoff=0.6)
+    hint = f" (did you mean {close[0]}?)" if close else ""
+    raise RobotError(
+        f"{description.source or repr(description.name)}: [parameters] {unknown[0]} is not an "
+        f"argument of {urdf.name}{hint}; its arguments are: {', '.join(sorted(declared))}"
+    )
 
 
 def leg_length(robot) -> float:

@@ -12,15 +12,26 @@ import pinocchio as pin
 
 from gaitopt.model.errors import RobotError
 
+#: Random configurations :func:`check_reflection` mirrors, and how far (rad or m) each
+#: coordinate is moved from the neutral pose in them.
+MIRROR_SAMPLES, MIRROR_SPREAD = 4, 0.7
+#: A frame is where the mirror image of its partner is to this distance, relative to the robot's
+#: size (m).
+MIRROR_TOLERANCE = 1e-6
+#: The reflection across the walking plane (x forward, z up): y -> -y.
+REFLECTION = np.diag([1.0, -1.0, 1.0])
 
-def configuration_symmetry(robot) -> np.ndarray:
-    """S_q (nq × nq): the mirror map on configurations, from the velocity map S (nv × nv).
+
+def configuration_symmetry(robot, S: np.ndarray | None = None) -> np.ndarray:
+    """S_q (nq × nq): the mirror map on configurations, from the velocity map S (nv × nv; the
+    robot's by default).
 
     Why it follows from S: positions and revolute angles mirror like their velocities; a base
     quaternion's vector part is an axial vector, exactly like the base angular velocity, so it takes
     the angular velocity's signs (its scalar part is unchanged). Checked for being a reflection or
     a rotation by :func:`check_mirror`."""
-    S, model = robot.symmetry, robot.model
+    S = robot.symmetry if S is None else S
+    model = robot.model
     if robot.nq == robot.nv:
         return S
     q_of_v = q_index_of_v(model)
@@ -73,3 +84,79 @@ def check_mirror(robot, source: str) -> None:
             f"{linear.tolist()} the angular ones must be {(np.prod(linear) * linear).tolist()} "
             "(for a left/right mirror negate base_y, base_wx and base_wz)"
         )
+
+
+def check_reflection(robot, source: str) -> None:
+    """Raise :class:`RobotError` if the mirror map does not mirror the body: for a few random
+    configurations q, every frame at S_q q must sit where the reflection (y -> -y) of a partner
+    frame is at q, and the stance foot's partner must be the swing foot.
+
+    Why numerically: the map is given as coordinate names and signs, and a wrong joint sign (a hip
+    roll's negation left out) still gives an involution with the right base signs; only the
+    geometry shows it, and a step relabelled with it starts from a pose the robot was never in.
+    Frames that are no mirror image of any frame even at the neutral pose (an off-centre sensor)
+    are not held to it. When flipping the signs of one coordinate (or swapped pair) would mend
+    the map, the error says which."""
+    problem = _reflection_problem(robot, robot.symmetry)
+    if problem is None:
+        return
+    hint = _sign_hint(robot)
+    raise RobotError(
+        f"{source}: the [symmetry] map does not mirror the robot across the walking plane: "
+        f"{problem}{hint}"
+    )
+
+
+def _reflection_problem(robot, S: np.ndarray) -> str | None:
+    """What is wrong with mirror map ``S`` in words (None: it mirrors every frame)."""
+    model = robot.model
+    data = model.createData()
+    q0 = pin.neutral(model)
+    rest = _frame_positions(model, data, q0)
+    tol = MIRROR_TOLERANCE * max(1.0, float(np.abs(rest).max()))
+    partner = _close(rest, rest @ REFLECTION, tol)
+    checked = partner.any(axis=1)
+    Sq = configuration_symmetry(robot, S)
+    rng = np.random.default_rng(0)  # the same configurations every time: a reproducible answer
+    for _ in range(MIRROR_SAMPLES):
+        q = pin.integrate(model, q0, rng.uniform(-MIRROR_SPREAD, MIRROR_SPREAD, model.nv))
+        here = _frame_positions(model, data, q)
+        partner &= _close(_frame_positions(model, data, Sq @ q), here @ REFLECTION, tol)
+    names = [frame.name for frame in model.frames]
+    off = [names[i] for i in np.nonzero(checked & ~partner.any(axis=1))[0]]
+    if off:
+        shown = ", ".join(off[:4]) + (f" and {len(off) - 4} more" if len(off) > 4 else "")
+        return f"frames {shown} are not where the mirror image of any frame is"
+    a, b = (names.index(foot) for foot in robot.description.feet)
+    if not (partner[a, b] and partner[b, a]):
+        feet = robot.description.feet
+        return f"it does not carry foot {feet[0]!r} onto foot {feet[1]!r} (swap the legs' joints)"
+    return None
+
+
+def _frame_positions(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    pin.framesForwardKinematics(model, data, q)
+    return np.array([data.oMf[i].translation for i in range(model.nframes)])
+
+
+def _close(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:
+    """[i, j]: point i of ``a`` is within ``tol`` of point j of ``b``."""
+    return np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2) <= tol
+
+
+def _sign_hint(robot) -> str:
+    """``; negate X and Y`` (or "do not negate") if flipping that one coordinate's (or swapped
+    pair's) sign mends the map, else nothing."""
+    S = robot.symmetry
+    names = robot.coordinate_names
+    negated = set(robot.description.negate)
+    groups = {tuple(sorted({i, int(np.nonzero(S[i])[0][0])})) for i in range(robot.nv)}
+    for group in sorted(groups):
+        flipped = S.copy()
+        flipped[list(group)] *= -1.0
+        if _reflection_problem(robot, flipped) is None:
+            who = " and ".join(names[i] for i in group)
+            if all(names[i] in negated for i in group):
+                return f"; the signs of {who} look wrong: remove them from [symmetry] negate"
+            return f"; the signs of {who} look wrong: add them to [symmetry] negate"
+    return ""

@@ -8,7 +8,13 @@ any solve runs.
 
 from __future__ import annotations
 
+import contextlib
 import io
+import logging
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +22,8 @@ import numpy as np
 import pinocchio as pin
 
 from gaitopt.model.errors import RobotError
+
+log = logging.getLogger(__name__)
 
 #: Coordinates a root joint adds, in Pinocchio's order (all are also velocity coordinates).
 ROOT_JOINTS: dict[str, tuple[str, ...]] = {
@@ -70,6 +78,38 @@ def render_urdf(path: str | Path, parameters: dict[str, Any] | None = None) -> s
         raise RobotError(f"malformed URDF {path}: not a text file (not UTF-8)") from None
 
 
+def xacro_arguments(path: str | Path) -> set[str] | None:
+    """The argument names a xacro file declares (``<xacro:arg name=...>``), with those of the
+    files it includes by a plain path; None when they cannot all be known (an include through a
+    substitution such as ``$(find ...)``, or a file that is not XML: rendering then says why)."""
+    import xml.etree.ElementTree as ET
+
+    found: set[str] = set()
+    seen: set[Path] = set()
+    todo = [Path(path)]
+    while todo:
+        file = todo.pop().resolve()
+        if file in seen:
+            continue
+        seen.add(file)
+        try:
+            root = ET.parse(file).getroot()
+        except (ET.ParseError, OSError):
+            return None
+        for element in root.iter():
+            namespace, _, tag = str(element.tag).rpartition("}")
+            if "ros.org/wiki/xacro" not in namespace:
+                continue
+            if tag == "arg" and element.get("name"):
+                found.add(element.get("name"))
+            elif tag == "include":
+                name = element.get("filename", "")
+                if "$" in name or not name:
+                    return None
+                todo.append(file.parent / name)
+    return found
+
+
 def validate_urdf(xml: str, source: str = "URDF") -> None:
     """Raise :class:`RobotError` naming the problem if ``xml`` is not a usable URDF.
 
@@ -103,6 +143,7 @@ def validate_urdf(xml: str, source: str = "URDF") -> None:
                     f"malformed {source}: joint {joint.get('name')!r} has {end} link {name!r}, "
                     f"which is not among the links ({', '.join(sorted(links))})"
                 )
+    _check_tree(root, source)
     try:
         yourdfpy.URDF.load(
             io.BytesIO(xml.encode()),
@@ -112,6 +153,48 @@ def validate_urdf(xml: str, source: str = "URDF") -> None:
         )
     except Exception as exc:
         raise RobotError(f"malformed {source}: {exc}") from exc
+
+
+#: The joint types of the URDF format.
+JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
+
+def _check_tree(root, source: str) -> None:
+    """Names given once, known joint types, and links that form one tree: what urdfdom refuses
+    with only "not a valid URDF model" to Pinocchio's caller."""
+    for kind in ("link", "joint"):
+        seen: set[str | None] = set()
+        for element in root.findall(kind):
+            name = element.get("name")
+            if name in seen:
+                raise RobotError(f"malformed {source}: {kind} {name!r} is defined twice")
+            seen.add(name)
+    parent_of: dict[str, str] = {}
+    for joint in root.findall("joint"):
+        name, kind = joint.get("name"), joint.get("type")
+        if kind not in JOINT_TYPES:
+            raise RobotError(
+                f"malformed {source}: joint {name!r} has type {kind!r}; URDF joint types are "
+                + ", ".join(JOINT_TYPES)
+            )
+        child = joint.find("child").get("link")
+        if child in parent_of:
+            raise RobotError(
+                f"malformed {source}: link {child!r} is the child of joints "
+                f"{parent_of[child]!r} and {name!r}; a URDF's links form a tree"
+            )
+        parent_of[child] = name
+    roots = [link.get("name") for link in root.findall("link") if link.get("name") not in parent_of]
+    if len(roots) != 1:
+        which = (
+            f"{len(roots)} root links ({', '.join(map(repr, roots[:4]))})"
+            if roots
+            else "no root link"
+        )
+        raise RobotError(
+            f"malformed {source}: it has {which}; every link but one must be the child of a "
+            "joint, and the joints must not form a loop"
+        )
 
 
 #: URDF geometry sizes that must be positive (a negative length renders and solves, but is nonsense).
@@ -213,17 +296,49 @@ def load_model(
     """A Pinocchio model of a URDF (or xacro) file, attached to the world by ``root_joint``."""
     xml = render_urdf(urdf, parameters)
     validate_urdf(xml, str(urdf))
-    return model_from_xml(xml, root_joint)
+    return model_from_xml(xml, root_joint, str(urdf))
 
 
-def model_from_xml(xml: str, root_joint: str = "fixed") -> pin.Model:
+def model_from_xml(xml: str, root_joint: str = "fixed", source: str = "this URDF") -> pin.Model:
+    """The Pinocchio model of URDF text. urdfdom, Pinocchio's parser, prints its reasons on the
+    process's stderr; they are caught, logged (shown with ``gaitopt --verbose``) and put into the
+    error's one line."""
     joint = root_joint_model(root_joint)
+    with captured_stderr() as printed:
+        try:
+            if joint is None:
+                return pin.buildModelFromXML(xml)
+            return pin.buildModelFromXML(xml, joint, "root")
+        except Exception as exc:
+            failure = exc
+    reasons = [line.strip().removeprefix("Error:").strip() for line in printed]
+    reasons = [r for r in reasons if r and not r.startswith("at line ")]
+    why = "; ".join(reasons) or " ".join(str(failure).split())
+    raise RobotError(f"Pinocchio cannot build a model from {source}: {why}") from None
+
+
+@contextlib.contextmanager
+def captured_stderr() -> Iterator[list[str]]:
+    """The lines C and C++ code (urdfdom) writes to file descriptor 2 meanwhile, logged at INFO
+    instead of printed. Why the descriptor: such code bypasses ``sys.stderr``."""
+    lines: list[str] = []
+    sys.stderr.flush()
     try:
-        if joint is None:
-            return pin.buildModelFromXML(xml)
-        return pin.buildModelFromXML(xml, joint, "root")
-    except Exception as exc:
-        raise RobotError(f"Pinocchio cannot build a model from this URDF: {exc}") from exc
+        saved = os.dup(2)
+    except OSError:  # no stderr at all
+        yield lines
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(tmp.read().decode(errors="replace").splitlines())
+            for line in lines:
+                log.info("%s", line)
 
 
 EXAMPLE_ROBOT_DATA = "example-robot-data:"

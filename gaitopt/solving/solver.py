@@ -218,9 +218,12 @@ class GaitSolver:
                 raise GaitError(str(exc)) from None
             if not a <= b:
                 raise GaitError(f"position bounds of {name!r} must satisfy lower <= upper")
-        if velocity_limit is not None and not velocity_limit > 0:
-            raise GaitError(f"velocity_limit must be positive, got {velocity_limit}")
-        inputs.limits(friction=friction, torque_limit=torque_limit, step_length=step_length)
+        inputs.limits(
+            friction=friction,
+            torque_limit=torque_limit,
+            velocity_limit=velocity_limit,
+            step_length=step_length,
+        )
         tr = prob.transcription
         return GaitSpec(
             robot=robot.name,
@@ -429,10 +432,8 @@ class GaitSolver:
             )
         fractions = built.transcription.check_mesh(mesh)
         margin = velocity_backoff(tolerance) if backoff else 0.0
-        v_bounds = robot.velocity_bounds(spec.velocity_limit)
-        v_bounds = (v_bounds[0] + margin, v_bounds[1] - margin)
-        q_bounds = robot.position_bounds(spec.position_bounds)
-        q_bounds = (q_bounds[0] + margin, q_bounds[1] - margin)
+        v_bounds = backed_off(*robot.velocity_bounds(spec.velocity_limit), margin)
+        q_bounds = backed_off(*robot.position_bounds(spec.position_bounds), margin)
         lbx, ubx = self._bounds(spec, q_bounds, v_bounds)
         p = np.zeros(built.p.size)
         built.p.put(p, "step_length", spec.step_length)
@@ -589,6 +590,17 @@ def velocity_backoff(tolerance: Tolerance) -> float:
     """How far inside the position and velocity bounds a solve holds its points: half the state
     tolerance (the simulated motion may differ from the optimized one by that much)."""
     return 0.5 * tolerance.state
+
+
+def backed_off(lo: np.ndarray, hi: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds moved inwards by ``margin``, but by at most a quarter of their width each.
+
+    Why the cap: a back-off is a safety margin for the verification, and bounds narrower than
+    twice it (a velocity limit of 1e-4 with the default tolerance's 5e-4) would cross, which
+    IPOPT refuses as an ill-posed problem instead of solving a tight one."""
+    width = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
+    shift = np.minimum(margin, 0.25 * width)
+    return lo + shift, hi - shift
 
 
 def as_tolerance(tolerance: Tolerance | float) -> Tolerance:

@@ -135,8 +135,7 @@ def validate_grid(grid: Grid) -> None:
         raise inputs.InputError("step_length: a sweep needs at least one step length")
     for name in ("friction", "torque_limit", "velocity_limit"):
         for value in getattr(grid, name):
-            if value is not None:
-                inputs.positive(value, name)
+            inputs.limits(**{name: value})
     for window in grid.step_time:
         if window is not None:
             inputs.step_time(window, "step_time")
