@@ -48,7 +48,9 @@ def register(sub) -> None:
         "--cost", default="effort", help="swing-angle, swing-velocity, constant or effort"
     )
     p.add_argument("--friction", type=arg(inputs.limit, "--friction", "friction"), default=None)
-    p.add_argument("--torque-limit", type=arg(inputs.limit, "--torque-limit", "torque"), default=None)
+    p.add_argument(
+        "--torque-limit", type=arg(inputs.limit, "--torque-limit", "torque"), default=None
+    )
     p.add_argument(
         "--step-time",
         type=arg(inputs.step_time, "--step-time"),

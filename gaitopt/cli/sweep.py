@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
-import threading
 
 from gaitopt import inputs
 from gaitopt.cli.common import (
     EXIT_FAILED,
-    EXIT_INTERRUPTED,
     add_position_bound_argument,
     add_structure_arguments,
     add_verification_arguments,
@@ -37,15 +34,17 @@ def grid_from_args(args) -> Grid:
         robot=args.robot,
         step_length=inputs.positive_list(args.step_length, "--step-length"),
         cost=tuple(inputs.cost_choice(c) for c in args.cost.split(",")),
-        friction=inputs.positive_list(args.friction, "--friction") if args.friction else (None,),
+        friction=inputs.positive_list(args.friction, "--friction", "friction")
+        if args.friction
+        else (None,),
         torque_limit=(
-            inputs.positive_list(args.torque_limit, "--torque-limit")
+            inputs.positive_list(args.torque_limit, "--torque-limit", "torque")
             if args.torque_limit
             else (None,)
         ),
         step_time=tuple(args.step_time) if args.step_time else (None,),
         velocity_limit=(
-            inputs.positive_list(args.velocity_limit, "--velocity-limit")
+            inputs.positive_list(args.velocity_limit, "--velocity-limit", "velocity")
             if args.velocity_limit
             else (None,)
         ),
@@ -64,9 +63,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.heat_map:
         inputs.output_file(args.heat_map, "--heat-map", allowed=figure_formats())
     grid = grid_from_args(args)
-    # `kill` (SIGTERM) ends a sweep as Ctrl-C does: workers stopped, a summary of what was kept.
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _interrupt) if main else None
+    # Ctrl-C and SIGTERM (gaitopt.cli.commands turns both into Interrupted) end a sweep with its
+    # workers stopped and a summary of what was kept.
     try:
         report = sweep(
             grid,
@@ -85,10 +83,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"points solved and verified) in {r.library}; run the same command again to resume",
             file=sys.stderr,
         )
-        return EXIT_INTERRUPTED
-    finally:
-        if main:
-            signal.signal(signal.SIGTERM, previous)
+        return stop.exit_status
     if args.heat_map:
         from viz.heatmap import heat_map
 
@@ -111,10 +106,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
         return EXIT_FAILED
     return 0
-
-
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
 
 
 def register(sub) -> None:

@@ -7,13 +7,13 @@ All three have one small interface (``submit``, ``as_completed``, ``wait_any``, 
 from __future__ import annotations
 
 import os
-import signal
+import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor
 from concurrent.futures import as_completed as futures_as_completed
 from concurrent.futures import wait as futures_wait
 
-from gaitopt.lifetime import die_with_parent
+from gaitopt.lifetime import die_with_parent, worker_signals
 
 
 class _Serial:
@@ -39,9 +39,14 @@ class _Serial:
 
 def _worker_init(parent: int) -> None:
     """Workers end with the sweep (any signal, kill -9 too) and leave Ctrl-C to it: the main
-    process stops them and reports what was kept."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    process stops them and reports what was kept. SIGTERM ends a worker at once, even inside a
+    solver's C code (see :func:`gaitopt.lifetime.worker_signals`)."""
+    worker_signals()
     die_with_parent(parent)
+
+
+#: Seconds stopped workers get to end before they are killed.
+ABORT_SECONDS = 3.0
 
 
 class _Local:
@@ -51,6 +56,7 @@ class _Local:
             initializer=_worker_init,
             initargs=(os.getpid(),),
         )
+        self._aborted = False
 
     def submit(self, fn, *args) -> Future:
         return self.pool.submit(fn, *args)
@@ -62,16 +68,25 @@ class _Local:
         return list(futures_wait(futures, return_when=FIRST_COMPLETED).done)
 
     def close(self) -> None:
-        self.pool.shutdown()
+        self.pool.shutdown(wait=not self._aborted)  # stopped workers are not waited for
 
     def abort(self) -> None:
-        """Drop queued work and stop the workers now (Ctrl-C)."""
+        """Drop queued work and stop the workers now (Ctrl-C, SIGTERM): SIGTERM, then SIGKILL
+        for any still there after :data:`ABORT_SECONDS`."""
+        if self._aborted:
+            return
+        self._aborted = True
         processes = list((self.pool._processes or {}).values())  # no public way to stop them
-        self.pool.shutdown(wait=False, cancel_futures=True)
         for process in processes:
             process.terminate()
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        deadline = time.monotonic() + ABORT_SECONDS
         for process in processes:
-            process.join(5)
+            process.join(max(0.0, deadline - time.monotonic()))
+        for process in processes:
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
 
 
 class _Dask:
@@ -108,13 +123,14 @@ class _Dask:
 
         return list(wait(futures, return_when="FIRST_COMPLETED").done)
 
-    def close(self) -> None:
-        self.client.close()
+    def close(self, timeout: float | None = None) -> None:
+        self.client.close(timeout=timeout)
         if self.cluster is not None:
-            self.cluster.close()
+            self.cluster.close(timeout=timeout)
 
     def abort(self) -> None:
-        self.close()
+        """Stop now: the cluster's workers and servers get :data:`ABORT_SECONDS` each."""
+        self.close(ABORT_SECONDS)
 
 
 #: Seconds to wait for a Dask scheduler given with ``scheduler=``.

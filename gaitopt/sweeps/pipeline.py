@@ -28,11 +28,13 @@ with ``executor="serial"``. Only the main process writes the library.
 from __future__ import annotations
 
 import os
+import signal
 import time
 from collections import defaultdict
 from dataclasses import replace
 
 from gaitopt import inputs
+from gaitopt.lifetime import Interrupted
 from gaitopt.results.gait import Gait
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.solver import as_tolerance
@@ -49,7 +51,7 @@ from gaitopt.sweeps.grid import Grid, Line, segments, validate_grid
 from gaitopt.sweeps.report import SweepReport, progress_bar, sweep_report
 from gaitopt.sweeps.strides import solve_line
 from gaitopt.sweeps.tasks import default_starts, run_pass, spec_of
-from gaitopt.sweeps.writer import open_library, store_line, store_segment
+from gaitopt.sweeps.writer import open_library, store_line, store_segment, without_derived
 
 
 def sweep(
@@ -96,12 +98,12 @@ def sweep(
         try:
             pool = make_executor(executor, workers, scheduler)
             _run(pool, store, parts, starts, progress, (tolerance, refine), unstored)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as stop:
             report = sweep_report(
                 store, grid, skipped, time.perf_counter() - start, library, unstored
             )
             report.interrupted = True
-            raise SweepInterrupted(report) from None
+            raise SweepInterrupted(report, getattr(stop, "signum", signal.SIGINT)) from None
         return sweep_report(store, grid, skipped, time.perf_counter() - start, library, unstored)
 
 
@@ -118,11 +120,12 @@ def _run(pool, store, parts, starts, progress: bool, checking: tuple, unstored: 
         bar.close()
 
 
-class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a sweep: every gait stored so far is kept; ``report`` says how many."""
+class SweepInterrupted(Interrupted):
+    """Ctrl-C or SIGTERM during a sweep: every gait stored so far is kept; ``report`` says how
+    many, ``signum`` which signal it was."""
 
-    def __init__(self, report: SweepReport) -> None:
-        super().__init__("sweep interrupted")
+    def __init__(self, report: SweepReport, signum: int = signal.SIGINT) -> None:
+        super().__init__(signum)
         self.report = report
 
 
@@ -218,6 +221,10 @@ def _pipeline(
                         followed_back(i, {})
                 else:
                     followed_back(i, future.result())
+    except KeyboardInterrupt:  # stop the workers first: they would compete with the storing
+        pool.abort()
+        without_derived(store)
+        raise
     finally:  # an error or Ctrl-C: the finished segments still held are stored all the same
         for i, points in held.items():
             store_segment(store, parts[i], points, bar, unstored)

@@ -22,6 +22,13 @@ def open_library(path: str | os.PathLike) -> Library:
     return Library(path, create=True, derive=gait_descriptors)
 
 
+def without_derived(store: Library) -> None:
+    """Store the rest without style descriptors (a sweep that was stopped stores what it holds
+    while the user waits; readers compute the descriptors a gait lacks from its trajectories,
+    and they are 40 % of a store: 27 of 67 ms per compass gait, measured)."""
+    store.derive = None
+
+
 def store_segment(store, part: Line, points: dict, bar, unstored: list[str]) -> None:
     for step_length, gaits in points.items():
         point = spec_of(part, step_length)
