@@ -6,11 +6,16 @@ guards, and a guard fixed in one must hold in the other:
 - bound to a loopback address, a server answers only requests whose ``Host`` is a loopback name
   (or one given in ``allow_hosts``, for a reverse proxy), so a web page elsewhere cannot reach it
   through DNS rebinding;
-- request bodies must be ``application/json`` (a cross-site form cannot send that) and at most
-  ``max_body`` bytes;
+- request bodies must be ``application/json`` (a cross-site form cannot send that), at most
+  ``max_body`` bytes, nested at most :data:`MAX_DEPTH` deep, with numbers of at most
+  :data:`MAX_NUMBER` characters (Python's parser recurses per level and refuses integers of
+  over 4300 digits with a plain ``ValueError``: both were 500s);
 - every failure is answered — 4xx with ``{"error": message, "status": code}`` for the request,
   500 naming only the exception's type for a bug — and the next request is served as usual;
   http.server's own errors (an unknown method, a malformed request line) are JSON too;
+- bursts are accepted (a listen backlog of :data:`BACKLOG`, a thread per connection) and a
+  client that stops sending is dropped after :data:`READ_TIMEOUT` seconds (408 if it stopped
+  inside its body), so one slow client never holds a connection for ever;
 - no CORS: ``OPTIONS`` says which methods exist and lets no other origin in.
 
 A subclass of :class:`JsonHandler` answers :meth:`~JsonHandler.get` and :meth:`~JsonHandler.post`
@@ -23,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import ipaddress
 import json
+import re
 import sys
 import threading
 import traceback
@@ -31,11 +37,22 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 from urllib.parse import urlsplit
 
+import numpy as np
+
 from gaitopt.inputs import one_line
 
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1", "[::1]"}
 #: The longest error message sent (a message may quote the request).
 MAX_MESSAGE = 500
+#: The deepest nesting of arrays and objects a request body may have.
+MAX_DEPTH = 64
+#: The most characters one number of a request body may have (no physical value needs more).
+MAX_NUMBER = 100
+#: Connections the kernel queues while every thread is busy (http.server's default is 5).
+BACKLOG = 256
+#: Seconds a connection may be silent (before its request line, inside its body) before it is
+#: closed.
+READ_TIMEOUT = 30.0
 
 
 class ApiError(Exception):
@@ -44,6 +61,39 @@ class ApiError(Exception):
     def __init__(self, status: int, message: str):
         super().__init__(message)
         self.status, self.message = status, message
+
+
+def parse_json(raw: bytes) -> Any:
+    """A request body as JSON, or :class:`ApiError` 400 saying why not (malformed, nested deeper
+    than :data:`MAX_DEPTH`, a number longer than :data:`MAX_NUMBER` characters)."""
+    depth = json_depth(raw)
+    if depth > MAX_DEPTH:
+        raise ApiError(400, f"request body is nested {depth} levels deep; at most {MAX_DEPTH}")
+    try:
+        return json.loads(raw, parse_int=_bounded(int), parse_float=_bounded(float))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ApiError(400, f"request body is not valid JSON: {exc}") from None
+
+
+_STRINGS = re.compile(rb'"(?:[^"\\]|\\.)*"')
+
+
+def json_depth(raw: bytes) -> int:
+    """The deepest nesting of brackets in ``raw`` outside its strings (an upper bound for
+    malformed text), in linear time and without recursion."""
+    levels = np.frombuffer(_STRINGS.sub(b'""', raw), dtype=np.uint8)
+    step = np.isin(levels, (ord("["), ord("{"))).astype(np.int64)
+    step -= np.isin(levels, (ord("]"), ord("}")))
+    return int(np.cumsum(step).max(initial=0))
+
+
+def _bounded(kind: type) -> Any:
+    def parse(text: str) -> Any:
+        if len(text) > MAX_NUMBER:
+            raise ApiError(400, f"a number of {len(text)} characters; at most {MAX_NUMBER}")
+        return kind(text)
+
+    return parse
 
 
 def is_loopback(host: str) -> bool:
@@ -61,6 +111,7 @@ class LoopbackServer(ThreadingHTTPServer):
     foreground; ``allow_hosts`` are public names answered behind a reverse proxy."""
 
     daemon_threads = True
+    request_queue_size = BACKLOG
 
     def __init__(self, host: str, port: int, handler: type[JsonHandler], allow_hosts=()) -> None:
         self.host = host
@@ -101,6 +152,9 @@ class JsonHandler(BaseHTTPRequestHandler):
     max_body = 1 << 20
     #: What a request to another Host is told (who answers only on loopback names).
     who = "this server"
+    #: Seconds of silence after which a connection is closed (http.server reads it as a socket
+    #: timeout).
+    timeout = READ_TIMEOUT
 
     # --- routes: what a subclass answers -------------------------------------------------------
     def get(self, path: str) -> None:
@@ -155,13 +209,20 @@ class JsonHandler(BaseHTTPRequestHandler):
             raise ApiError(400, "bad Content-Length header") from None
         if length > self.max_body:
             raise ApiError(413, f"request body of {length} bytes; at most {self.max_body} accepted")
-        raw = self.rfile.read(length) if length > 0 else b""
+        self._body_read = True
+        try:
+            raw = self.rfile.read(length) if length > 0 else b""
+        except TimeoutError:
+            self.close_connection = True
+            raise ApiError(
+                408, f"the request body did not arrive within {self.timeout:g} s"
+            ) from None
+        if len(raw) < length:
+            self.close_connection = True
+            raise ApiError(400, f"the request body ended after {len(raw)} of {length} bytes")
         if not raw.strip():
             raise ApiError(400, "empty request body; expected a JSON object")
-        try:
-            return json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ApiError(400, f"request body is not valid JSON: {exc}") from None
+        return parse_json(raw)
 
     def check_host(self) -> None:
         if not is_loopback(self.server.host):
@@ -172,6 +233,7 @@ class JsonHandler(BaseHTTPRequestHandler):
             raise ApiError(403, f"{self.who} answers only on loopback names, not Host {host!r}")
 
     def _handle(self, method: str) -> None:
+        self._body_read = False
         try:
             self.check_host()
             path = urlsplit(self.path).path
@@ -180,6 +242,8 @@ class JsonHandler(BaseHTTPRequestHandler):
             else:
                 self.get(path)
         except ApiError as exc:
+            if method == "POST" and not self._body_read:  # its unread body is no next request
+                self.close_connection = True
             self.send_api_error(exc.status, exc.message)
         except (BrokenPipeError, ConnectionResetError):
             pass  # the page went away mid-answer

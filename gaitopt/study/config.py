@@ -202,9 +202,15 @@ def _check_choice(q: Any, at: str) -> None:
     _need(q.get("answer") in options, at, f'"answer" {q.get("answer")!r} is not one of "options"')
 
 
+#: Config fields that stay on the server: where the study came from (the library's absolute
+#: path tells a participant the researcher's user name and folders).
+SERVER_ONLY = ("library",)
+
+
 def client_config(config: dict[str, Any]) -> dict[str, Any]:
-    """What the browser gets: everything but the attention checks' answers."""
-    out = json.loads(json.dumps(config))
+    """What the browser gets: everything but the attention checks' answers and the
+    :data:`SERVER_ONLY` fields."""
+    out = {k: v for k, v in json.loads(json.dumps(config)).items() if k not in SERVER_ONLY}
     for check in out.get("attention_checks") or []:
         check.pop("answer", None)
     return out

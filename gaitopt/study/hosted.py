@@ -22,7 +22,7 @@ import shutil
 from pathlib import Path
 
 from .config import StudyError, load_config
-from .responses import Rating, parse_rating, validity
+from .responses import Rating, parse_rating, spreadsheet_cell, spreadsheet_row, validity
 
 QUESTION_COLUMNS = ("id", "page", "kind", "prompt", "options", "media")
 PARTICIPANT_COLUMNS = ("participant", "PROLIFIC_PID", "workerId", "ResponseId")
@@ -102,12 +102,13 @@ def export_survey(study_dir: str | os.PathLike, out: str | os.PathLike | None = 
     with (out / "questions.csv").open("w", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, QUESTION_COLUMNS, lineterminator="\n")
         writer.writeheader()
-        writer.writerows(questions(config))
+        for row in questions(config):
+            writer.writerow({k: spreadsheet_cell(v) for k, v in row.items()})
     with (out / "labels.csv").open("w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(["label", "meaning", "example"])
         for g in config["gaits"]:
-            writer.writerow([g["label"], g["meaning"], g["sentence"]])
+            writer.writerow(spreadsheet_row([g["label"], g["meaning"], g["sentence"]]))
     return out
 
 

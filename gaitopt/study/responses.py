@@ -12,7 +12,9 @@ every rating of theirs is invalid (0), with the reasons listed by :func:`validit
 
 The interchange CSV has one row per rating: ``participant,gait,label,rating,explanation,valid``.
 It is what ``serve`` writes out (``DIR/responses.csv``), what the importer makes of a hosted
-survey's export, and what ``analyze`` reads.
+survey's export, and what ``analyze`` reads. Every CSV gaitopt writes goes through
+:func:`spreadsheet_cell`: a participant's text that begins like a formula (``=HYPERLINK(...)``)
+must not run when a researcher opens the file in a spreadsheet.
 """
 
 from __future__ import annotations
@@ -54,6 +56,42 @@ CREATE TABLE IF NOT EXISTS answers (
     UNIQUE (participant, kind, item)
 );
 """
+
+
+#: What makes a spreadsheet read a cell as a formula (OWASP's list: some programs drop a leading
+#: tab or carriage return before they look).
+FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r")
+
+
+def spreadsheet_cell(value: Any) -> str:
+    """``value`` as a CSV cell a spreadsheet shows as text: a text that begins like a formula
+    (or with the apostrophe this adds) gets a leading apostrophe, which spreadsheets read as
+    "text" and do not show; numbers (``-0.5``) are left as they are. Reversed by
+    :func:`from_spreadsheet_cell`, so reading a file back gives exactly what was written."""
+    text = str(value)
+    if text.startswith((*FORMULA_PREFIXES, "'")) and not _is_number(text):
+        return "'" + text
+    return text
+
+
+def from_spreadsheet_cell(text: str) -> str:
+    """The text :func:`spreadsheet_cell` was given (any other cell as it is)."""
+    if text.startswith("'") and text[1:].startswith((*FORMULA_PREFIXES, "'")):
+        return text[1:]
+    return text
+
+
+def spreadsheet_row(cells: Iterable[Any]) -> list[str]:
+    """A CSV row of :func:`spreadsheet_cell` cells (for ``csv.writer(...).writerow``)."""
+    return [spreadsheet_cell(c) for c in cells]
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 class DuplicateAnswer(StudyError):
@@ -245,7 +283,9 @@ def write_participants_csv(
         )
         external = json.dumps(p["external"]) if p["external"] else ""
         writer.writerow(
-            [p["id"], external, p["completion_code"], done, int(not why), "; ".join(why)]
+            spreadsheet_row(
+                [p["id"], external, p["completion_code"], done, int(not why), "; ".join(why)]
+            )
         )
     return _write_atomic(buf.getvalue(), Path(path))
 
@@ -265,7 +305,7 @@ def write_csv(rows: Iterable[Rating], path: str | os.PathLike) -> Path:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(COLUMNS)
     for row in rows:
-        writer.writerow(row.as_row())
+        writer.writerow(spreadsheet_row(row.as_row()))
     return _write_atomic(buf.getvalue(), path)
 
 
@@ -317,11 +357,11 @@ def _read_csv(path: Path) -> list[Rating]:
             seen[key] = n
             rows.append(
                 Rating(
-                    key[0],
-                    key[1],
-                    rec["label"].strip(),
+                    from_spreadsheet_cell(key[0]),
+                    from_spreadsheet_cell(key[1]),
+                    from_spreadsheet_cell(rec["label"].strip()),
                     parse_rating(rec["rating"], where),
-                    rec["explanation"] or "",
+                    from_spreadsheet_cell(rec["explanation"] or ""),
                     valid == "1",
                 )
             )

@@ -66,8 +66,9 @@ def _choices(values) -> str:
     return ", ".join(str(v) for v in values)
 
 
-def _number(body: dict, name: str, *, required: bool, positive: bool = False) -> float | None:
-    """A JSON number checked by :mod:`gaitopt.inputs` (text is not a number here)."""
+def _number(body: dict, name: str, *, required: bool, limit: str | None = None) -> float | None:
+    """A JSON number checked by :mod:`gaitopt.inputs`, inside the range of ``limit`` (a kind
+    of :data:`gaitopt.inputs.LIMITS`) if given (text is not a number here)."""
     value = body.get(name)
     if value is None:
         if required:
@@ -76,7 +77,7 @@ def _number(body: dict, name: str, *, required: bool, positive: bool = False) ->
     if isinstance(value, str):
         raise ApiError(400, f"{name} must be a number, got {_short(value)}")
     try:
-        return (inputs.positive if positive else inputs.number)(value, name)
+        return inputs.number(value, name) if limit is None else inputs.limit(value, name, limit)
     except inputs.InputError as exc:
         raise ApiError(400, _short_message(str(exc))) from None
 
@@ -269,8 +270,8 @@ class Studio:
         scheme = _string(body, "scheme", "lgr")
         cost = _string(body, "cost", "effort")
         step_length = _number(body, "step_length", required=True)
-        torque_limit = _number(body, "torque_limit", required=False, positive=True)
-        friction = _number(body, "friction", required=False, positive=True)
+        torque_limit = _number(body, "torque_limit", required=False, limit="torque")
+        friction = _number(body, "friction", required=False, limit="friction")
         wait = body.get("wait", False)
         if wait is True:
             wait = MAX_WAIT
@@ -405,7 +406,7 @@ class Studio:
             raise ApiError(404, f"no gait library file at {path}")
         try:
             # One connection per request: sqlite3 connections belong to their thread.
-            return path, module.Library(path)
+            return path, module.Library(path, readonly=True)
         except (module.LibraryError, OSError, sqlite3.Error) as exc:
             raise ApiError(400, _short_message(" ".join(str(exc).split()))) from None
 
@@ -435,7 +436,11 @@ class Studio:
         path, library = self._open_library(body)
         module = _library_module()
         with library:
-            entries = library.query()
+            try:
+                entries = library.query()
+            except module.LibraryError as exc:  # pages SQLite cannot read
+                raise ApiError(400, _short_message(str(exc))) from None
+        damaged = _damaged(library)
         fields = {}
         for name in (*LIBRARY_RANGE_FIELDS, *module.METRICS):
             values = [_entry_value(e, name) for e in entries]
@@ -454,6 +459,7 @@ class Studio:
                 "schemes": sorted({e.spec.scheme for e in entries}),
                 "fields": fields,
                 "metrics": list(module.METRICS),
+                "damaged": damaged,
             }
         )
 
@@ -502,6 +508,7 @@ class Studio:
                 "matched": len(entries),
                 "entries": [_entry_json(e) for e in entries[:limit]],
                 "truncated": len(entries) > limit,
+                "damaged": _damaged(library),
             }
         )
 
@@ -555,6 +562,12 @@ def _library_module():
     except ImportError:
         return None
     return module if hasattr(module, "Library") else None
+
+
+def _damaged(library) -> list[dict[str, Any]]:
+    """The rows a query skipped as unreadable, for the page to say so (``gaitopt library check``
+    lists them all)."""
+    return [{"id": i, "reason": why} for i, why in sorted(library.damaged.items())]
 
 
 def _entry_value(entry, name: str) -> float | None:

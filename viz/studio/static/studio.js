@@ -582,7 +582,9 @@ async function openLibrary(path) {
   }
   state.lib = { path: info.path, info, entries: [], A: null, B: null };
   $("#lib-path").value = info.path;
-  $("#lib-info").textContent = `${info.count} gaits (${info.successful} successful, ${info.verified} verified)`;
+  const damaged = (info.damaged || []).map((d) => d.id);
+  $("#lib-info").textContent = `${info.count} gaits (${info.successful} successful, ${info.verified} verified)` +
+    (damaged.length ? `; skipped ${damaged.length} damaged (ids ${damaged.join(", ")}): see gaitopt library check` : "");
   const any = (values) => [el("option", { value: "", text: "any" }), ...values.map((v) => el("option", { value: v, text: v }))];
   $("#lib-robot").replaceChildren(...any(info.robots));
   $("#lib-cost").replaceChildren(...any(info.costs));
