@@ -8,6 +8,7 @@ from pathlib import Path
 
 from gaitopt import inputs
 from gaitopt.cli.common import verdict
+from gaitopt.model.robot import load_robot
 from gaitopt.results.gait import Gait
 
 
@@ -23,9 +24,11 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.html:
         inputs.output_file(args.html, "--html")
     gait = Gait.load(args.file)
+    robot = load_robot(gait.spec.robot, **gait.spec.robot_parameters)
+    gait.check_robot(robot, str(args.file))
     print(f"{args.file}: verified {verdict(gait)}", file=sys.stderr)
     import viz
 
     # Serving blocks until Ctrl-C: the meshcat server ends with this process.
-    viz.show(gait, html=args.html, open_browser=not args.no_browser, block=not args.html)
+    viz.show(gait, robot, html=args.html, open_browser=not args.no_browser, block=not args.html)
     return 0

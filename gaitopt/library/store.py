@@ -522,12 +522,20 @@ class Library:
             return self._id_of(keys[0], branch), self._id_of(keys[1], branch)
 
     def _id_of(self, key: str, branch: int) -> int | None:
-        found = (
-            self._connection()
-            .execute("SELECT id FROM gaits WHERE point = ? AND branch = ?", (key, int(branch)))
-            .fetchone()
+        found = self._rows(
+            "SELECT id FROM gaits WHERE point = ? AND branch = ?", (key, int(branch))
         )
-        return None if found is None else int(found[0])
+        return int(found[0][0]) if found else None
+
+    def _rows(self, sql: str, params: tuple | list = ()) -> list[tuple]:
+        """Every row of one read; a damaged file is a :class:`LibraryError` that names it (a bare
+        "database disk image is malformed" names nothing)."""
+        try:
+            return self._connection().execute(sql, params).fetchall()
+        except sqlite3.DatabaseError as exc:
+            raise LibraryError(
+                f"gait library {self.path} cannot be read ({exc}); see `gaitopt library check`"
+            ) from None
 
     def _row(self, gait: Gait, robot: Robot | None, key: str, branch: int) -> dict[str, Any]:
         spec, summary = gait.spec, gait.summary()
@@ -600,7 +608,7 @@ class Library:
 
     # --- reading -----------------------------------------------------------------------------
     def __len__(self) -> int:
-        return int(self._connection().execute("SELECT COUNT(*) FROM gaits").fetchone()[0])
+        return int(self._rows("SELECT COUNT(*) FROM gaits")[0][0])
 
     def has(self, spec: GaitSpec | str, branch: int = 0) -> bool:
         """Whether branch ``branch`` of this spec's point is stored (solved or failed)."""
@@ -608,8 +616,7 @@ class Library:
 
     def points_done(self) -> set[str]:
         """The point keys (see :func:`point_key`) with at least one stored gait."""
-        rows = self._connection().execute("SELECT DISTINCT point FROM gaits")
-        return {point for (point,) in rows}
+        return {point for (point,) in self._rows("SELECT DISTINCT point FROM gaits")}
 
     def query(
         self, *, order_by: str = "id", limit: int | None = None, **filters: Any
@@ -623,7 +630,7 @@ class Library:
         sql = f"SELECT {', '.join(columns)} FROM gaits{where} ORDER BY {self._order(order_by)}"
         if limit is not None:
             sql += f" LIMIT {int(limit)}"
-        rows = self._connection().execute(sql, params).fetchall()
+        rows = self._rows(sql, params)
         return [entry for row in rows if (entry := self._readable(row, columns)) is not None]
 
     def _readable(self, row: tuple, columns: tuple[str, ...]) -> LibraryEntry | None:
@@ -665,15 +672,13 @@ class Library:
 
     def load_gait(self, id: int) -> Gait:
         """The full gait stored under ``id``."""
-        found = (
-            self._connection()
-            .execute("SELECT trajectories FROM gaits WHERE id = ?", (_gait_id(id, self.path),))
-            .fetchone()
+        found = self._rows(
+            "SELECT trajectories FROM gaits WHERE id = ?", (_gait_id(id, self.path),)
         )
-        if found is None:
+        if not found:
             raise KeyError(f"no gait with id {id} in {self.path}")
         try:
-            return gait_from_bytes(bytes(found[0]))
+            return gait_from_bytes(bytes(found[0][0]))
         except (TypeError, ValueError) as exc:
             raise LibraryError(
                 f"{self.path}: gait {id} has unreadable trajectories ({exc})"
@@ -739,7 +744,7 @@ class Library:
         where, params = self._where(filters)
         columns = [*SCALAR_COLUMNS, *self._derived]
         sql = f"SELECT {', '.join(columns)} FROM gaits{where} ORDER BY id"
-        frame = pd.DataFrame(self._connection().execute(sql, params).fetchall(), columns=columns)
+        frame = pd.DataFrame(self._rows(sql, params), columns=columns)
         for name in _BOOL_COLUMNS:
             frame[name] = frame[name].astype("boolean")
         return frame

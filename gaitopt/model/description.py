@@ -97,7 +97,9 @@ def number(lo: float = -math.inf, hi: float = math.inf, kind: str | None = None)
         except inputs.InputError as exc:
             raise RobotError(str(exc)) from None
         if not lo <= out <= hi:
-            raise RobotError(f"{where} must be between {lo:g} and {hi:g}, got {out:g}")
+            expected = f"<= {hi:g}" if lo == -math.inf else f">= {lo:g}"
+            expected = expected if math.inf in (-lo, hi) else f"between {lo:g} and {hi:g}"
+            raise RobotError(f"{where} must be {expected}, got {out:g}")
         return out
 
     return read
@@ -117,13 +119,13 @@ def names(count: int | None = None, at_least: int = 0) -> Reader:
     def read(value: Any, where: str) -> tuple[str, ...]:
         if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
             raise _fail(where, "a list of names", value)
+        twice = sorted({v for v in value if value.count(v) > 1})
+        if twice:
+            raise RobotError(f"{where} names {', '.join(map(repr, twice))} twice; name each once")
         if count is not None and len(value) != count:
             raise RobotError(f"{where} must name {count} things, got {len(value)}: {value}")
         if len(value) < at_least:
             raise RobotError(f"{where} must name at least {at_least}, got an empty list")
-        twice = sorted({v for v in value if value.count(v) > 1})
-        if twice:
-            raise RobotError(f"{where} names {', '.join(map(repr, twice))} twice; name each once")
         return tuple(value)
 
     return read

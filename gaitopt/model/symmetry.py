@@ -88,8 +88,10 @@ def check_mirror(robot, source: str) -> None:
 
 def check_reflection(robot, source: str) -> None:
     """Raise :class:`RobotError` if the mirror map does not mirror the body: for a few random
-    configurations q, every frame at S_q q must sit where the reflection (y -> -y) of a partner
-    frame is at q, and the stance foot's partner must be the swing foot.
+    configurations q, every frame and every body's centre of mass at S_q q must sit where the
+    reflection (y -> -y) of a partner is at q, and the stance foot's partner must be the swing
+    foot. (Centres of mass too: a torso's frame sits on its joint's axis, so only its mass shows
+    a wrong sign of that joint.)
 
     Why numerically: the map is given as coordinate names and signs, and a wrong joint sign (a hip
     roll's negation left out) still gives an involution with the right base signs; only the
@@ -112,7 +114,7 @@ def _reflection_problem(robot, S: np.ndarray) -> str | None:
     model = robot.model
     data = model.createData()
     q0 = pin.neutral(model)
-    rest = _frame_positions(model, data, q0)
+    rest = _points(model, data, q0)
     tol = MIRROR_TOLERANCE * max(1.0, float(np.abs(rest).max()))
     partner = _close(rest, rest @ REFLECTION, tol)
     checked = partner.any(axis=1)
@@ -120,9 +122,9 @@ def _reflection_problem(robot, S: np.ndarray) -> str | None:
     rng = np.random.default_rng(0)  # the same configurations every time: a reproducible answer
     for _ in range(MIRROR_SAMPLES):
         q = pin.integrate(model, q0, rng.uniform(-MIRROR_SPREAD, MIRROR_SPREAD, model.nv))
-        here = _frame_positions(model, data, q)
-        partner &= _close(_frame_positions(model, data, Sq @ q), here @ REFLECTION, tol)
-    names = [frame.name for frame in model.frames]
+        here = _points(model, data, q)
+        partner &= _close(_points(model, data, Sq @ q), here @ REFLECTION, tol)
+    names = _point_names(model)
     off = [names[i] for i in np.nonzero(checked & ~partner.any(axis=1))[0]]
     if off:
         shown = ", ".join(off[:4]) + (f" and {len(off) - 4} more" if len(off) > 4 else "")
@@ -134,9 +136,21 @@ def _reflection_problem(robot, S: np.ndarray) -> str | None:
     return None
 
 
-def _frame_positions(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+def _points(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """Every frame's position, then the centre of mass of every body that has mass."""
     pin.framesForwardKinematics(model, data, q)
-    return np.array([data.oMf[i].translation for i in range(model.nframes)])
+    frames = [data.oMf[i].translation for i in range(model.nframes)]
+    masses = [data.oMi[j].act(model.inertias[j].lever) for j in _massive(model)]
+    return np.array(frames + masses)
+
+
+def _point_names(model: pin.Model) -> list[str]:
+    frames = [frame.name for frame in model.frames]
+    return frames + [f"the centre of mass moved by {model.names[j]}" for j in _massive(model)]
+
+
+def _massive(model: pin.Model) -> list[int]:
+    return [j for j in range(1, model.njoints) if model.inertias[j].mass > 0]
 
 
 def _close(a: np.ndarray, b: np.ndarray, tol: float) -> np.ndarray:

@@ -181,6 +181,27 @@ class Gait:
         return self.q[:, self.coordinate_names.index(name)]
 
     # --- files -------------------------------------------------------------------------------
+    def check_robot(self, robot, source: str = "gait") -> None:
+        """Raise ``ValueError`` naming ``source`` unless the trajectories fit ``robot`` (q has
+        nq columns, v and a nv, u nu) and are finite: a view or a simulation of a gait that
+        does not fit fails deep inside Pinocchio or SciPy with a message that names neither."""
+        expected = {"q": robot.nq, "v": robot.nv, "a": robot.nv, "u": robot.nu}
+        for name, columns in expected.items():
+            have = np.shape(getattr(self, name))[1]
+            if have != columns:
+                raise ValueError(
+                    f"{source}: {name} has {have} columns but robot {robot.name!r} has "
+                    f"{columns}; the gait is not a gait of this robot (or of these parameters)"
+                )
+        for name in ("q", "v"):
+            values = np.asarray(getattr(self, name), dtype=float)
+            if not np.all(np.isfinite(values)):
+                rows = sorted({int(r) for r in np.nonzero(~np.isfinite(values))[0]})
+                raise ValueError(
+                    f"{source}: {name} holds non-finite values (NaN or inf) at point(s) "
+                    f"{', '.join(map(str, rows[:5]))}{' ...' if len(rows) > 5 else ''}"
+                )
+
     def save(self, path: str | os.PathLike) -> Path:
         """Write the gait to ``path`` (``.npz`` appended if missing); atomic, never half-written."""
         path = Path(path)
