@@ -251,6 +251,15 @@ def cost_choice(text: str) -> str | dict[str, float]:
 
 
 # --- text ------------------------------------------------------------------------------------
+def is_number_text(text: str) -> bool:
+    """Whether ``text`` reads as a number (``float`` accepts it: "50", "-0.5", "1e3", "nan")."""
+    try:
+        float(text)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
 def one_line(text: str) -> str:
     """``text`` as one printable line: whitespace runs become one space, other control
     characters their escapes (an argument must not break the message or drive the terminal)."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Callable
+from copy import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -90,7 +91,7 @@ def number(lo: float = -math.inf, hi: float = math.inf, kind: str | None = None)
 
     def read(value: Any, where: str) -> float:
         if isinstance(value, str):
-            hint = ", not text: drop the quotes" if _is_number_text(value) else ""
+            hint = ", not text: drop the quotes" if inputs.is_number_text(value) else ""
             raise RobotError(f"{where} must be a number{hint}, got {value[:40]!r}")
         try:
             out = inputs.number(value, where) if kind is None else inputs.limit(value, where, kind)
@@ -103,14 +104,6 @@ def number(lo: float = -math.inf, hi: float = math.inf, kind: str | None = None)
         return out
 
     return read
-
-
-def _is_number_text(value: str) -> bool:
-    try:
-        float(value)
-    except ValueError:
-        return False
-    return True
 
 
 def names(count: int | None = None, at_least: int = 0) -> Reader:
@@ -244,8 +237,9 @@ def read_keys(data: Any, keys: dict[str, Any], source: str, prefix: str = "") ->
         if isinstance(key, dict):
             out[name] = read_keys(data.get(name, {}), key, source, f"{prefix}{name}.")
         else:
+            present = name in data  # a default is copied: no two descriptions share a table
             out[name] = (
-                key.read(data[name], f"{source}: {prefix}{name}") if name in data else key.default
+                key.read(data[name], f"{source}: {prefix}{name}") if present else copy(key.default)
             )
     return out
 
@@ -359,6 +353,12 @@ def _check_together(d: dict[str, Any], source: str) -> None:
             f'{source}: contact = "point" needs a 3D root joint (free-flyer or '
             f"floating-euler); a {d['root_joint']} robot moves in the sagittal plane only, so "
             'use contact = "planar"'
+        )
+    if d["root_joint"] == "free-flyer" and not d["symmetry"]["swap"]:
+        raise RobotError(
+            f"{source}: a free-flyer robot needs a mirror map: add [symmetry] swap = [[left, "
+            "right], ...] and negate = ['base_y', 'base_wx', 'base_wz', <abduction/rotation "
+            "joints>]"
         )
     if d["root_joint"] != "fixed" and not d["symmetry"]["swap"]:
         raise RobotError(

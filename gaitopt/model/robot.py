@@ -20,12 +20,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from gaitopt.inputs import is_number_text
 from gaitopt.model.description import CONTACTS, RobotDescription
 from gaitopt.model.errors import RobotError
 from gaitopt.model.symmetry import check_mirror, check_reflection, q_index_of_v
 from gaitopt.model.urdf import (
     ROOT_JOINTS,
-    _is_number,
     check_physics,
     model_from_xml,
     render_urdf,
@@ -113,7 +113,7 @@ class Robot:
             f"link {link.get('name')!r} has mass 0 kg"
             for link in ET.fromstring(self.urdf_xml).iter("link")
             if (mass := link.find("inertial/mass")) is not None
-            and _is_number(mass.get("value", ""))
+            and is_number_text(mass.get("value", ""))
             and float(mass.get("value")) == 0.0
         ]
         given = ", ".join(f"{k}={v:g}" for k, v in self.parameters.items())

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from gaitopt.inputs import is_number_text
 from gaitopt.model.errors import RobotError
 
 log = logging.getLogger(__name__)
@@ -234,7 +235,7 @@ def check_physics(xml: str, source: str = "URDF") -> None:
                         )
                 if shape.tag == "box":
                     sizes = (shape.get("size") or "").split()
-                    if any(not float(x) > 0 for x in sizes if _is_number(x)):
+                    if any(not float(x) > 0 for x in sizes if is_number_text(x)):
                         raise RobotError(
                             f"{source}: link {name!r} has a box of size {' '.join(sizes)}; "
                             "sizes must be > 0"
@@ -270,14 +271,6 @@ def _check_inertial(inertial, where: str) -> None:
             f"{', '.join(f'{m:.4g}' for m in moments)}); it must be positive semi-definite with "
             "each moment at most the sum of the other two"
         )
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def _float_attr(element, attr: str, where: str) -> float | None:

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gaitopt.inputs import is_number_text
+
 from .config import StudyError
 
 COLUMNS = ("participant", "gait", "label", "rating", "explanation", "valid")
@@ -69,7 +71,7 @@ def spreadsheet_cell(value: Any) -> str:
     "text" and do not show; numbers (``-0.5``) are left as they are. Reversed by
     :func:`from_spreadsheet_cell`, so reading a file back gives exactly what was written."""
     text = str(value)
-    if text.startswith((*FORMULA_PREFIXES, "'")) and not _is_number(text):
+    if text.startswith((*FORMULA_PREFIXES, "'")) and not is_number_text(text):
         return "'" + text
     return text
 
@@ -84,14 +86,6 @@ def from_spreadsheet_cell(text: str) -> str:
 def spreadsheet_row(cells: Iterable[Any]) -> list[str]:
     """A CSV row of :func:`spreadsheet_cell` cells (for ``csv.writer(...).writerow``)."""
     return [spreadsheet_cell(c) for c in cells]
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 class DuplicateAnswer(StudyError):

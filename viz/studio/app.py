@@ -22,13 +22,13 @@ import contextlib
 import io
 import itertools
 import math
+import queue
 import sqlite3
 import tempfile
 import threading
 import time
 import traceback
 from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -97,6 +97,32 @@ def _string(body: dict, name: str, default: str | None = None) -> str:
     if not isinstance(value, str) or not value:
         raise ApiError(400, f"{name} must be a non-empty string, got {_short(value)}")
     return value
+
+
+class SolveThreads:
+    """Solve jobs run on a few daemon threads, first come first served.
+
+    Why not a ``ThreadPoolExecutor``: Python joins its threads at exit, so Ctrl-C or SIGTERM
+    would leave a stopped studio waiting for a running solve (IPOPT's budget is 10 minutes);
+    a job nobody can fetch any more is not worth finishing."""
+
+    def __init__(self, workers: int) -> None:
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        for k in range(workers):
+            threading.Thread(target=self._serve, name=f"studio-solve-{k}", daemon=True).start()
+
+    def submit(self, fn, *args) -> None:
+        self._jobs.put((fn, args))
+
+    def shutdown(self, wait: bool = False, cancel_futures: bool = True) -> None:
+        """No more jobs after those queued (``Executor.shutdown``'s signature; nothing waits)."""
+        self._jobs.put(None)
+
+    def _serve(self) -> None:
+        while (item := self._jobs.get()) is not None:
+            fn, args = item
+            fn(*args)
+        self._jobs.put(None)  # let the next thread see the end too
 
 
 # --- records ---------------------------------------------------------------------------------
@@ -189,7 +215,7 @@ class Studio:
         self._library_ids: dict[tuple[str, int], str] = {}
         self._animations: OrderedDict[str, bytes] = OrderedDict()
         self._ids = itertools.count(1)
-        self._executor = ThreadPoolExecutor(workers, thread_name_prefix="studio-solve")
+        self._executor = SolveThreads(workers)
 
     def close(self) -> None:
         self._executor.shutdown(wait=False, cancel_futures=True)
