@@ -4,7 +4,8 @@ Bad input (unknown robot, cost or scheme, a step the legs cannot reach, a missin
 in one line naming the problem and the valid choices, with exit status 2, before anything is
 solved and before any output is attempted (output directories must exist). A solve that fails is
 still a result: it is printed (and saved with ``--out``) and the exit status is 1. Ctrl-C ends a
-command with status 130 (a sweep first says what it kept). Every option has one syntax in every
+command with status 130 and SIGTERM with 143 (a sweep first says what it kept); output into a
+closed pipe ends quietly with 141. Every option has one syntax in every
 command (e.g. ``--step-time MIN,MAX``); the checks live in :mod:`gaitopt.inputs`.
 
 ``argparse`` lives only in this package; nothing below it imports the command line.
