@@ -169,8 +169,10 @@ def test_mirror_map_that_is_not_an_involution_is_refused():
 
 
 def test_mirror_map_that_is_not_a_reflection_is_refused():
+    swap = [["FL_HAA", "FR_HAA"], ["FL_HFE", "FR_HFE"], ["FL_KFE", "FR_KFE"]]
+    sym = {"swap": swap, "negate": ["base_y", "FL_HAA", "FR_HAA"]}
     with pytest.raises(RobotError, match="not a reflection"):
-        gaitopt.model.robot.Robot(_description(symmetry={"negate": ["base_y"]}))
+        gaitopt.model.robot.Robot(_description(symmetry=sym))
 
 
 def test_missing_foot_frame_is_refused():

@@ -58,9 +58,10 @@ def test_armature_can_name_joints_one_by_one(core):
 @pytest.mark.parametrize(
     ("armature", "message"),
     [
-        (-0.1, "armature.core_pitch must be >= 0"),
+        (-0.1, "robot.toml: armature must be >= 0"),
         ({"knee": 0.1}, "armature names joint 'knee', which is not in the URDF"),
-        ("heavy", "armature.core_pitch must be a number"),
+        ("heavy", "robot.toml: armature must be a number"),
+        ({"core_pitch": -1.0}, "robot.toml: armature.core_pitch must be >= 0"),
     ],
 )
 def test_bad_armature_is_refused_by_name(armature, message):

@@ -16,6 +16,7 @@ import json
 import os
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,9 @@ FUZZ = settings(
 #: Seconds one refused or accepted input may take (validation loads robots, nothing more).
 BOUND = 20.0
 COUNTS: dict[str, int] = {}
+#: Fewer inputs for the properties whose one input costs a library or a robot of its own (their
+#: space is small: a sign-flip case is one of 57 subsets).
+FEWER = settings(FUZZ, max_examples=max(10, EXAMPLES // 3))
 
 
 class ReachedSolve(Exception):
@@ -303,7 +307,7 @@ def _toml_value(value) -> str:
     if isinstance(value, int):
         return str(value)
     if isinstance(value, str):
-        return json.dumps(value)  # a TOML basic string is a JSON string
+        return json.dumps(value, ensure_ascii=False)  # a TOML basic string is a JSON string
     return "[" + ", ".join(_toml_value(v) for v in value) + "]"
 
 
@@ -365,6 +369,255 @@ def test_robot_files_are_refused_in_one_line_naming_file_or_key(changes, urdf, n
         assert urdf == "compass"
         return
     assert_clean_refusal(code, stdout, stderr, seconds, "solve")
+
+
+TOML_KEYS = st.text(st.characters(min_codepoint=97, max_codepoint=122), min_size=1, max_size=14)
+KNOWN_KEYS = {"name", "urdf", "root_joint", "feet", "hip_frame", "actuated", "contact", "summary",
+              "swing_clearance", "clearance_height", "armature", "consistent_guess", "symmetry",
+              "parameters", "nominal", "bounds"}  # fmt: skip
+NAMES = st.lists(st.sampled_from(["foot_a", "foot_b", "hip_a", "hip_b", "hip"]), max_size=4)
+
+
+@FUZZ
+@given(
+    table=st.sampled_from(["", "symmetry", "bounds"]),
+    key=TOML_KEYS.filter(lambda k: k not in KNOWN_KEYS | {"swap", "negate", "position", "torque",
+                         "joint_velocity", "base_velocity", "step_time", "friction"}),
+    value=toml_values,
+)  # fmt: skip
+def test_an_unknown_key_anywhere_is_refused_naming_it(table, key, value, no_solve):
+    """A typo is never silently dropped: any key the description does not know is refused."""
+    changes = {f"{table}.{key}" if table else key: value}
+    code, stdout, stderr, seconds = _run_description(changes)
+    COUNTS["unknown keys"] = COUNTS.get("unknown keys", 0) + 1
+    assert_clean_refusal(code, stdout, stderr, seconds, "solve")
+    assert f"unknown key {table + '.' if table else ''}{key}" in stderr, stderr
+
+
+@FUZZ
+@given(field=st.sampled_from(["feet", "actuated", "symmetry.negate"]), names=NAMES)
+def test_names_given_twice_are_refused(field, names, no_solve):
+    code, stdout, stderr, seconds = _run_description({field: names})
+    COUNTS["name lists"] = COUNTS.get("name lists", 0) + 1
+    if len(set(names)) < len(names):  # the independent fact: a name appears twice
+        assert_clean_refusal(code, stdout, stderr, seconds, "solve")
+        assert "twice" in stderr, stderr
+    elif code != "solve":
+        assert_clean_refusal(code, stdout, stderr, seconds, "solve")
+
+
+def _run_description(changes: dict) -> tuple:
+    from gaitopt.model.robot import robots_dir
+
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        xacro = (robots_dir() / "compass" / "compass.urdf.xacro").read_bytes()
+        (root / "walker.urdf.xacro").write_bytes(xacro)
+        (root / "robot.toml").write_text(_description(changes, "walker.urdf.xacro"))
+        return run(["solve", "--robot", str(root / "robot.toml")])
+
+
+MIRRORED = {  # robot -> its joint coordinates whose sign a mirror map may flip
+    "core_biped": ["hip_pitch_l", "hip_pitch_r", "hip_roll_l", "hip_roll_r", "core_pitch",
+                   "core_roll"],
+    "five_link": ["hip_a", "hip_b", "knee_a", "knee_b"],
+}  # fmt: skip
+
+
+@FEWER
+@given(data=st.data())
+def test_sign_flips_in_the_mirror_map_are_caught_exactly_when_the_body_is_not_mirrored(
+    data, no_solve
+):
+    """Toggle the negation of random joints of a shipped robot's map. The independent verdict is
+    Pinocchio's: the map must be an involution and, for random configurations, put the stance
+    foot and the centre of mass at the mirror images of the swing foot and the centre of mass."""
+    import tomllib
+
+    from gaitopt.model.robot import RobotError, load_robot, robots_dir
+
+    name = data.draw(st.sampled_from(sorted(MIRRORED)))
+    flips = data.draw(st.lists(st.sampled_from(MIRRORED[name]), unique=True, max_size=3))
+    toml = robots_dir() / name / "robot.toml"
+    negate = set(tomllib.loads(toml.read_text())["symmetry"]["negate"]) ^ set(flips)
+    good = load_robot(name)
+    with tempfile.TemporaryDirectory() as tmp:
+        for file in (robots_dir() / name).iterdir():
+            (Path(tmp) / file.name).write_bytes(file.read_bytes())
+        text = toml.read_text()
+        start = text.index("negate = [")
+        end = text.index("]", start) + 1
+        listed = ", ".join(json.dumps(n) for n in sorted(negate))
+        (Path(tmp) / "robot.toml").write_text(f"{text[:start]}negate = [{listed}]{text[end:]}")
+        start_time = time.monotonic()
+        try:
+            load_robot(Path(tmp) / "robot.toml")
+            refused = None
+        except RobotError as exc:
+            refused = str(exc)
+        assert time.monotonic() - start_time < BOUND
+    COUNTS["mirror flips"] = COUNTS.get("mirror flips", 0) + 1
+    S = good.symmetry.copy()
+    for joint in flips:
+        S[good.index(joint)] *= -1.0
+    mirrors = np.allclose(S @ S, np.eye(good.nv)) and _mirror_error(good, S) < 1e-9
+    if mirrors:
+        assert refused is None, (flips, refused)
+    else:
+        COUNTS["mirror flips caught"] = COUNTS.get("mirror flips caught", 0) + 1
+        assert refused is not None and "\n" not in refused, flips
+
+
+def _mirror_error(robot, S: np.ndarray) -> float:
+    """Feet and centre of mass against their mirror images (m), Pinocchio's kinematics."""
+    import pinocchio as pin
+
+    from gaitopt.model.symmetry import REFLECTION, configuration_symmetry
+
+    model, data = robot.model, robot.model.createData()
+    a, b = (model.getFrameId(f) for f in robot.description.feet)
+    Sq = configuration_symmetry(robot, S)
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for _ in range(4):
+        q = pin.integrate(model, pin.neutral(model), rng.uniform(-0.5, 0.5, model.nv))
+        pin.framesForwardKinematics(model, data, q)
+        swing, com = (
+            REFLECTION @ data.oMf[b].translation,
+            REFLECTION @ pin.centerOfMass(model, data, q),
+        )
+        pin.framesForwardKinematics(model, data, Sq @ q)
+        stance, com_m = data.oMf[a].translation, pin.centerOfMass(model, data, Sq @ q)
+        worst = max(
+            worst, float(np.linalg.norm(stance - swing)), float(np.linalg.norm(com_m - com))
+        )
+    return worst
+
+
+# --- damaged libraries ----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def sound_library(tmp_path_factory) -> tuple[Path, dict[str, np.ndarray]]:
+    """A sound 8-gait library and each gait's q by point (the facts a diagnosis is held to)."""
+    from library_fixtures import compass_gait
+
+    from gaitopt.library.store import Library
+    from gaitopt.model.robot import load_robot
+
+    path = tmp_path_factory.mktemp("fuzz-library") / "sound.sqlite"
+    robot = load_robot("compass")
+    with Library(path, create=True) as library:
+        for k in range(8):
+            library.add(compass_gait(step_length=0.3 + 0.05 * k), robot)
+        return path, {e.point: e.gait().q for e in library.query()}
+
+
+DAMAGE = st.one_of(
+    st.tuples(st.just("truncate"), st.floats(0.0, 1.0)),
+    st.tuples(
+        st.just("overwrite"),
+        st.floats(0.0, 1.0),
+        st.integers(1, 3),
+        st.binary(min_size=16, max_size=16),
+    ),
+    st.tuples(
+        st.just("rows"),
+        st.lists(st.integers(1, 8), min_size=1, max_size=3, unique=True),
+        st.sampled_from(["{not json", "[]", '{"robot": 5}', "", "null", '"x"']),
+    ),
+)
+
+
+def _damage(path: Path, damage: tuple) -> set[int]:
+    """Apply ``damage`` to the library file; the ids of rows made unreadable on purpose."""
+    import sqlite3
+
+    kind = damage[0]
+    if kind == "rows":
+        with contextlib.closing(sqlite3.connect(path)) as conn:
+            for gait_id in damage[1]:
+                conn.execute("UPDATE gaits SET spec = ? WHERE id = ?", (damage[2], gait_id))
+            conn.commit()
+        return set(damage[1])
+    data = bytearray(path.read_bytes())
+    if kind == "truncate":
+        path.write_bytes(bytes(data[: int(len(data) * damage[1])]))
+        return set()
+    pages = len(data) // 4096
+    first = min(pages - 1, int(pages * damage[1]))
+    seed = np.random.default_rng(int.from_bytes(damage[3], "big"))
+    count = min(damage[2], pages - first)
+    data[first * 4096 : (first + count) * 4096] = seed.bytes(count * 4096)
+    path.write_bytes(bytes(data))
+    return set()
+
+
+def _named_ids(lines: list[str]) -> set[int]:
+    """The ids a diagnosis names: ``gait 3: ...`` and ``gaits 4-9: ...`` lines."""
+    import re
+
+    named: set[int] = set()
+    for line in lines:
+        if m := re.match(r"gait (\d+):", line):
+            named.add(int(m.group(1)))
+        elif m := re.match(r"gaits (\d+)-(\d+):", line):
+            named.update(range(int(m.group(1)), int(m.group(2)) + 1))
+    return named
+
+
+def _intact(path: Path, originals: dict[str, np.ndarray]) -> bool:
+    """Whether the file is still the sound library (SQLite's own check, every gait as written)."""
+    import sqlite3
+
+    from gaitopt.library.store import Library
+
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{path}?mode=ro", uri=True)) as conn:
+            if conn.execute("PRAGMA integrity_check").fetchall() != [("ok",)]:
+                return False
+        with Library(path, readonly=True) as library, warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a skipped row is what this counts, not a warning
+            found = {e.point: e.gait().q for e in library.query()}
+    except Exception:
+        return False
+    return found.keys() == originals.keys() and all(
+        np.array_equal(q, originals[k]) for k, q in found.items()
+    )
+
+
+@FEWER
+@given(damage=DAMAGE)
+def test_library_check_gives_a_true_diagnosis_of_any_damage(damage, sound_library):
+    """Truncations at random offsets, random pages overwritten, rows with corrupted specs: check
+    says sound exactly when the file is the sound library, lists at most a few lines (naming
+    exactly the corrupted rows), and repair keeps only whole gaits, each as it was written."""
+    from gaitopt.library.health import MAX_LISTED
+
+    source, originals = sound_library
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "damaged.sqlite"
+        path.write_bytes(source.read_bytes())
+        broken = _damage(path, damage)
+        code, stdout, stderr, seconds = run(["library", "check", str(path)])
+        COUNTS["damaged libraries"] = COUNTS.get("damaged libraries", 0) + 1
+        assert code in (0, 1) and seconds < BOUND, (code, stderr)
+        assert stderr == "" and "Traceback" not in stdout
+        lines = stdout.strip().splitlines()
+        assert len(lines) <= MAX_LISTED + 1
+        assert (code == 0) == _intact(path, originals), (damage, stdout)
+        if broken:  # exactly the rows broken on purpose are named
+            assert _named_ids(lines) == broken, (broken, stdout)
+        code, stdout, stderr, seconds = run(
+            ["library", "repair", str(path), "--out", str(Path(tmp) / "saved.sqlite")]
+        )
+        assert code in (0, 1) and seconds < BOUND and stderr == "", (code, stderr)
+        saved = Path(tmp) / "saved.sqlite"
+        assert saved.exists() == (code == 0)
+        if code == 0:
+            from gaitopt.library.store import Library
+
+            with Library(saved) as library:
+                for entry in library.query():
+                    np.testing.assert_array_equal(entry.gait().q, originals[entry.point])
 
 
 # --- gait files ----------------------------------------------------------------------------------

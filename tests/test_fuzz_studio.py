@@ -10,11 +10,14 @@ what is tested is the validation. ``GAITOPT_FUZZ_EXAMPLES`` sets the inputs per 
 
 from __future__ import annotations
 
+import contextlib
 import http.client
 import json
 import os
+import random
 import time
 from concurrent.futures import Future
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -242,6 +245,45 @@ def test_any_request_gets_a_documented_answer(studio, method, path, body, ctype)
     else:
         api = path.startswith("/api/") and "/plots.png" not in path
         check_answer(status, got_ctype, payload, api=api)
+    still_answering(server)
+
+
+DAMAGE = st.one_of(
+    st.tuples(st.just("truncate"), st.floats(0.0, 1.0)),
+    st.tuples(st.just("overwrite"), st.floats(0.0, 1.0), st.integers(0, 2**32 - 1)),
+    st.tuples(st.just("row"), st.integers(1, 2), st.sampled_from(["{x", "[]", "", '{"robot": 1}'])),
+)
+
+
+@FUZZ
+@given(damage=DAMAGE, endpoint=st.sampled_from(["open", "query", "gait", "stylemap"]))
+def test_damaged_libraries_are_answered_never_a_500(studio, damage, endpoint):
+    """A truncated file, random pages, a row whose spec is not a spec: each library request is
+    answered with its data (the damaged rows listed) or a one-line 4xx, and the studio goes on."""
+    import sqlite3
+
+    server, root = studio
+    path = root / "damaged.sqlite"
+    data = bytearray((root / "gaits.sqlite").read_bytes())
+    if damage[0] == "truncate":
+        data = data[: int(len(data) * damage[1])]
+    elif damage[0] == "overwrite":
+        page = min(len(data) // 4096 - 1, int(len(data) // 4096 * damage[1]))
+        data[page * 4096 : (page + 1) * 4096] = random.Random(damage[2]).randbytes(4096)
+    path.write_bytes(bytes(data))
+    if damage[0] == "row":
+        with contextlib.closing(sqlite3.connect(path)) as conn:
+            conn.execute("UPDATE gaits SET spec = ? WHERE id = ?", (damage[2], damage[1]))
+            conn.commit()
+    try:
+        status, reply = post_json(server, f"/api/library/{endpoint}", {"path": str(path), "id": 1})
+    finally:
+        for suffix in ("", "-wal", "-shm"):
+            Path(f"{path}{suffix}").unlink(missing_ok=True)
+    COUNTS[f"damaged {status}"] = COUNTS.get(f"damaged {status}", 0) + 1
+    assert status in (200, 400, 404), reply
+    if status == 200 and endpoint in ("open", "query") and damage[0] == "row":
+        assert [d["id"] for d in reply["damaged"]] == [damage[1]]
     still_answering(server)
 
 

@@ -5,7 +5,6 @@ no process outlives its parent."""
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import os
 import signal
@@ -20,41 +19,13 @@ from pathlib import Path
 import numpy as np
 import psutil
 import pytest
+from cli_runner import run
 from library_fixtures import compass_gait
 
-from gaitopt import cli, inputs
+from gaitopt import inputs
 from gaitopt.library.health import check_file, repair
 from gaitopt.library.store import Library, LibraryError
 from gaitopt.model.robot import RobotError, load_robot
-
-
-class ReachedSolve(Exception):
-    pass
-
-
-@pytest.fixture
-def no_solve(monkeypatch):
-    """Validation must finish before this is reached."""
-    from gaitopt.solving import solver
-    from gaitopt.sweeps import pipeline as sweep
-
-    def refuse(*args, **kwargs):
-        raise ReachedSolve
-
-    monkeypatch.setattr(solver.GaitSolver, "solve_spec", refuse)
-    monkeypatch.setattr(sweep, "_pipeline", refuse)
-
-
-def run(argv: list[str]) -> tuple[object, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code: object = cli.main(argv)
-        except SystemExit as exc:
-            code = exc.code
-        except ReachedSolve:
-            code = "solve"
-    return code, out.getvalue(), err.getvalue()
 
 
 def refused(argv: list[str], *words: str) -> str:
@@ -230,6 +201,30 @@ def test_show_refuses_foreign_and_damaged_gait_files(tmp_path):
         assert "allow_pickle" not in err
 
 
+def test_a_gait_file_that_does_not_fit_its_robot_is_one_line_naming_the_file(tmp_path):
+    """On main: a raw Pinocchio C++ message (wrong q columns) and a SciPy one naming no file
+    (NaN in q)."""
+    with np.load(compass_gait().save(tmp_path / "good.npz")) as data:
+        arrays = dict(data)
+    q = arrays["q"].copy()
+    q[5, 2] = np.nan
+    np.savez(tmp_path / "columns.npz", **{**arrays, "q": arrays["q"][:, :3]})
+    np.savez(tmp_path / "nan.npz", **{**arrays, "q": q})
+    out = str(tmp_path / "view.html")
+    refused(["show", str(tmp_path / "columns.npz"), "--html", out], "columns.npz", "q has 3")
+    refused(["show", str(tmp_path / "nan.npz"), "--html", out], "nan.npz", "non-finite", "5")
+    assert not (tmp_path / "view.html").exists()
+
+
+def test_output_into_a_closed_pipe_ends_quietly():
+    """`gaitopt robots | head -c 0`: on main 'error: [Errno 32] Broken pipe'."""
+    proc = _gaitopt("robots")
+    proc.stdout.close()  # the reader is gone before the first line is written
+    err = proc.stderr.read()
+    proc.wait(timeout=HANG)
+    assert err == "" and proc.returncode == 141
+
+
 # --- libraries ------------------------------------------------------------------------------------
 def _library(path: Path, n: int = 6) -> Path:
     robot = load_robot("compass")
@@ -251,7 +246,7 @@ def test_an_unwritable_library_fails_before_any_solve(tmp_path):
 def test_a_read_only_library_file_fails_the_sweep_at_once(tmp_path, no_solve):
     path = _library(tmp_path / "l.sqlite", 1)
     path.chmod(0o444)
-    refused(["sweep", "--library", str(path), "--step-length", "0.5"], "not writable")
+    refused(["sweep", "--library", str(path), "--step-length", "0.5"], "is read-only")
 
 
 def test_a_library_in_a_missing_directory_fails_the_sweep_at_once(tmp_path, no_solve):
@@ -394,16 +389,19 @@ def test_show_listens_on_loopback_and_its_server_dies_with_it(tmp_path):
     assert _wait_gone([s.pid for s in servers]) == []
 
 
-def _sweep(tmp_path: Path) -> subprocess.Popen:
+def _sweep(tmp_path: Path, *extra: str, **kwargs) -> subprocess.Popen:
     lib = str(tmp_path / "l.sqlite")
     return _gaitopt(
-        "sweep", "--workers", "2", "--step-length", "0.1:0.9:0.01", "--library", lib, "--json"
-    )
+        "sweep", "--workers", "2", "--step-length", "0.1:0.9:0.01", "--library", lib, "--json",
+        *extra, **kwargs,
+    )  # fmt: skip
 
 
 #: Seconds after which a process that should have ended is taken to hang: a guard against a
 #: test waiting for ever, not a speed target (those are in bench/).
 HANG = 300.0
+#: Seconds a sweep may take to store its first gait (on a loaded 2-core machine: minutes).
+FIRST_GAIT = 1800.0
 
 
 def _workers(proc: subprocess.Popen, seconds: float = HANG) -> list[int]:
@@ -416,6 +414,39 @@ def _workers(proc: subprocess.Popen, seconds: float = HANG) -> list[int]:
     raise AssertionError("the sweep started no workers")
 
 
+def _solving(proc: subprocess.Popen, seconds: float = HANG) -> list[int]:
+    """The sweep's workers, once they have spent a few seconds of CPU (they are solving)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        workers = [psutil.Process(p) for p in _workers(proc)]
+        with contextlib.suppress(psutil.Error):
+            if sum(w.cpu_times().user for w in workers) > 5.0:
+                return [w.pid for w in workers]
+        time.sleep(0.5)
+    raise AssertionError("the sweep's workers never solved")
+
+
+def _stored(library: Path) -> int:
+    """Gaits in the library now (0 while it does not exist yet), read without writing."""
+    try:
+        with contextlib.closing(
+            sqlite3.connect(f"file:{library}?mode=ro", uri=True, timeout=5)
+        ) as conn:
+            return int(conn.execute("SELECT COUNT(*) FROM gaits").fetchone()[0])
+    except sqlite3.Error:
+        return 0
+
+
+def _first_gait(proc: subprocess.Popen, library: Path) -> int:
+    deadline = time.monotonic() + FIRST_GAIT
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, "the sweep ended before it could be interrupted"
+        if n := _stored(library):
+            return n
+        time.sleep(0.5)
+    raise AssertionError("the sweep stored no gait")
+
+
 @pytest.mark.slow
 def test_sweep_workers_die_with_a_killed_sweep(tmp_path):
     proc = _sweep(tmp_path)
@@ -425,17 +456,65 @@ def test_sweep_workers_die_with_a_killed_sweep(tmp_path):
     assert _wait_gone(workers) == []
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_ctrl_c_or_kill_ends_a_sweep_with_a_summary_of_what_was_kept(tmp_path, signum):
-    proc = _sweep(tmp_path)
-    workers = _workers(proc)  # workers exist once the sweep has submitted its first solves
-    proc.send_signal(signum)
+def _interrupted(proc: subprocess.Popen, signum: int, workers: list[int]) -> str:
+    """Signal the sweep's whole process group (what a terminal's Ctrl-C does) and check how it
+    ends: 128 + the signal, the summary of what was kept, no worker left."""
+    os.killpg(proc.pid, signum)
     out, err = proc.communicate(timeout=HANG)
-    assert proc.returncode == 130, err
+    assert proc.returncode == 128 + signum, err
     assert "interrupted; kept" in err and "run the same command again to resume" in err
     assert "Traceback" not in err
     assert _wait_gone(workers) == []
+    return err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_to_the_process_group_ends_a_sweep_keeping_what_it_stored(tmp_path, signum):
+    library = tmp_path / "l.sqlite"
+    proc = _sweep(tmp_path, "--no-refine", start_new_session=True)
+    before = _first_gait(proc, library)
+    workers = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+    err = _interrupted(proc, signum, workers)
+    kept = int(err.split("interrupted; kept ")[1].split()[0])
+    assert kept == _stored(library) >= before  # nothing stored is lost, the summary is true
+    assert check_file(library) == []
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_sweep_whose_workers_are_solving(tmp_path):
+    """What `timeout` and systemd send: on main the sweep printed "interrupted" and went on until
+    its workers were killed (~50 s), since they inherited the handler meant for the sweep."""
+    proc = _sweep(tmp_path, start_new_session=True)
+    workers = _solving(proc)
+    _interrupted(proc, signal.SIGTERM, workers)
+    assert check_file(tmp_path / "l.sqlite") == []
+
+
+@pytest.mark.slow
+def test_sigterm_ends_the_study_server_keeping_its_answers(tmp_path):
+    import http.client
+
+    from study_fixtures import make_study
+
+    from gaitopt.study.responses import ResponseStore
+
+    study_dir = make_study(tmp_path)[0]
+    proc = _gaitopt("study", "serve", str(study_dir), "--port", "0", start_new_session=True)
+    try:
+        url = proc.stdout.readline().split()[2]
+        host, port = url.removeprefix("http://").rstrip("/").split(":")
+        conn = http.client.HTTPConnection(host, int(port), timeout=HANG)
+        conn.request("POST", "/api/participants", b"{}", {"Content-Type": "application/json"})
+        pid = json.loads(conn.getresponse().read())["participant"]
+        conn.close()
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.communicate(timeout=HANG)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0
+    with ResponseStore(study_dir / "responses.sqlite") as store:
+        assert [p["id"] for p in store.participants()] == [pid]
 
 
 def test_an_unreachable_dask_scheduler_is_a_one_line_error(tmp_path, monkeypatch):
