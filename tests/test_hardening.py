@@ -469,7 +469,7 @@ def _interrupted(proc: subprocess.Popen, signum: int, workers: list[int]) -> str
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_to_the_process_group_ends_a_sweep_keeping_what_it_stored(tmp_path, signum):
     library = tmp_path / "l.sqlite"
     proc = _sweep(tmp_path, "--no-refine", start_new_session=True)

@@ -34,9 +34,11 @@ def grid_from_args(args) -> Grid:
         robot=args.robot,
         step_length=inputs.positive_list(args.step_length, "--step-length"),
         cost=tuple(inputs.cost_choice(c) for c in args.cost.split(",")),
-        friction=inputs.positive_list(args.friction, "--friction", "friction")
-        if args.friction
-        else (None,),
+        friction=(
+            inputs.positive_list(args.friction, "--friction", "friction")
+            if args.friction
+            else (None,)
+        ),
         torque_limit=(
             inputs.positive_list(args.torque_limit, "--torque-limit", "torque")
             if args.torque_limit
