@@ -18,6 +18,9 @@ and label, ``rated`` naming the label rated; ``forced-choice`` one per gait, ``c
 label chosen and ``rating`` empty. A file with only the first six columns (written before designs)
 is a ``rating`` study. It is what ``serve`` writes out (``DIR/responses.csv``), what the importer
 makes of a hosted survey's export, and what ``analyze`` reads.
+Every CSV gaitopt writes goes through
+:func:`spreadsheet_cell`: a participant's text that begins like a formula (``=HYPERLINK(...)``)
+must not run when a researcher opens the file in a spreadsheet.
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from gaitopt.inputs import is_number_text
 
 from .config import DESIGNS, StudyError, design, study_labels
 from .consistency import check_rows
@@ -65,6 +70,34 @@ CREATE TABLE IF NOT EXISTS answers (
     UNIQUE (participant, kind, item)
 );
 """
+
+
+#: What makes a spreadsheet read a cell as a formula (OWASP's list: some programs drop a leading
+#: tab or carriage return before they look).
+FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r")
+
+
+def spreadsheet_cell(value: Any) -> str:
+    """``value`` as a CSV cell a spreadsheet shows as text: a text that begins like a formula
+    (or with the apostrophe this adds) gets a leading apostrophe, which spreadsheets read as
+    "text" and do not show; numbers (``-0.5``) are left as they are. Reversed by
+    :func:`from_spreadsheet_cell`, so reading a file back gives exactly what was written."""
+    text = str(value)
+    if text.startswith((*FORMULA_PREFIXES, "'")) and not is_number_text(text):
+        return "'" + text
+    return text
+
+
+def from_spreadsheet_cell(text: str) -> str:
+    """The text :func:`spreadsheet_cell` was given (any other cell as it is)."""
+    if text.startswith("'") and text[1:].startswith((*FORMULA_PREFIXES, "'")):
+        return text[1:]
+    return text
+
+
+def spreadsheet_row(cells: Iterable[Any]) -> list[str]:
+    """A CSV row of :func:`spreadsheet_cell` cells (for ``csv.writer(...).writerow``)."""
+    return [spreadsheet_cell(c) for c in cells]
 
 
 class DuplicateAnswer(StudyError):
@@ -350,7 +383,7 @@ def write_participants_csv(
     writer = csv.writer(buf, lineterminator="\n")
     header, rows = participant_table(store, config)
     writer.writerow(header)
-    writer.writerows(rows)
+    writer.writerows(spreadsheet_row(r) for r in rows)
     return _write_atomic(buf.getvalue(), Path(path))
 
 
@@ -369,7 +402,7 @@ def write_csv(rows: Iterable[Rating], path: str | os.PathLike) -> Path:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(COLUMNS)
     for row in rows:
-        writer.writerow(row.as_row())
+        writer.writerow(spreadsheet_row(row.as_row()))
     return _write_atomic(buf.getvalue(), path)
 
 
@@ -413,7 +446,7 @@ def _read_csv(path: Path) -> list[Rating]:
 
 def _row(rec: dict[str, str | None], where: str, line: int) -> Rating:
     """One CSV record as a :class:`Rating`, checked on its own (checks across rows follow)."""
-    cell = {c: (rec.get(c) or "").strip() for c in COLUMNS}
+    cell = {c: from_spreadsheet_cell((rec.get(c) or "").strip()) for c in COLUMNS}
     for c in ("participant", "gait", "label"):
         if not cell[c]:
             raise StudyError(f"{where}: empty {c}")
@@ -439,6 +472,7 @@ def _row(rec: dict[str, str | None], where: str, line: int) -> Rating:
         rated = rated if kind == "all-labels" else ""
         rating = parse_rating(rec.get("rating"), where)
     return Rating(
-        cell["participant"], cell["gait"], cell["label"], rating, rec.get("explanation") or "",
+        cell["participant"], cell["gait"], cell["label"], rating,
+        from_spreadsheet_cell(rec.get("explanation") or ""),
         cell["valid"] == "1", kind, rated, choice, line,
     )  # fmt: skip

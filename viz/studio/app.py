@@ -32,13 +32,13 @@ import contextlib
 import io
 import itertools
 import math
+import queue
 import sqlite3
 import tempfile
 import threading
 import time
 import traceback
 from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -85,8 +85,9 @@ def _choices(values) -> str:
     return ", ".join(str(v) for v in values)
 
 
-def _number(body: dict, name: str, *, required: bool, positive: bool = False) -> float | None:
-    """A JSON number checked by :mod:`gaitopt.inputs` (text is not a number here)."""
+def _number(body: dict, name: str, *, required: bool, limit: str | None = None) -> float | None:
+    """A JSON number checked by :mod:`gaitopt.inputs`, inside the range of ``limit`` (a kind
+    of :data:`gaitopt.inputs.LIMITS`) if given (text is not a number here)."""
     value = body.get(name)
     if value is None:
         if required:
@@ -95,7 +96,7 @@ def _number(body: dict, name: str, *, required: bool, positive: bool = False) ->
     if isinstance(value, str):
         raise ApiError(400, f"{name} must be a number, got {_short(value)}")
     try:
-        return (inputs.positive if positive else inputs.number)(value, name)
+        return inputs.number(value, name) if limit is None else inputs.limit(value, name, limit)
     except inputs.InputError as exc:
         raise ApiError(400, _short_message(str(exc))) from None
 
@@ -170,6 +171,32 @@ def style_json(gait: Gait, robot: Robot) -> dict[str, Any]:
     except Exception as exc:  # a robot without the frames the descriptors need
         return {"note": f"not scored: {type(exc).__name__}: {exc}"}
     return {**fit.to_json(), "describe": fit.describe()}
+
+
+class SolveThreads:
+    """Solve jobs run on a few daemon threads, first come first served.
+
+    Why not a ``ThreadPoolExecutor``: Python joins its threads at exit, so Ctrl-C or SIGTERM
+    would leave a stopped studio waiting for a running solve (IPOPT's budget is 10 minutes);
+    a job nobody can fetch any more is not worth finishing."""
+
+    def __init__(self, workers: int) -> None:
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        for k in range(workers):
+            threading.Thread(target=self._serve, name=f"studio-solve-{k}", daemon=True).start()
+
+    def submit(self, fn, *args) -> None:
+        self._jobs.put((fn, args))
+
+    def shutdown(self, wait: bool = False, cancel_futures: bool = True) -> None:
+        """No more jobs after those queued (``Executor.shutdown``'s signature; nothing waits)."""
+        self._jobs.put(None)
+
+    def _serve(self) -> None:
+        while (item := self._jobs.get()) is not None:
+            fn, args = item
+            fn(*args)
+        self._jobs.put(None)  # let the next thread see the end too
 
 
 # --- records ---------------------------------------------------------------------------------
@@ -262,7 +289,7 @@ class Studio:
         self._library_ids: dict[tuple[str, int], str] = {}
         self._animations: OrderedDict[str, bytes] = OrderedDict()
         self._ids = itertools.count(1)
-        self._executor = ThreadPoolExecutor(workers, thread_name_prefix="studio-solve")
+        self._executor = SolveThreads(workers)
 
     def close(self) -> None:
         self._executor.shutdown(wait=False, cancel_futures=True)
@@ -350,8 +377,8 @@ class Studio:
         cost = _string(body, "cost", "effort")
         style = _style(body)
         step_length = _number(body, "step_length", required=True)
-        torque_limit = _number(body, "torque_limit", required=False, positive=True)
-        friction = _number(body, "friction", required=False, positive=True)
+        torque_limit = _number(body, "torque_limit", required=False, limit="torque")
+        friction = _number(body, "friction", required=False, limit="friction")
         wait = body.get("wait", False)
         if wait is True:
             wait = MAX_WAIT
@@ -511,7 +538,7 @@ class Studio:
             raise ApiError(404, f"no gait library file at {path}")
         try:
             # One connection per request: sqlite3 connections belong to their thread.
-            return path, module.Library(path)
+            return path, module.Library(path, readonly=True)
         except (module.LibraryError, OSError, sqlite3.Error) as exc:
             raise ApiError(400, _short_message(" ".join(str(exc).split()))) from None
 
@@ -551,7 +578,11 @@ class Studio:
         path, library = self._open_library(body)
         module = _library_module()
         with library:
-            entries = library.query()
+            try:
+                entries = library.query()
+            except module.LibraryError as exc:  # pages SQLite cannot read
+                raise ApiError(400, _short_message(str(exc))) from None
+        damaged = _damaged(library)
         fields = {}
         for name in (*LIBRARY_RANGE_FIELDS, *module.METRICS):
             values = [_entry_value(e, name) for e in entries]
@@ -570,6 +601,7 @@ class Studio:
                 "schemes": sorted({e.spec.scheme for e in entries}),
                 "fields": fields,
                 "metrics": list(module.METRICS),
+                "damaged": damaged,
             }
         )
 
@@ -618,6 +650,7 @@ class Studio:
                 "matched": len(entries),
                 "entries": [_entry_json(e) for e in entries[:limit]],
                 "truncated": len(entries) > limit,
+                "damaged": _damaged(library),
             }
         )
 
@@ -711,6 +744,12 @@ def _library_module():
     except ImportError:
         return None
     return module if hasattr(module, "Library") else None
+
+
+def _damaged(library) -> list[dict[str, Any]]:
+    """The rows a query skipped as unreadable, for the page to say so (``gaitopt library check``
+    lists them all)."""
+    return [{"id": i, "reason": why} for i, why in sorted(library.damaged.items())]
 
 
 def _entry_value(entry, name: str) -> float | None:
