@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from gaitopt import inputs
@@ -70,13 +71,18 @@ def register(sub) -> None:
     p.add_argument("--html", type=Path, help="write a self-contained animation (HTML)")
     p.add_argument("--png", type=Path, help="write the snapshot figure (PNG or SVG)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--verbose",
+        action="store_true",
+        help="print the first solve and each refinement round as it ends (on stderr)",
+    )
     styles_cli.add_solve_arguments(p)
     p.set_defaults(func=cmd_solve)
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.problem.formulation import GaitProblem
-    from gaitopt.solving.solver import GaitSolver, as_tolerance
+    from gaitopt.solving.solver import GaitSolver, as_tolerance, solve_event
 
     tolerance = as_tolerance(args.tolerance)
     # Every output is checked before the solve: no work is done that cannot be kept.
@@ -110,8 +116,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
     gait = solver.solve_spec(
         spec, step_time_guess=args.step_time_guess, tolerance=tolerance, coarse=True
     )
-    if gait.success and not args.no_refine:
-        gait = solver.refine(gait, tolerance)  # finer meshes keep the problem's style terms
+    progress = print_progress if args.verbose else None
+    if progress:
+        progress(solve_event(gait))  # solved before anyone listened
+    if gait.success and not args.no_refine:  # finer meshes keep the problem's style terms
+        gait = solver.refine(gait, tolerance, progress=progress)
     if out:
         out = gait.save(out)
     _views(gait, robot, args)
@@ -126,6 +135,34 @@ def cmd_solve(args: argparse.Namespace) -> int:
                 print(f"  {label:<17} {path}")
     ok = gait.success and (args.no_refine or gait.verified)
     return 0 if ok else EXIT_FAILED
+
+
+def print_progress(event) -> None:
+    """``--verbose``: one line on stderr per finished solve and refinement round (the events of
+    :mod:`gaitopt.solving.progress`; IPOPT's iterations are not asked for)."""
+    from gaitopt.solving.progress import RefinementRound, Solve
+
+    if isinstance(event, Solve | RefinementRound):
+        print(progress_line(event), file=sys.stderr, flush=True)
+
+
+def progress_line(event) -> str:
+    """A solve or a refinement round in one line: mesh, IPOPT iterations, time, state error."""
+    from gaitopt.solving.progress import RefinementRound
+
+    what = "stride " if event.stride else ""
+    what += f"round {event.round}" if isinstance(event, RefinementRound) else "solve"
+    line = (
+        f"{what}: {event.intervals} intervals of degree {event.degree}, "
+        f"{event.iterations} IPOPT iterations, {event.seconds:.2f} s"
+    )
+    if not event.success:
+        return f"{line}, did not converge ({event.status})"
+    if event.max_state_error is not None:
+        line += f", state error {event.max_state_error:.3g}"
+    if getattr(event, "smoothing", 0.0):
+        line += f", smoothing {event.smoothing:g}"
+    return line + (", verified" if event.verified else "")
 
 
 def _views(gait: Gait, robot, args: argparse.Namespace) -> None:
@@ -148,10 +185,13 @@ def solve_stride(solver, spec, args, tolerance: Tolerance, out) -> int:
 
     if args.html or args.png:
         raise GaitError("--turning draws no views yet: leave out --html and --png")
+    from gaitopt.solving.progress import listening
+
     _turning(solver.problem.robot, args.turning)  # refused before any solve
-    stride = StrideSolver(solver).solve_spec(
-        spec, args.turning, refine=not args.no_refine, tolerance=tolerance
-    )
+    with listening(print_progress if args.verbose else None):
+        stride = StrideSolver(solver).solve_spec(
+            spec, args.turning, refine=not args.no_refine, tolerance=tolerance
+        )
     saved = []
     if out:
         stem = str(out)[: -len(".npz")] if str(out).endswith(".npz") else str(out)

@@ -37,6 +37,7 @@ import numpy as np
 
 from gaitopt.problem.transcription import make_transcription
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance, margins
+from gaitopt.solving.progress import RefinementRound, listened, report
 
 #: Interval counts a mesh may have: each one NLP structure, built once per worker and degree.
 LADDER = (10, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, 128, 160, 200, 256, 320)
@@ -244,7 +245,11 @@ def refine_to(
 
     Rounds are verified with :data:`ROUND_ENGINE`; a gait it verifies is verified again with
     ``engine`` (refinement goes on with that engine if it does not), so the verdict is always
-    ``engine``'s."""
+    ``engine``'s.
+
+    Each round, once solved and verified, is reported to this thread's progress listeners as a
+    :class:`~gaitopt.solving.progress.RefinementRound` (:func:`gaitopt.solving.progress.listening`):
+    as many as ``verification["refinement"]["rounds"]`` counts."""
     run = _Run(
         gait, robot, solver_for, tolerance, budget, engine if gait.verified else ROUND_ENGINE
     )
@@ -394,10 +399,32 @@ class _Run:
             smoothing=smoothing,
             engine=self.engine,
             tolerance=self.tolerance,
+            report_solve=False,  # the round reports itself, below
         )
         self.iterations += int(trial.iterations)
         self.seconds += float(trial.solve_seconds)
+        if listened():
+            report(self._round(trial, smoothing))
         return trial
+
+    def _round(self, trial, smoothing: float) -> RefinementRound:
+        """The progress event of the round that solved ``trial``."""
+        spec, ver = trial.spec, trial.verification
+        return RefinementRound(
+            round=self.log.rounds,
+            step_length=spec.step_length,
+            cost=spec.cost_name,
+            intervals=spec.intervals,
+            degree=spec.degree,
+            iterations=int(trial.iterations),
+            seconds=float(trial.solve_seconds),
+            success=bool(trial.success),
+            status=trial.status,
+            max_state_error=ver.get("max_state_error"),
+            verified=bool(ver.get("verified")),
+            smoothing=float(smoothing),
+            elapsed=time.perf_counter() - self.start,
+        )
 
     def _here(self) -> Mesh:
         spec = self.gait.spec

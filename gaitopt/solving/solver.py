@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -28,6 +29,14 @@ from gaitopt.problem.guess import default_guess, resample_gait, transfer_multipl
 from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.mesh import Budget
+from gaitopt.solving.progress import (
+    Event,
+    IterationCallback,
+    Solve,
+    listened,
+    listening,
+    report,
+)
 
 #: Wall-clock seconds one IPOPT solve may take (``GAITOPT_SOLVE_SECONDS`` or the
 #: ``ipopt.max_wall_time`` option override it): past it the gait fails with status
@@ -162,6 +171,7 @@ class GaitSolver:
         self.refined_warm_options = {**WARM_START, **REFINED_WARM_START, **self._warm}
         self._solvers: dict[str, ca.Function] = {}
         self._make_solver = None  # ipopt_solvers of the built NLP, on first use
+        self._iterations: IterationCallback | None = None  # reports IPOPT's iterations
         #: Solvers of the same problem on other mesh sizes (shared by the whole family).
         self._family: dict[tuple[int, int], GaitSolver] = {}
         self._reach = 2.0 * leg_length(problem.robot)
@@ -176,10 +186,21 @@ class GaitSolver:
         kind = "warm" if warm and coarse else "refined" if warm else "cold"
         if kind not in self._solvers:
             if self._make_solver is None:
-                self._make_solver = ipopt_solvers("gait", self.built.nlp, self.options)
+                self._make_solver = ipopt_solvers("gait", self.built.nlp, self._with_iterations())
             extra = {"cold": {}, "warm": self.warm_options, "refined": self.refined_warm_options}
             self._solvers[kind] = self._make_solver(extra[kind])
         return self._solvers[kind]
+
+    def _with_iterations(self) -> dict[str, Any]:
+        """This solver's IPOPT options with the callback that reports IPOPT's iterations to
+        listeners (:mod:`gaitopt.solving.progress`), unless the caller gave a callback of their own."""
+        if "iteration_callback" in self.options:
+            return self.options
+        built, tr = self.built, self.problem.transcription
+        self._iterations = IterationCallback(
+            built.x.size, len(built.lbg), built.p.size, tr.intervals, getattr(tr, "degree", 0)
+        )
+        return {**self.options, "iteration_callback": self._iterations}
 
     # --- one solve ---------------------------------------------------------------------------
     def spec(
@@ -258,11 +279,16 @@ class GaitSolver:
         budget: Budget | None = None,
         engine: str = "pinocchio",
         step_width: float = 0.0,
+        progress: Callable[[Event], object] | None = None,
     ) -> Gait:
         """One gait, verified and — unless ``refine=False`` — refined on adaptive meshes until it
         meets ``tolerance`` (a :class:`~gaitopt.results.verify.Tolerance`, or a state tolerance) or
         ``budget`` ends; then it is returned with ``verified = False`` and the reasons.
-        An infeasible problem is a Gait with ``success = False``, not an exception."""
+        An infeasible problem is a Gait with ``success = False``, not an exception.
+
+        ``progress(event)``, if given, hears each solve and refinement round
+        (:class:`~gaitopt.solving.progress.Solve`, :class:`~gaitopt.solving.progress.RefinementRound`;
+        :func:`gaitopt.solving.progress.listening` also hears IPOPT's iterations)."""
         spec = self.spec(
             step_length,
             cost,
@@ -274,21 +300,22 @@ class GaitSolver:
             step_width=step_width,
         )
         tolerance = as_tolerance(tolerance)
-        if verify and refine and _neighbour(guess, spec):
-            gait = self.continue_from(spec, guess, tolerance, budget, engine)
-            if gait is not None:
-                return gait
-        gait = self.solve_spec(
-            spec,
-            guess=guess,
-            step_time_guess=step_time_guess,
-            verify=verify,
-            tolerance=tolerance,
-            engine=engine,
-            coarse=True,  # the first solve is the plain problem; refinement restores the rest
-        )
-        if verify and refine and gait.success:
-            gait = self.refine(gait, tolerance, budget, engine)
+        with listening(progress):
+            if verify and refine and _neighbour(guess, spec):
+                gait = self.continue_from(spec, guess, tolerance, budget, engine)
+                if gait is not None:
+                    return gait
+            gait = self.solve_spec(
+                spec,
+                guess=guess,
+                step_time_guess=step_time_guess,
+                verify=verify,
+                tolerance=tolerance,
+                engine=engine,
+                coarse=True,  # the first solve is the plain problem; refinement restores the rest
+            )
+            if verify and refine and gait.success:
+                gait = self.refine(gait, tolerance, budget, engine)
         return gait
 
     def continue_from(
@@ -329,13 +356,17 @@ class GaitSolver:
         budget: Budget | None = None,
         engine: str = "pinocchio",
         relax: bool = True,
+        progress: Callable[[Event], object] | None = None,
     ) -> Gait:
         """``gait`` (verified) re-solved on adaptive meshes until it meets ``tolerance``; see
-        :func:`gaitopt.solving.mesh.refine_to`. Problems of each mesh size are built once and kept."""
+        :func:`gaitopt.solving.mesh.refine_to`. Problems of each mesh size are built once and kept.
+        ``progress(event)``, if given, hears each round (as in :meth:`solve`)."""
         from gaitopt.solving.mesh import refine_to
 
         tolerance, budget = as_tolerance(tolerance), budget or Budget()
-        return refine_to(gait, self.problem.robot, self.on_mesh, tolerance, budget, engine, relax)
+        robot = self.problem.robot
+        with listening(progress):
+            return refine_to(gait, robot, self.on_mesh, tolerance, budget, engine, relax)
 
     def on_mesh(self, intervals: int, degree: int | None = None) -> GaitSolver:
         """This solver's problem with ``intervals`` intervals of ``degree`` (built on first use,
@@ -365,6 +396,7 @@ class GaitSolver:
         tolerance: Tolerance = DEFAULT_TOLERANCE,
         coarse: bool = False,
         backoff: bool = True,
+        report_solve: bool = True,
     ) -> Gait:
         """Solve one gait posed by ``spec`` on this solver's intervals, spaced by ``mesh`` (the
         interval fractions; uniform if None); with ``verify``, verify it and mark it verified (or
@@ -375,7 +407,10 @@ class GaitSolver:
 
         A guess from this solver on the same mesh warm-starts IPOPT with its multipliers too; any
         other gait is resampled onto the mesh as a primal guess, and, given the built problem it
-        was solved on (``guess_problem``, same scheme), its multipliers are transferred too."""
+        was solved on (``guess_problem``, same scheme), its multipliers are transferred too.
+
+        Progress listeners (:mod:`gaitopt.solving.progress`) hear IPOPT's iterations and, unless
+        ``report_solve`` is False (a refinement round, which reports itself), the finished solve."""
         built = self.built
         fractions = built.transcription.check_mesh(mesh)
         p, lbx, ubx, lbg, ubg = self.numbers(spec, tolerance, fractions, smoothing, coarse, backoff)
@@ -395,13 +430,19 @@ class GaitSolver:
             args["x0"] = default_guess(built, spec.step_length, T0, spec.step_width, fractions)
         args["x0"] = np.clip(args["x0"], lbx, ubx)
         solver = self._solver(warm, coarse)
+        if self._iterations is not None:
+            self._iterations.start(lbx, ubx, lbg, ubg)
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start
+        if self._iterations is not None:
+            self._iterations.finish()  # a listener's exception, raised here
         stats = {**solver.stats(), "coarse": coarse, "backoff": backoff}
         gait = self._gait(spec, sol, args["p"], stats, seconds, fractions, smoothing)
         if verify:
             self.verify(gait, engine, tolerance)
+        if report_solve and listened():
+            report(solve_event(gait))
         return gait
 
     def numbers(
@@ -532,9 +573,11 @@ def solve(
     refine: bool = True,
     tolerance: Tolerance | float = DEFAULT_TOLERANCE,
     budget: Budget | None = None,
+    progress: Callable[[Event], object] | None = None,
     **bounds,
 ) -> Gait:
-    """Build, solve, verify and refine one gait in a call (for many, keep a :class:`GaitSolver`)."""
+    """Build, solve, verify and refine one gait in a call (for many, keep a :class:`GaitSolver`);
+    ``progress`` as in :meth:`GaitSolver.solve`."""
     problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
     return GaitSolver(problem).solve(
         step_length,
@@ -544,6 +587,7 @@ def solve(
         refine=refine,
         tolerance=tolerance,
         budget=budget,
+        progress=progress,
         **bounds,
     )
 
@@ -575,6 +619,24 @@ def refine(
     if gait.verification.get("tolerance") != tolerance.to_dict():
         solver.verify(gait, engine, tolerance)
     return solver.refine(gait, tolerance, budget, engine)
+
+
+def solve_event(gait: Gait, stride: bool = False) -> Solve:
+    """The :class:`~gaitopt.solving.progress.Solve` event of a finished solve of ``gait``."""
+    spec, report_ = gait.spec, gait.verification
+    return Solve(
+        step_length=spec.step_length,
+        cost=spec.cost_name,
+        intervals=spec.intervals,
+        degree=spec.degree,
+        iterations=int(gait.iterations),
+        seconds=float(gait.solve_seconds),
+        success=bool(gait.success),
+        status=gait.status,
+        max_state_error=report_.get("max_state_error"),
+        verified=report_.get("verified"),
+        stride=stride,
+    )
 
 
 def force_backoff(robot, tolerance: Tolerance) -> float:

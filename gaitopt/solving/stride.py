@@ -42,7 +42,8 @@ from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.stride import Stride
 from gaitopt.results.verify import DEFAULT_TOLERANCE, ContactModel, Tolerance, mark
 from gaitopt.solving.mesh import LADDER, Budget, Mesh, propose
-from gaitopt.solving.solver import GaitError, GaitSolver, as_tolerance, ipopt_solvers
+from gaitopt.solving.progress import RefinementRound, listened, report
+from gaitopt.solving.solver import GaitError, GaitSolver, as_tolerance, ipopt_solvers, solve_event
 
 #: The one-step rows a stride replaces by its links.
 PERIODIC_BLOCKS = ("periodic_q", "periodic_v")
@@ -211,7 +212,7 @@ class StrideSolver:
         }
         return stride
 
-    def _solve(self, spec, psi, guess, mesh, verify, tolerance) -> Stride:
+    def _solve(self, spec, psi, guess, mesh, verify, tolerance, report_solve=True) -> Stride:
         args, warm = self._arguments(spec, psi, guess, tolerance, mesh)
         solver = self._solver(warm)
         start = time.perf_counter()
@@ -220,6 +221,8 @@ class StrideSolver:
         stride = self._stride(spec, psi, sol, args["p"], solver.stats(), seconds, mesh)
         if verify:
             self.verify(stride, tolerance)
+        if report_solve and listened():  # a refinement round reports itself
+            report(solve_event(_worst_step(stride), stride=True))
         return stride
 
     def _arguments(self, spec: GaitSpec, psi: float, guess, tolerance: Tolerance, mesh):
@@ -312,9 +315,13 @@ class StrideSolver:
                 break
             solver = self.on_mesh(mesh.intervals, mesh.degree)
             spec = replace(stride.steps[0].spec, intervals=mesh.intervals, degree=mesh.degree)
-            finer = solver._solve(spec, stride.turning, stride, mesh.fractions, True, tolerance)
+            finer = solver._solve(
+                spec, stride.turning, stride, mesh.fractions, True, tolerance, report_solve=False
+            )
             rounds, seconds = rounds + 1, seconds + finer.solve_seconds
             iterations += finer.iterations
+            if listened():
+                report(_round(finer, rounds))
             if not finer.success:
                 stopped = f"the stride on {mesh.intervals} intervals did not solve ({finer.status})"
                 break
@@ -379,6 +386,31 @@ class StrideSolver:
             "verified": stride.verified,
         }
         return stride
+
+
+def _worst_step(stride: Stride) -> Gait:
+    """The step of ``stride`` with the larger state error (the one a progress line shows)."""
+    return max(stride.steps, key=lambda g: g.verification.get("max_state_error") or 0.0)
+
+
+def _round(stride: Stride, number: int) -> RefinementRound:
+    """The progress event of a stride's refinement round ``number``."""
+    step = _worst_step(stride)
+    spec = step.spec
+    return RefinementRound(
+        round=number,
+        step_length=spec.step_length,
+        cost=spec.cost_name,
+        intervals=spec.intervals,
+        degree=spec.degree,
+        iterations=int(stride.iterations),
+        seconds=float(stride.solve_seconds),
+        success=bool(stride.success),
+        status=stride.status,
+        max_state_error=step.verification.get("max_state_error"),
+        verified=bool(stride.verified),
+        stride=True,
+    )
 
 
 def shared_mesh(stride: Stride, robot, tolerance: Tolerance, budget: Budget) -> Mesh | None:
