@@ -7,11 +7,11 @@ import sqlite3
 import sys
 
 from gaitopt import inputs
-from gaitopt.cli import library, robots, show, solve, studio, study, styles, sweep
+from gaitopt.cli import export, library, robots, show, solve, studio, study, styles, sweep
 from gaitopt.cli.common import EXIT_INTERRUPTED, EXIT_USAGE, Parser
 
 #: The commands, in the order ``gaitopt --help`` lists them; each module has ``register(sub)``.
-COMMANDS = (solve, show, robots, sweep, studio, library, study, styles)
+COMMANDS = (solve, show, export, robots, sweep, studio, library, study, styles)
 
 
 def build_parser() -> argparse.ArgumentParser:
