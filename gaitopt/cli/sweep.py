@@ -77,6 +77,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             tolerance=args.tolerance,
             refine=not args.no_refine,
             progress=not args.json,
+            verbose=args.verbose,
         )
     except SweepInterrupted as stop:
         r = stop.report
@@ -155,4 +156,7 @@ def register(sub) -> None:
     add_verification_arguments(p)
     p.add_argument("--heat-map", default=None, help="write a TL x cost map (PNG)")
     p.add_argument("--json", action="store_true", help="end with one JSON object")
+    p.add_argument(
+        "--verbose", action="store_true", help="print a line per finished point (on stderr)"
+    )
     p.set_defaults(func=cmd_sweep)

@@ -7,7 +7,8 @@
 - :mod:`~gaitopt.sweeps.executors` — in-process, local processes or Dask;
 - :mod:`~gaitopt.sweeps.writer` — the one process that writes the library;
 - :mod:`~gaitopt.sweeps.pipeline` — :func:`sweep`: how segments flow from passes to the library;
-- :mod:`~gaitopt.sweeps.report` — what a sweep left: report, summary table, progress.
+- :mod:`~gaitopt.sweeps.report` — what a sweep left: report, summary table;
+- :mod:`~gaitopt.sweeps.progress` — the bar of solves and refinement rounds, from any worker.
 """
 
 from gaitopt._compat import lazy_exports

@@ -64,6 +64,7 @@ def sweep(
     tolerance: Tolerance | float | None = None,
     refine: bool = True,
     progress: bool = False,
+    verbose: bool = False,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
 
@@ -75,7 +76,8 @@ def sweep(
     gait is verified against ``tolerance`` (default :data:`gaitopt.results.verify.DEFAULT_TOLERANCE`, or
     a state tolerance) and, unless ``refine=False``, its mesh refined until it meets it; branches
     are compared after refinement and those that do not survive it are dropped (see
-    :func:`finish_segment`)."""
+    :func:`finish_segment`). ``progress`` shows a bar that advances with every solve;
+    ``verbose`` prints a line per stored point (:mod:`gaitopt.sweeps.progress`)."""
     start = time.perf_counter()
     validate_grid(grid)
     tolerance = DEFAULT_TOLERANCE if tolerance is None else as_tolerance(tolerance)
@@ -95,7 +97,8 @@ def sweep(
         unstored: list[str] = []
         try:
             pool = make_executor(executor, workers, scheduler)
-            _run(pool, store, parts, starts, progress, (tolerance, refine), unstored)
+            watching = (progress, verbose, executor)
+            _run(pool, store, parts, starts, watching, (tolerance, refine), unstored)
         except KeyboardInterrupt:
             report = sweep_report(
                 store, grid, skipped, time.perf_counter() - start, library, unstored
@@ -105,11 +108,11 @@ def sweep(
         return sweep_report(store, grid, skipped, time.perf_counter() - start, library, unstored)
 
 
-def _run(pool, store, parts, starts, progress: bool, checking: tuple, unstored: list[str]) -> None:
+def _run(pool, store, parts, starts, watching: tuple, checking: tuple, unstored: list[str]) -> None:
     """The pipeline on ``pool``; on Ctrl-C the queued work is dropped and the workers stopped."""
-    bar = progress_bar(sum(len(p.step_lengths) for p in parts), progress)
+    bar = progress_bar(sum(len(p.step_lengths) for p in parts), *watching)
     try:
-        _pipeline(pool, store, parts, starts, bar, checking, unstored)
+        _pipeline(bar.watch(pool), store, parts, starts, bar, checking, unstored)
     except KeyboardInterrupt:
         pool.abort()
         raise
@@ -196,8 +199,7 @@ def _pipeline(
             for future in pool.wait_any(list(jobs)):
                 kind, i = jobs.pop(future)
                 if kind == "strides":
-                    store_line(store, parts[i], future.result(), unstored)
-                    bar.update(len(parts[i].step_lengths))
+                    store_line(store, parts[i], future.result(), unstored, bar)
                 elif kind == "pass":
                     runs[i].append(future.result())
                     if len(runs[i]) == len(starts):

@@ -9,6 +9,7 @@ from typing import Any
 
 from gaitopt.library.store import Library, point_flag, point_key
 from gaitopt.sweeps.grid import Grid
+from gaitopt.sweeps.progress import SweepProgress
 from gaitopt.sweeps.tasks import spec_of
 
 
@@ -69,20 +70,10 @@ def sweep_report(
     )
 
 
-class _NoBar:
-    def update(self, n: int = 1) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def progress_bar(total: int, enabled: bool):
-    if not enabled:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="gait", desc="sweep", smoothing=0.1)
+def progress_bar(total: int, enabled: bool, verbose: bool = False, executor: str = "serial"):
+    """The sweep's progress over ``total`` points (:class:`gaitopt.sweeps.progress.SweepProgress`:
+    a bar of solves if ``enabled``, a line per point if ``verbose``)."""
+    return SweepProgress(total, enabled, verbose, executor)
 
 
 def summary_table(library: str | os.PathLike) -> str:

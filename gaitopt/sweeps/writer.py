@@ -27,7 +27,7 @@ def store_segment(store, part: Line, points: dict, bar, unstored: list[str]) -> 
         point = spec_of(part, step_length)
         for branch, gait in enumerate(gaits):
             store_or_count(unstored, store.add, gait, branch=branch, point=point)
-        bar.update(1)
+        bar.stored(point, gaits)
 
 
 def store_or_count(unstored: list[str], add, *args, **kwargs) -> None:
@@ -39,10 +39,15 @@ def store_or_count(unstored: list[str], add, *args, **kwargs) -> None:
         unstored.append(f"{type(exc).__name__}: {exc}")
 
 
-def store_line(store, line, strides: dict[float, list[Stride]], unstored: list[str]) -> None:
+def store_line(
+    store, line, strides: dict[float, list[Stride]], unstored: list[str], bar=None
+) -> None:
     """Write a solved turning line into the library ``store``: each stride as branch 0 of its
-    requested point (the spec asked for, before any refinement of its mesh)."""
+    requested point (the spec asked for, before any refinement of its mesh); ``bar``, the
+    sweep's progress, hears of each point."""
     for step_length, found in strides.items():
         point = spec_of(line, step_length)
         for branch, stride in enumerate(found):
             store_or_count(unstored, store.add_stride, stride, branch=branch, point=point)
+        if bar is not None:
+            bar.stored(point, found)
