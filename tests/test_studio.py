@@ -282,6 +282,60 @@ def test_solves_run_in_workers_one_at_a_time_per_solver(client, monkeypatch):
     assert second["started"] >= first["finished"] - 1e-3, "two solves of one solver overlapped"
 
 
+class HeldSolves:
+    """``GaitSolver.solve_spec`` patched to hold after each of its first ``count`` solves until the
+    test releases it, keeping what each solve returned: what a job shows while it runs is then
+    looked at at known moments, however fast the machine is."""
+
+    def __init__(self, monkeypatch, count: int = 2):
+        self.reached = [threading.Event() for _ in range(count)]
+        self.release = [threading.Event() for _ in range(count)]
+        self.gaits = []
+        solve_spec = GaitSolver.solve_spec
+
+        def held(solver, *args, **kwargs):
+            gait = solve_spec(solver, *args, **kwargs)
+            n = len(self.gaits)
+            self.gaits.append(gait)
+            if n < count:
+                self.reached[n].set()
+                assert self.release[n].wait(300), "the test never released the held solve"
+            return gait
+
+        monkeypatch.setattr(GaitSolver, "solve_spec", held)
+
+    def wait(self, n: int):
+        """The n-th solve (from 0), once it has returned and is held."""
+        assert self.reached[n].wait(300), f"solve {n + 1} never ran"
+        return self.gaits[n]
+
+
+def test_a_running_job_carries_its_progress(client, monkeypatch):
+    """While held after its first solve and after its first refinement round's solve, the job
+    says which solve runs, on which mesh, at which IPOPT iteration it ended, and the worst state
+    error verification found; finished, its last refinement round and that round's error."""
+    holds = HeldSolves(monkeypatch)
+    status, job = client.post("/api/solve", {"step_length": 0.5, "cost": "effort"})
+    assert status == 202
+    first = holds.wait(0)
+    progress = client.get(f"/api/jobs/{job['id']}")[1]["progress"]
+    assert progress["solve"] == 1 and progress["round"] == 0
+    assert (progress["intervals"], progress["degree"]) == (first.spec.intervals, first.spec.degree)
+    assert progress["iteration"] == first.iterations  # IPOPT's last iteration of that solve
+    assert progress["max_state_error"] == first.verification["max_state_error"] > 1e-3
+    assert progress["verified"] is False
+    holds.release[0].set()
+    second = holds.wait(1)  # the first refinement round's solve, on a finer mesh
+    progress = client.get(f"/api/jobs/{job['id']}")[1]["progress"]
+    assert progress["solve"] == 2 and progress["intervals"] == second.spec.intervals > 10
+    assert progress["iteration"] == second.iterations
+    holds.release[1].set()
+    done = client.wait_job(job["id"], 300)
+    record = client.get(f"/api/gaits/{done['gait_id']}")[1]["verification"]["refinement"]
+    assert done["progress"]["round"] == record["rounds"] >= 1
+    assert done["progress"]["max_state_error"] == record["meshes"][-1]["max_state_error"]
+
+
 def test_animation_and_plot_endpoints(client):
     job = client.solve(step_length=0.45)
     status, html, kind = client.call("GET", f"/api/gaits/{job['gait_id']}/animation.html")
@@ -620,6 +674,43 @@ def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
     assert shown(driver, "start")[1] == "warm"
     driver.find_element("id", "auto-solve").click()
     assert not js_errors(driver)
+
+
+@browser
+@pytest.mark.slow
+def test_page_shows_a_solves_progress_as_it_runs(driver, monkeypatch):
+    """The page's job line follows a solve held at two known moments: after its first solve (mesh,
+    IPOPT iterations, state error) and after its first refinement round's solve, then the end."""
+    studio = start_server()
+    try:
+        holds = HeldSolves(monkeypatch)
+        open_studio(driver, Client(studio))
+        line = driver.find_element("id", "job-state")
+        driver.find_element("id", "solve").click()
+        first = holds.wait(0)
+        error = driver.execute_script(  # as the page writes it
+            "return arguments[0].toExponential(1)", first.verification["max_state_error"]
+        )
+        expected = (
+            f"solve 1 on {first.spec.intervals}×{first.spec.degree} intervals, "
+            f"IPOPT iteration {first.iterations} · state error {error}"
+        )
+        wait_for(lambda: expected in line.text, 60, f"{expected!r} in {line.text!r}")
+        holds.release[0].set()
+        second = holds.wait(1)
+        expected = (
+            f"solve 2 on {second.spec.intervals}×{second.spec.degree} intervals, "
+            f"IPOPT iteration {second.iterations}"
+        )
+        wait_for(lambda: expected in line.text, 60, f"{expected!r} in {line.text!r}")
+        assert f"state error {error}" in line.text  # still the first solve's: this one is held
+        holds.release[1].set()
+        wait_for(lambda: "solved in" in line.text, 120, "the end of the solve")
+        assert js_errors(driver) == []
+    finally:
+        for release in holds.release:
+            release.set()
+        studio.close()
 
 
 @browser

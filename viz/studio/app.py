@@ -11,6 +11,10 @@ job. Each solver has a lock (one solve at a time per solver, and its warm start 
 successful gait). IPOPT's bundled MUMPS is not safe to run in two threads at once, so every IPOPT
 call additionally holds one process-wide lock; solves of different solvers queue behind each other.
 
+While a job runs it records its latest progress (:meth:`Job.hear`, from the solver's events,
+:mod:`gaitopt.solving.progress`): the IPOPT iteration of the solve under way and its mesh, the last
+refinement round and the worst state error found so far; the page shows them as it polls.
+
 A warm start that fails (IPOPT started from a neighbour and did not converge) is retried once from
 the default guess; the job says which start gave the result (``"warm"``, ``"cold"`` or
 ``"warm, then cold"``). An infeasible request is not an error: it is a gait with success = False.
@@ -127,7 +131,32 @@ class Job:
     gait_id: str | None = None
     summary: dict[str, Any] | None = None
     error: str | None = None
+    #: The latest progress while it runs (see :meth:`hear`), None before its first iteration.
+    progress: dict[str, Any] | None = None
     done: threading.Event = field(default_factory=threading.Event, repr=False)
+
+    def hear(self, event) -> None:
+        """A solver's progress event (:mod:`gaitopt.solving.progress`): ``solve`` (the how-manyth
+        IPOPT solve), its ``iteration``, ``intervals`` and ``degree``; ``round``, the last finished
+        refinement round; ``max_state_error`` and ``verified``, from the last verification. A new
+        dict each time, so a request never reads one half-updated."""
+        from gaitopt.solving.progress import IpoptIteration, RefinementRound
+
+        now = dict(self.progress or {"solve": 0, "round": 0, "max_state_error": None})
+        if isinstance(event, IpoptIteration):
+            now["solve"] += event.iteration == 0  # IPOPT reports its starting point first
+            now.update(
+                iteration=event.iteration,
+                objective=event.objective,
+                infeasibility=event.infeasibility,
+                intervals=event.intervals,
+                degree=event.degree,
+            )
+        else:  # a finished solve or refinement round: what its verification found
+            now.update(max_state_error=event.max_state_error, verified=event.verified)
+            if isinstance(event, RefinementRound):
+                now["round"] = event.round
+        self.progress = now
 
     def to_json(self) -> dict[str, Any]:
         now = time.time()
@@ -146,6 +175,7 @@ class Job:
                 "gait_id": self.gait_id,
                 "summary": self.summary,
                 "error": self.error,
+                "progress": self.progress,
             }
         )
 
@@ -302,8 +332,10 @@ class Studio:
         return job
 
     def _run(self, job: Job, slot: SolverSlot, spec) -> None:
+        from gaitopt.solving.progress import listening
+
         try:
-            with slot.lock:
+            with slot.lock, listening(job.hear, iterations=True):
                 guess = slot.last
                 with _IPOPT_LOCK:
                     job.started = time.time()

@@ -9,7 +9,9 @@ GET      /api/options                        robots (with reach and limits), cos
 POST     /api/solve                          ``{robot, step_length, cost, scheme[, torque_limit,
                                              friction, wait]}`` → 202 and the job (200 and the
                                              finished job with ``wait``: true or seconds)
-GET      /api/jobs/<id>                      a job: state queued/running/done/error, gait_id
+GET      /api/jobs/<id>                      a job: state queued/running/done/error, gait_id,
+                                             progress (IPOPT iteration, mesh, refinement round,
+                                             state error; see ``Job.hear``)
 GET      /api/gaits/<id>                     a gait: summary, spec, metrics, trajectories
 GET      /api/gaits/<id>/animation.html      its self-contained meshcat animation (HTML)
 GET      /api/gaits/<id>/plots.png           its ``viz.result_plots`` figure (PNG)

@@ -159,7 +159,7 @@ async function solve() {
   jobState.classList.add("busy");
   try {
     while (job.state === "queued" || job.state === "running") {
-      jobState.textContent = `${job.state === "queued" ? "queued" : "solving"}… ${job.elapsed.toFixed(1)} s`;
+      jobState.textContent = progressText(job);
       await new Promise((r) => setTimeout(r, POLL_MS));
       job = await api("GET", `/api/jobs/${job.id}`);
     }
@@ -180,6 +180,19 @@ async function solve() {
       solve();
     }
   }
+}
+
+// What a running solve is doing, from the job's progress (Job.hear in viz/studio/app.py).
+function progressText(job) {
+  const head = `${job.state === "queued" ? "queued" : "solving"}… ${job.elapsed.toFixed(1)} s`;
+  const p = job.progress;
+  if (!p || !p.solve) return head;
+  const parts = [head, `solve ${p.solve} on ${p.intervals}×${p.degree} intervals, IPOPT iteration ${p.iteration}`];
+  if (p.round) parts.push(`refinement round ${p.round} done`);
+  if (p.max_state_error !== null && p.max_state_error !== undefined) {
+    parts.push(`state error ${p.max_state_error.toExponential(1)}${p.verified ? " (verified)" : ""}`);
+  }
+  return parts.join(" · ");
 }
 
 // --- the current gait ------------------------------------------------------------------------
