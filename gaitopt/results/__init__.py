@@ -4,7 +4,8 @@
 - :mod:`~gaitopt.results.stride` — :class:`Stride`, two steps of a turning gait;
 - :mod:`~gaitopt.results.verify` — verification independent of the transcription (forward
   simulation, impact map, path constraints between the points);
-- :mod:`~gaitopt.results.metrics` — movement metrics (speed, cost of transport, clearance, ...).
+- :mod:`~gaitopt.results.metrics` — movement metrics (speed, cost of transport, clearance, ...);
+- :mod:`~gaitopt.results.export` — trajectories as CSV, MATLAB ``.mat`` or JSON.
 """
 
 from gaitopt._compat import lazy_exports

@@ -2,7 +2,8 @@
 
 - :mod:`~gaitopt.solving.solver` — :class:`GaitSolver`: solves, warm starts, continuation;
 - :mod:`~gaitopt.solving.mesh` — hp mesh refinement driven by verification;
-- :mod:`~gaitopt.solving.stride` — :class:`StrideSolver`: two-step gaits that turn.
+- :mod:`~gaitopt.solving.stride` — :class:`StrideSolver`: two-step gaits that turn;
+- :mod:`~gaitopt.solving.progress` — events of solves and refinement rounds, and their listeners.
 """
 
 from gaitopt._compat import lazy_exports
