@@ -96,12 +96,5 @@ def _library_gait(path: Path, key: str) -> tuple[Gait | Stride, Path]:
 def _stride_of(a: Gait, b: Gait) -> Stride:
     """The stride whose steps ``gaitopt solve --turning`` saved as two files. The files keep each
     step's own verification, not the links between them (a library entry keeps those)."""
-    return Stride(
-        steps=(a, b),
-        turning=float(a.spec.turning),
-        success=bool(a.success and b.success),
-        status=a.status,
-        iterations=int(a.iterations),
-        solve_seconds=float(a.solve_seconds),
-        verification={"verified": bool(a.verified and b.verified), "from": "the steps' files"},
-    )
+    verdict = {"verified": bool(a.verified and b.verified), "from": "the steps' files"}
+    return Stride.of_steps(a, b, verdict)

@@ -140,9 +140,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
 def print_progress(event) -> None:
     """``--verbose``: one line on stderr per finished solve and refinement round (the events of
     :mod:`gaitopt.solving.progress`; IPOPT's iterations are not asked for)."""
-    from gaitopt.solving.progress import RefinementRound, Solve
+    from gaitopt.solving.progress import Finished
 
-    if isinstance(event, Solve | RefinementRound):
+    if isinstance(event, Finished):
         print(progress_line(event), file=sys.stderr, flush=True)
 
 

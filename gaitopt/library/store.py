@@ -644,15 +644,7 @@ class Library:
             raise LibraryError(f"{self.path}: gait {id} has no stride: {what}")
         other = self.load_gait(other_id)
         a, b = (gait, other) if link.get("step") == "A" else (other, gait)
-        return Stride(
-            steps=(a, b),
-            turning=float(a.spec.turning),
-            success=bool(a.success and b.success),
-            status=a.status,
-            iterations=int(a.iterations),
-            solve_seconds=float(a.solve_seconds),
-            verification={k: v for k, v in link.items() if k not in _STRIDE_LINK},
-        )
+        return Stride.of_steps(a, b, {k: v for k, v in link.items() if k not in _STRIDE_LINK})
 
     def _entry(self, row: tuple, columns: tuple[str, ...]) -> LibraryEntry:
         values = dict(zip(columns, row, strict=True))

@@ -31,6 +31,20 @@ class Stride:
     #: The stride NLP's primal/dual vectors, to warm-start a neighbouring stride.
     warm: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
+    @classmethod
+    def of_steps(cls, a: Gait, b: Gait, verification: dict[str, Any]) -> Stride:
+        """The stride whose steps were stored apart (in a library, in two files), without its
+        solver state: success both steps', status and solve figures step A's (the stride's)."""
+        return cls(
+            steps=(a, b),
+            turning=float(a.spec.turning),
+            success=bool(a.success and b.success),
+            status=a.status,
+            iterations=int(a.iterations),
+            solve_seconds=float(a.solve_seconds),
+            verification=verification,
+        )
+
     @property
     def heading_change(self) -> float:
         """The base's heading change over the stride, measured on the solution (rad): the yaw of

@@ -37,7 +37,7 @@ import numpy as np
 
 from gaitopt.problem.transcription import make_transcription
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance, margins
-from gaitopt.solving.progress import RefinementRound, listened, report
+from gaitopt.solving.progress import RefinementRound, finished, listened, report
 
 #: Interval counts a mesh may have: each one NLP structure, built once per worker and degree.
 LADDER = (10, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, 128, 160, 200, 256, 320)
@@ -409,22 +409,10 @@ class _Run:
 
     def _round(self, trial, smoothing: float) -> RefinementRound:
         """The progress event of the round that solved ``trial``."""
-        spec, ver = trial.spec, trial.verification
-        return RefinementRound(
-            round=self.log.rounds,
-            step_length=spec.step_length,
-            cost=spec.cost_name,
-            intervals=spec.intervals,
-            degree=spec.degree,
-            iterations=int(trial.iterations),
-            seconds=float(trial.solve_seconds),
-            success=bool(trial.success),
-            status=trial.status,
-            max_state_error=ver.get("max_state_error"),
-            verified=bool(ver.get("verified")),
-            smoothing=float(smoothing),
-            elapsed=time.perf_counter() - self.start,
-        )
+        elapsed = time.perf_counter() - self.start
+        verified = bool(trial.verification.get("verified"))
+        facts = finished(trial, verified=verified, smoothing=float(smoothing), elapsed=elapsed)
+        return RefinementRound(round=self.log.rounds, **facts)
 
     def _here(self) -> Mesh:
         spec = self.gait.spec

@@ -17,8 +17,8 @@ Three events, small frozen data classes:
   :meth:`gaitopt.solving.stride.StrideSolver.refine`) finished: its solve, mesh and worst state
   error. The rounds of a gait's refinement are the ones its ``verification["refinement"]`` counts.
 
-Every IPOPT solve is thus one :class:`Solve` or one :class:`RefinementRound`: a count of both is
-a count of the solves.
+Both of the last two are a :class:`Finished` (the facts every solve has), and every IPOPT solve is
+exactly one of them: a count of both is a count of the solves.
 
 Listeners are per thread of control (a :class:`contextvars.ContextVar`): a studio solve on one
 thread never hears another thread's solve. A listener that raises stops the solve it listens to
@@ -52,8 +52,9 @@ class IpoptIteration:
 
 
 @dataclass(frozen=True)
-class Solve:
-    """One finished IPOPT solve of a gait (``stride`` for a two-step stride)."""
+class Finished:
+    """What every finished IPOPT solve of a gait tells (``stride`` for a two-step stride): its
+    point, mesh, IPOPT iterations and seconds, and what its verification found."""
 
     step_length: float
     cost: str
@@ -70,30 +71,42 @@ class Solve:
 
 
 @dataclass(frozen=True)
-class RefinementRound:
-    """One finished refinement round: ``round`` counts from 1, like
-    ``verification["refinement"]["rounds"]``; the mesh solved on, the solve's IPOPT iterations
-    and seconds, and the worst state error its verification found."""
+class Solve(Finished):
+    """One finished IPOPT solve, other than a refinement round's."""
 
-    round: int
-    step_length: float
-    cost: str
-    intervals: int
-    degree: int
-    iterations: int
-    seconds: float
-    success: bool
-    status: str
-    max_state_error: float | None
-    verified: bool
+
+@dataclass(frozen=True)
+class RefinementRound(Finished):
+    """One finished refinement round: ``round`` counts from 1, like
+    ``verification["refinement"]["rounds"]``."""
+
+    round: int = 0
     #: The control smoothing weight of this round (0 for the study's own problem).
     smoothing: float = 0.0
     #: Seconds since the refinement began (its solves and verifications).
     elapsed: float = 0.0
-    stride: bool = False
 
 
-Event = IpoptIteration | Solve | RefinementRound
+def finished(gait, **more: Any) -> dict[str, Any]:
+    """The :class:`Finished` facts of a solve that returned ``gait``, updated by ``more``
+    (``Solve(**finished(gait))``)."""
+    spec, report_ = gait.spec, gait.verification
+    facts = {
+        "step_length": spec.step_length,
+        "cost": spec.cost_name,
+        "intervals": spec.intervals,
+        "degree": spec.degree,
+        "iterations": int(gait.iterations),
+        "seconds": float(gait.solve_seconds),
+        "success": bool(gait.success),
+        "status": gait.status,
+        "max_state_error": report_.get("max_state_error"),
+        "verified": report_.get("verified"),
+    }
+    return {**facts, **more}
+
+
+Event = IpoptIteration | Solve | RefinementRound  # a Finished is always one of the two
 EVENTS: dict[str, type] = {cls.__name__: cls for cls in (IpoptIteration, Solve, RefinementRound)}
 
 #: The listeners of this thread of control: (callback, wants IPOPT iterations).

@@ -33,6 +33,7 @@ from gaitopt.solving.progress import (
     Event,
     IterationCallback,
     Solve,
+    finished,
     listened,
     listening,
     report,
@@ -623,20 +624,7 @@ def refine(
 
 def solve_event(gait: Gait, stride: bool = False) -> Solve:
     """The :class:`~gaitopt.solving.progress.Solve` event of a finished solve of ``gait``."""
-    spec, report_ = gait.spec, gait.verification
-    return Solve(
-        step_length=spec.step_length,
-        cost=spec.cost_name,
-        intervals=spec.intervals,
-        degree=spec.degree,
-        iterations=int(gait.iterations),
-        seconds=float(gait.solve_seconds),
-        success=bool(gait.success),
-        status=gait.status,
-        max_state_error=report_.get("max_state_error"),
-        verified=report_.get("verified"),
-        stride=stride,
-    )
+    return Solve(**finished(gait, stride=stride))
 
 
 def force_backoff(robot, tolerance: Tolerance) -> float:

@@ -42,7 +42,7 @@ from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.stride import Stride
 from gaitopt.results.verify import DEFAULT_TOLERANCE, ContactModel, Tolerance, mark
 from gaitopt.solving.mesh import LADDER, Budget, Mesh, propose
-from gaitopt.solving.progress import RefinementRound, listened, report
+from gaitopt.solving.progress import RefinementRound, finished, listened, report
 from gaitopt.solving.solver import GaitError, GaitSolver, as_tolerance, ipopt_solvers, solve_event
 
 #: The one-step rows a stride replaces by its links.
@@ -394,23 +394,10 @@ def _worst_step(stride: Stride) -> Gait:
 
 
 def _round(stride: Stride, number: int) -> RefinementRound:
-    """The progress event of a stride's refinement round ``number``."""
-    step = _worst_step(stride)
-    spec = step.spec
-    return RefinementRound(
-        round=number,
-        step_length=spec.step_length,
-        cost=spec.cost_name,
-        intervals=spec.intervals,
-        degree=spec.degree,
-        iterations=int(stride.iterations),
-        seconds=float(stride.solve_seconds),
-        success=bool(stride.success),
-        status=stride.status,
-        max_state_error=step.verification.get("max_state_error"),
-        verified=bool(stride.verified),
-        stride=True,
-    )
+    """The progress event of a stride's refinement round ``number`` (its worse step's error,
+    the stride's verdict: both steps and their links)."""
+    facts = finished(_worst_step(stride), verified=bool(stride.verified), stride=True)
+    return RefinementRound(round=number, **facts)
 
 
 def shared_mesh(stride: Stride, robot, tolerance: Tolerance, budget: Budget) -> Mesh | None:

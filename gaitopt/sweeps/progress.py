@@ -32,7 +32,7 @@ import uuid
 from typing import Any
 
 from gaitopt.lifetime import die_with_parent
-from gaitopt.solving.progress import RefinementRound, Solve, from_dict, listening, to_dict
+from gaitopt.solving.progress import Finished, RefinementRound, from_dict, listening, to_dict
 
 #: tqdm's layout: solves done, time, rate, then the postfix (points and the last round).
 BAR_FORMAT = "{desc}: {n_fmt} solves [{elapsed}, {rate_fmt}{postfix}]"
@@ -62,7 +62,7 @@ class SweepProgress:
     def hear(self, values: dict[str, Any]) -> None:
         """One event from a task (:func:`gaitopt.solving.progress.to_dict` form)."""
         event = from_dict(values)
-        if not isinstance(event, Solve | RefinementRound):
+        if not isinstance(event, Finished):  # a solve or a round: IPOPT's iterations are not asked
             return
         with self._lock:
             self.solves += 1
