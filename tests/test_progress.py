@@ -75,7 +75,10 @@ def test_every_solve_is_one_event_and_the_iterations_add_up(refined):
         assert run[-1].infeasibility < 1e-6  # converged: IPOPT's last iterate is feasible
 
 
-def test_a_listener_that_raises_stops_its_solve_and_the_error_surfaces():
+@pytest.mark.parametrize("error", [RuntimeError, KeyboardInterrupt])
+def test_a_listener_that_raises_stops_its_solve_and_the_error_surfaces(error):
+    """What a callback raises CasADi would swallow (a warning, a stopped solve): it comes out of
+    the solve instead, a KeyboardInterrupt (Ctrl-C arriving during a watched solve) too."""
     solver = GaitSolver(GaitProblem(load_robot("compass"), "lgr"))
     spec = solver.spec(0.5)
     heard = []
@@ -83,13 +86,26 @@ def test_a_listener_that_raises_stops_its_solve_and_the_error_surfaces():
     def broken(event):
         heard.append(event)
         if len(heard) == 3:
-            raise RuntimeError("a listener's bug")
+            raise error("a listener's bug")
 
-    with listening(broken, iterations=True), pytest.raises(RuntimeError, match="listener's bug"):
+    with listening(broken, iterations=True), pytest.raises(error, match="listener's bug"):
         solver.solve_spec(spec, coarse=True)
     assert len(heard) == 3  # IPOPT stopped at once
     gait = solver.solve_spec(spec, coarse=True)  # and the solver is none the worse
     assert gait.success
+    with pytest.raises(KeyboardInterrupt):  # a stop the callback did not ask for: interrupted
+        solver._iterations.start([], [], [], [])
+        solver._iterations.finish("User_Requested_Stop")
+
+
+def test_solves_no_one_watches_have_no_iteration_callback():
+    """Only a solve with a listener for IPOPT's iterations runs on a solver with CasADi's
+    iteration callback (where a signal's handler would run): sweeps and commands keep the plain
+    ones."""
+    solver = GaitSolver(GaitProblem(load_robot("compass"), "lgr"))
+    with listening(lambda event: None):  # rounds and solves only
+        solver.solve_spec(solver.spec(0.5), coarse=True)
+    assert solver._iterations is None and all(not it for _, it in solver._solvers)
 
 
 def test_listeners_hear_their_own_thread_only():

@@ -105,3 +105,32 @@ def test_events_come_back_from_worker_processes(executor, tmp_path, capsys):
 def _rounds(gait) -> int:
     """The refinement rounds a gait records (none if its first mesh verified it)."""
     return (gait.verification.get("refinement") or {}).get("rounds", 0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["kill -9", "Ctrl-C"])
+def test_a_sweep_with_its_bar_leaves_no_process_behind(tmp_path, how):
+    """The bar's queue runs in a manager process beside the workers: it ends with the sweep
+    however the sweep ends, and Ctrl-C still ends it with a summary, not a traceback."""
+    import signal
+    import time
+
+    import psutil
+    from test_hardening import HANG, _gaitopt, _wait_gone
+
+    lib = str(tmp_path / "bar.sqlite")
+    proc = _gaitopt("sweep", "--workers", "2", "--step-length", "0.1:0.9:0.01", "--library", lib)
+    deadline, children = time.monotonic() + HANG, []
+    while len(children) < 3 and time.monotonic() < deadline:  # 2 workers and the manager
+        children = psutil.Process(proc.pid).children(recursive=True)
+        time.sleep(0.2)
+    assert len(children) >= 3, "the sweep started no workers"
+    if how == "kill -9":
+        proc.kill()
+        proc.wait()
+    else:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=HANG)
+        assert proc.returncode == 130 and "interrupted; kept" in err
+        assert "Traceback" not in err and "solves" in err
+    assert _wait_gone([c.pid for c in children]) == []

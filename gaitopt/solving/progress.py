@@ -164,17 +164,17 @@ class IterationCallback(ca.Callback):
     one solve and reports them as :class:`IpoptIteration` to listeners that want them. Pass it in
     ``nlpsol``'s options; call :meth:`start` before and :meth:`finish` after each solve.
 
-    Why one callback always installed rather than a solver per listener: it only counts when no
-    one listens for iterations (measured on the compass at 10 and 80 intervals: solve times equal
-    within the run-to-run noise), and a solver of its own would double IPOPT's set-up. A
-    listener's exception stops IPOPT (a non-zero return) and is raised again by :meth:`finish`,
-    so it surfaces in the caller rather than as CasADi's warning."""
+    CasADi turns whatever a callback raises into a warning and a stopped solve. So a listener's
+    exception (or a signal handler's, e.g. Ctrl-C's KeyboardInterrupt, which runs in the callback
+    if it arrives during a solve) stops IPOPT and is raised again by :meth:`finish`, in the
+    caller; a stop the callback did not ask for is an interruption that escaped it, raised as
+    KeyboardInterrupt."""
 
     def __init__(self, nx: int, ng: int, np_: int, intervals: int, degree: int) -> None:
         ca.Callback.__init__(self)
         self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "lam_p": np_, "f": 1}
         self.mesh = (int(intervals), int(degree))
-        self.count, self.error = 0, None
+        self.count, self.error, self.stopped = 0, None, False
         self.bounds: tuple[np.ndarray, ...] = ()
         self.construct("gaitopt_iterations", {})
 
@@ -195,27 +195,34 @@ class IterationCallback(ca.Callback):
 
     def start(self, lbx, ubx, lbg, ubg) -> None:
         """A new solve within these bounds (the infeasibility is measured against them)."""
-        self.count, self.error = 0, None
+        self.count, self.error, self.stopped = 0, None, False
         self.bounds = tuple(np.asarray(b, dtype=float).ravel() for b in (lbx, ubx, lbg, ubg))
 
-    def finish(self) -> None:
-        """Raise the exception a listener raised during the solve, if any."""
+    def finish(self, status: str | None = None) -> None:
+        """After a solve that ended with IPOPT's ``status``: raise what interrupted it, if
+        anything did."""
         error, self.error = self.error, None
         if error is not None:
             raise error
+        if status == "User_Requested_Stop" and not self.stopped:
+            raise KeyboardInterrupt("IPOPT was interrupted")
 
     def eval(self, arg):
+        try:
+            return [self._iterate(arg)]
+        except BaseException as exc:  # raised again by finish(): Ctrl-C too
+            self.error, self.stopped = exc, True
+            return [1]
+
+    def _iterate(self, arg) -> int:
+        """0 to go on, 1 to stop (after an error)."""
         iteration, self.count = self.count, self.count + 1
         if self.error is not None:
-            return [1]
-        if not wants_iterations():
-            return [0]
-        try:
+            self.stopped = True
+            return 1
+        if wants_iterations():
             report(self._event(iteration, arg))
-        except BaseException as exc:  # raised again by finish(): Ctrl-C too
-            self.error = exc
-            return [1]
-        return [0]
+        return 0
 
     def _event(self, iteration: int, arg) -> IpoptIteration:
         lbx, ubx, lbg, ubg = self.bounds or ((),) * 4

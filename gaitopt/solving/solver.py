@@ -37,6 +37,7 @@ from gaitopt.solving.progress import (
     listened,
     listening,
     report,
+    wants_iterations,
 )
 
 #: Wall-clock seconds one IPOPT solve may take (``GAITOPT_SOLVE_SECONDS`` or the
@@ -170,7 +171,7 @@ class GaitSolver:
         self._warm = dict(warm_options or {})  # the caller's: they win over both defaults
         self.warm_options = {**WARM_START, **self._warm}
         self.refined_warm_options = {**WARM_START, **REFINED_WARM_START, **self._warm}
-        self._solvers: dict[str, ca.Function] = {}
+        self._solvers: dict[tuple[str, bool], ca.Function] = {}
         self._make_solver = None  # ipopt_solvers of the built NLP, on first use
         self._iterations: IterationCallback | None = None  # reports IPOPT's iterations
         #: Solvers of the same problem on other mesh sizes (shared by the whole family).
@@ -181,27 +182,34 @@ class GaitSolver:
     def built(self):
         return self.problem.built
 
-    def _solver(self, warm: bool, coarse: bool = True) -> ca.Function:
-        """The IPOPT solver of a cold start, a warm start, or a refined warm start (built on
-        first use: each kind is one ``nlpsol`` of this problem)."""
-        kind = "warm" if warm and coarse else "refined" if warm else "cold"
-        if kind not in self._solvers:
-            if self._make_solver is None:
-                self._make_solver = ipopt_solvers("gait", self.built.nlp, self._with_iterations())
-            extra = {"cold": {}, "warm": self.warm_options, "refined": self.refined_warm_options}
-            self._solvers[kind] = self._make_solver(extra[kind])
-        return self._solvers[kind]
+    def _solver(self, warm: bool, coarse: bool = True, iterations: bool = False) -> ca.Function:
+        """The IPOPT solver of a cold start, a warm start, or a refined warm start, with the
+        callback that reports IPOPT's iterations if ``iterations`` (built on first use: each kind
+        is one ``nlpsol`` of this problem, all sharing its derivatives).
 
-    def _with_iterations(self) -> dict[str, Any]:
-        """This solver's IPOPT options with the callback that reports IPOPT's iterations to
-        listeners (:mod:`gaitopt.solving.progress`), unless the caller gave a callback of their own."""
-        if "iteration_callback" in self.options:
-            return self.options
-        built, tr = self.built, self.problem.transcription
-        self._iterations = IterationCallback(
-            built.x.size, len(built.lbg), built.p.size, tr.intervals, getattr(tr, "degree", 0)
-        )
-        return {**self.options, "iteration_callback": self._iterations}
+        Why a solver of its own for iterations rather than the callback in every one: a Python
+        callback at every iteration is where a signal's handler runs during a solve, and CasADi
+        swallows what it raises there (a sweep worker's SIGTERM, Ctrl-C); solves no one watches
+        keep CasADi's own handling of them."""
+        kind = "warm" if warm and coarse else "refined" if warm else "cold"
+        if (kind, iterations) not in self._solvers:
+            if self._make_solver is None:
+                self._make_solver = ipopt_solvers("gait", self.built.nlp, self.options)
+            extra = {"cold": {}, "warm": self.warm_options, "refined": self.refined_warm_options}
+            extra = extra[kind]
+            if iterations:
+                extra = {**extra, "iteration_callback": self._iteration_callback()}
+            self._solvers[kind, iterations] = self._make_solver(extra)
+        return self._solvers[kind, iterations]
+
+    def _iteration_callback(self) -> IterationCallback:
+        """The callback that reports this problem's IPOPT iterations (made once)."""
+        if self._iterations is None:
+            built, tr = self.built, self.problem.transcription
+            degree = getattr(tr, "degree", 0)
+            sizes = (built.x.size, len(built.lbg), built.p.size)
+            self._iterations = IterationCallback(*sizes, tr.intervals, degree)
+        return self._iterations
 
     # --- one solve ---------------------------------------------------------------------------
     def spec(
@@ -430,14 +438,16 @@ class GaitSolver:
             T0 = float(np.clip(T0, *spec.step_time))
             args["x0"] = default_guess(built, spec.step_length, T0, spec.step_width, fractions)
         args["x0"] = np.clip(args["x0"], lbx, ubx)
-        solver = self._solver(warm, coarse)
-        if self._iterations is not None:
+        # IPOPT's iterations for whoever listens for them (unless the caller gave a callback)
+        counted = wants_iterations() and "iteration_callback" not in self.options
+        solver = self._solver(warm, coarse, counted)
+        if counted:
             self._iterations.start(lbx, ubx, lbg, ubg)
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start
-        if self._iterations is not None:
-            self._iterations.finish()  # a listener's exception, raised here
+        if counted:  # a listener's exception, or an interruption CasADi swallowed, raised here
+            self._iterations.finish(solver.stats().get("return_status"))
         stats = {**solver.stats(), "coarse": coarse, "backoff": backoff}
         gait = self._gait(spec, sol, args["p"], stats, seconds, fractions, smoothing)
         if verify:
