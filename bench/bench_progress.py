@@ -16,7 +16,7 @@ import statistics
 
 from gaitopt.model.robot import load_robot
 from gaitopt.problem.formulation import GaitProblem
-from gaitopt.solving.progress import listening
+from gaitopt.solving.progress import IpoptIteration, listening
 from gaitopt.solving.solver import GaitSolver
 
 
@@ -25,7 +25,7 @@ def _time(solver: GaitSolver, spec, listen: bool) -> tuple[float, int, int]:
     heard: list = []
     with listening(heard.append if listen else None, iterations=True):
         gait = solver.solve_spec(spec, coarse=True, verify=False)
-    return gait.solve_seconds, gait.iterations, len(heard)
+    return gait.solve_seconds, gait.iterations, sum(isinstance(e, IpoptIteration) for e in heard)
 
 
 def measure(intervals: int, repeats: int) -> dict[bool, tuple[float, int, int]]:
