@@ -678,10 +678,12 @@ def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
 
 @browser
 @pytest.mark.slow
-def test_page_shows_a_solves_progress_as_it_runs(driver, monkeypatch):
+def test_page_shows_a_solves_progress_as_it_runs(monkeypatch):
     """The page's job line follows a solve held at two known moments: after its first solve (mesh,
-    IPOPT iterations, state error) and after its first refinement round's solve, then the end."""
-    studio = start_server()
+    IPOPT iterations, state error) and after its first refinement round's solve, then the end.
+    A browser of its own: the module's may still be drawing an animation (software WebGL), which
+    on a busy machine kept it from loading another server's page within the page-load timeout."""
+    studio, driver = start_server(), make_driver()
     try:
         holds = HeldSolves(monkeypatch)
         open_studio(driver, Client(studio))
@@ -710,6 +712,7 @@ def test_page_shows_a_solves_progress_as_it_runs(driver, monkeypatch):
     finally:
         for release in holds.release:
             release.set()
+        quit_driver(driver)
         studio.close()
 
 
