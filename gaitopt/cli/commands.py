@@ -12,12 +12,12 @@ import warnings
 from collections.abc import Iterator
 
 from gaitopt import inputs
-from gaitopt.cli import library, robots, show, solve, studio, study, styles, sweep
+from gaitopt.cli import export, library, robots, show, solve, studio, study, styles, sweep
 from gaitopt.cli.common import EXIT_USAGE, Parser
 from gaitopt.lifetime import exit_status, interrupt_on_signals
 
 #: The commands, in the order ``gaitopt --help`` lists them; each module has ``register(sub)``.
-COMMANDS = (solve, show, robots, sweep, studio, library, study, styles)
+COMMANDS = (solve, show, export, robots, sweep, studio, library, study, styles)
 #: The shell's status for output that went to a closed pipe (``gaitopt ... | head``): 128 + SIGPIPE.
 EXIT_PIPE = 141
 
@@ -32,13 +32,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_verbose(parser: argparse.ArgumentParser, top: bool = False) -> None:
-    """``--verbose`` on every (sub)command, so it may come anywhere on the line."""
-    parser.add_argument(
-        "--verbose",
-        action="store_true",
-        default=False if top else argparse.SUPPRESS,
-        help="also show the log output of the libraries gaitopt uses (urdfdom, trimesh, ...)",
-    )
+    """``--verbose`` on every (sub)command, so it may come anywhere on the line (a command that
+    has its own, like ``solve`` and ``sweep`` whose progress lines it also turns on, keeps it)."""
+    if "--verbose" not in parser._option_string_actions:
+        parser.add_argument(
+            "--verbose",
+            action="store_true",
+            default=False if top else argparse.SUPPRESS,
+            help="also show the log output of the libraries gaitopt uses (urdfdom, trimesh, ...)",
+        )
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for child in dict.fromkeys(action.choices.values()):  # aliases share a parser
