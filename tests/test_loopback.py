@@ -190,6 +190,9 @@ def test_responses_csv_neutralises_an_explanation_that_is_a_formula(tmp_path):
 def test_the_served_study_writes_neutralised_csv(study, study_dir):
     status, state = post(study, "/api/participants", b'{"external": {"PROLIFIC_PID": "=cmd"}}')
     pid = state["participant"]
+    if study.study.config.get("consent"):  # the study's consent page comes first
+        body = {"participant": pid, "kind": "consent", "item": "consent", "value": True}
+        assert post(study, "/api/answers", json.dumps(body).encode())[0] == 200
     quiz = {f"quiz{i + 1}": q["answer"] for i, q in enumerate(study.study.config["quiz"])}
     body = {"participant": pid, "kind": "quiz", "item": "1", "value": quiz}
     assert post(study, "/api/answers", json.dumps(body).encode())[0] == 200
