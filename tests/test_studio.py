@@ -8,6 +8,7 @@ they are skipped, with the reason, only where those are missing.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -178,17 +179,56 @@ def test_solve_returns_the_same_gait_as_a_direct_solve(client, robot, scheme, co
     assert gait["robot"]["contact_axes"] == ["x", "z"]
 
 
-def test_second_solve_of_a_solver_is_warm_started(client):
-    first = client.solve(step_length=0.50, cost="effort")
-    second = client.solve(step_length=0.52, cost="effort")
-    assert (first["start"], second["start"]) == ("cold", "warm")
-    assert second["summary"]["success"]
-    # every solve counted, refinement included (both refine the same way)
-    assert second["summary"]["total_iterations"] < first["summary"]["total_iterations"]
-    assert first["summary"]["verified"] and second["summary"]["verified"]
-    # Another scheme is another solver: its first solve is cold again.
-    other = client.solve(step_length=0.52, cost="effort", scheme="hermite-simpson")
-    assert other["start"] == "cold"
+def _trajectories(client, job) -> dict:
+    return client.get(f"/api/gaits/{job['gait_id']}")[1]["trajectories"]
+
+
+def test_the_same_request_gives_the_same_gait_whatever_came_before(client):
+    """History-free: TL 0.35 effort, then a swing-velocity solve, then TL 0.35 effort again is
+    the same gait twice — and the gait a direct cold solve (what ``gaitopt solve`` does) gives.
+    (A studio that warm-started from its last gait gave T 3.0 s, cost 1.865 after the
+    swing-velocity solve; the CLI's gait is T 0.525 s, cost 1.798.)"""
+    first = client.solve(step_length=0.35, cost="effort")
+    between = client.solve(step_length=0.5, cost="swing-velocity")
+    again = client.solve(step_length=0.35, cost="effort")
+    assert between["summary"]["success"] and between["summary"]["cost_name"] == "swing-velocity"
+    assert first["start"] == again["start"] == "cold"
+    assert first["gait_id"] != again["gait_id"]  # solved again, not looked up
+    a, b = _trajectories(client, first), _trajectories(client, again)
+    for key in ("times", "q", "v", "u"):
+        assert a[key] == b[key], key  # the very same numbers
+    direct = GaitSolver(GaitProblem(load_robot("compass"), "lgr")).solve(0.35, "effort")
+    assert again["summary"]["step_time"] == pytest.approx(direct.step_time, rel=1e-9)
+    assert again["summary"]["cost"] == pytest.approx(direct.cost, rel=1e-9)
+    assert again["summary"]["verified"] is bool(direct.verified) is True
+
+
+@pytest.mark.slow  # five solves
+def test_a_failed_cold_start_is_retried_from_the_nearest_verified_gait_of_its_family(
+    client, monkeypatch
+):
+    """Only a cold start that does not converge is retried warm, and only from a verified gait
+    of the same cost and limits (here the cold start is made to fail, to see the retry)."""
+    effort_near = client.solve(step_length=0.40, cost="effort")
+    client.solve(step_length=0.45, cost="effort", torque_limit=20.0)  # another family
+    client.solve(step_length=0.44, cost="swing-velocity")  # another cost, nearer still
+    client.solve(step_length=0.30, cost="effort")  # same family, farther
+    slot = client.server.studio._slot("compass", "lgr")
+    real, guesses = slot.solver.solve_spec, []
+
+    def cold_fails(spec, guess=None, **kwargs):
+        guesses.append(guess)
+        gait = real(spec, guess=guess, **kwargs)
+        if guess is None:  # as if IPOPT had not converged from the default guess
+            gait = dataclasses.replace(gait, success=False, status="Maximum_Iter")
+        return gait
+
+    monkeypatch.setattr(slot.solver, "solve_spec", cold_fails)
+    job = client.solve(step_length=0.46, cost="effort")
+    assert job["start"] == f"cold, then warm from {effort_near['gait_id']}"
+    assert job["summary"]["success"] and job["summary"]["verified"]
+    neighbour = client.server.studio.stored(effort_near["gait_id"]).gait
+    assert guesses[0] is None and guesses[1] is neighbour
 
 
 BAD_REQUESTS = [
@@ -249,7 +289,7 @@ def test_an_infeasible_solve_is_a_result_with_success_false(client):
     status, gait = client.get(f"/api/gaits/{job['gait_id']}")
     assert status == 200 and gait["summary"]["success"] is False
     assert gait["limits"]["torque"] == 0.5
-    # A failed gait is never the next warm start.
+    # A failed gait is never a warm start: a solve starts cold.
     assert client.solve(step_length=0.5, cost="effort")["start"] == "cold"
 
 
@@ -280,6 +320,60 @@ def test_solves_run_in_workers_one_at_a_time_per_solver(client, monkeypatch):
     assert [j["state"] for j in jobs] == ["done", "done"]
     first, second = sorted(jobs, key=lambda j: j["started"])
     assert second["started"] >= first["finished"] - 1e-3, "two solves of one solver overlapped"
+
+
+class HeldSolves:
+    """``GaitSolver.solve_spec`` patched to hold after each of its first ``count`` solves until the
+    test releases it, keeping what each solve returned: what a job shows while it runs is then
+    looked at at known moments, however fast the machine is."""
+
+    def __init__(self, monkeypatch, count: int = 2):
+        self.reached = [threading.Event() for _ in range(count)]
+        self.release = [threading.Event() for _ in range(count)]
+        self.gaits = []
+        solve_spec = GaitSolver.solve_spec
+
+        def held(solver, *args, **kwargs):
+            gait = solve_spec(solver, *args, **kwargs)
+            n = len(self.gaits)
+            self.gaits.append(gait)
+            if n < count:
+                self.reached[n].set()
+                assert self.release[n].wait(300), "the test never released the held solve"
+            return gait
+
+        monkeypatch.setattr(GaitSolver, "solve_spec", held)
+
+    def wait(self, n: int):
+        """The n-th solve (from 0), once it has returned and is held."""
+        assert self.reached[n].wait(300), f"solve {n + 1} never ran"
+        return self.gaits[n]
+
+
+def test_a_running_job_carries_its_progress(client, monkeypatch):
+    """While held after its first solve and after its first refinement round's solve, the job
+    says which solve runs, on which mesh, at which IPOPT iteration it ended, and the worst state
+    error verification found; finished, its last refinement round and that round's error."""
+    holds = HeldSolves(monkeypatch)
+    status, job = client.post("/api/solve", {"step_length": 0.5, "cost": "effort"})
+    assert status == 202
+    first = holds.wait(0)
+    progress = client.get(f"/api/jobs/{job['id']}")[1]["progress"]
+    assert progress["solve"] == 1 and progress["round"] == 0
+    assert (progress["intervals"], progress["degree"]) == (first.spec.intervals, first.spec.degree)
+    assert progress["iteration"] == first.iterations  # IPOPT's last iteration of that solve
+    assert progress["max_state_error"] == first.verification["max_state_error"] > 1e-3
+    assert progress["verified"] is False
+    holds.release[0].set()
+    second = holds.wait(1)  # the first refinement round's solve, on a finer mesh
+    progress = client.get(f"/api/jobs/{job['id']}")[1]["progress"]
+    assert progress["solve"] == 2 and progress["intervals"] == second.spec.intervals > 10
+    assert progress["iteration"] == second.iterations
+    holds.release[1].set()
+    done = client.wait_job(job["id"], 300)
+    record = client.get(f"/api/gaits/{done['gait_id']}")[1]["verification"]["refinement"]
+    assert done["progress"]["round"] == record["rounds"] >= 1
+    assert done["progress"]["max_state_error"] == record["meshes"][-1]["max_state_error"]
 
 
 def test_animation_and_plot_endpoints(client):
@@ -598,7 +692,7 @@ def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
     assert shown_u == pytest.approx(gait["trajectories"]["u"][i][0], rel=1e-3, abs=1e-3)
     screenshot(driver, tmp_path, "studio-results")
 
-    # "Solve on every change": releasing the slider solves, warm-started from the last gait.
+    # "Solve on every change": releasing the slider solves (cold, as every solve starts).
     click_tab(driver, "parameters")
     driver.find_element("id", "auto-solve").click()
     driver.execute_script(
@@ -616,10 +710,50 @@ def test_page_solves_animates_and_plots_a_gait(driver, shared, tmp_path):
         what="the automatic solve",
     )
     status, again = shared.get(f"/api/gaits/{new_id}")
-    assert again["summary"]["step_length"] == 0.44 and again["source"]["start"] == "warm"
-    assert shown(driver, "start")[1] == "warm"
+    assert again["summary"]["step_length"] == 0.44 and again["source"]["start"] == "cold"
+    assert shown(driver, "start")[1] == "cold"
     driver.find_element("id", "auto-solve").click()
     assert not js_errors(driver)
+
+
+@browser
+@pytest.mark.slow
+def test_page_shows_a_solves_progress_as_it_runs(monkeypatch):
+    """The page's job line follows a solve held at two known moments: after its first solve (mesh,
+    IPOPT iterations, state error) and after its first refinement round's solve, then the end.
+    A browser of its own: the module's may still be drawing an animation (software WebGL), which
+    on a busy machine kept it from loading another server's page within the page-load timeout."""
+    studio, driver = start_server(), make_driver()
+    try:
+        holds = HeldSolves(monkeypatch)
+        open_studio(driver, Client(studio))
+        line = driver.find_element("id", "job-state")
+        driver.find_element("id", "solve").click()
+        first = holds.wait(0)
+        error = driver.execute_script(  # as the page writes it
+            "return arguments[0].toExponential(1)", first.verification["max_state_error"]
+        )
+        expected = (
+            f"solve 1 on {first.spec.intervals}×{first.spec.degree} intervals, "
+            f"IPOPT iteration {first.iterations} · state error {error}"
+        )
+        wait_for(lambda: expected in line.text, 60, f"{expected!r} in {line.text!r}")
+        holds.release[0].set()
+        second = holds.wait(1)
+        expected = (
+            f"solve 2 on {second.spec.intervals}×{second.spec.degree} intervals, "
+            f"IPOPT iteration {second.iterations}"
+        )
+        wait_for(lambda: expected in line.text, 60, f"{expected!r} in {line.text!r}")
+        assert f"state error {error}" in line.text  # still the first solve's: this one is held
+        holds.release[1].set()
+        wait_for(lambda: "solved in" in line.text, 120, "the end of the solve")
+        assert js_errors(driver) == []
+    finally:
+        for release in holds.release:
+            release.set()
+        quit_driver(driver)
+        studio.close()
 
 
 @browser

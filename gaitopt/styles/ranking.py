@@ -13,7 +13,12 @@ import os
 from typing import Any
 
 from gaitopt.styles import rules
-from gaitopt.styles.descriptors import DESCRIPTORS, STYLE_METRICS, DescriptorError
+from gaitopt.styles.descriptors import (
+    DESCRIPTORS,
+    STYLE_METRICS,
+    UNDEFINED_OK,
+    DescriptorError,
+)
 
 
 class StyleError(ValueError):
@@ -21,10 +26,10 @@ class StyleError(ValueError):
 
 
 def open_library(path: str | os.PathLike):
-    """The library at ``path`` (a clear error for a missing or foreign file)."""
+    """The library at ``path``, read-only (a clear error for a missing or foreign file)."""
     from gaitopt.library.store import Library
 
-    return Library(path)
+    return Library(path, readonly=True)
 
 
 def verified_entries(library) -> list:
@@ -41,8 +46,9 @@ def features(entry, robots: dict | None = None) -> dict[str, float]:
     """The descriptors and style metrics of a library entry (computed if the library lacks them)."""
     out = {name: entry.metrics.get(name, math.nan) for name in STYLE_METRICS}
     stored = entry.descriptors
-    if stored and not any(math.isnan(stored.get(n, math.nan)) for n in DESCRIPTORS):
-        return {**out, **stored}
+    needed = [n for n in DESCRIPTORS if n not in UNDEFINED_OK]
+    if stored and not any(math.isnan(stored.get(n, math.nan)) for n in needed):
+        return {**out, **{n: stored.get(n, math.nan) for n in DESCRIPTORS}}
     from gaitopt.styles.descriptors import gait_descriptors
 
     return {**out, **gait_descriptors(entry.gait(), entry_robot(entry, robots))}
@@ -75,31 +81,47 @@ def gait_features(gait, robot) -> dict[str, float]:
 
 
 def style_scores(gait, robot) -> dict[str, float]:
-    """Every label's score for a gait in memory: ``{label: score}``."""
-    return {name: s.score for name, s in rules.scores(gait_features(gait, robot)).items()}
+    """Every label's score for a gait in memory: ``{label: score}``. Only a verified gait has
+    style scores (an unverified one describes its mesh): :class:`StyleError` otherwise."""
+    return {name: s.score for name, s in gait_fit(gait, robot).scores.items()}
+
+
+def gait_fit(gait, robot) -> rules.Fit:
+    """A verified gait's :class:`~gaitopt.styles.rules.Fit` (label, margin, reason, scores);
+    :class:`StyleError` for a gait not verified at a tolerance."""
+    if not getattr(gait, "verified", False):
+        raise StyleError(
+            "style scores are only given to verified gaits; this one is not verified "
+            "(refine it: solve without --no-refine)"
+        )
+    return rules.fit(gait_features(gait, robot))
 
 
 def rank(library, labels: list[str] | None = None, top: int | None = None) -> dict[str, list]:
-    """Per label, the verified gaits by score (best first): ``{label: [{"id", "score", "reason",
-    "step_length", "cost"}, ...]}``; ``top`` keeps the best few."""
+    """Per label, the verified gaits by score (best first): ``{label: [{"id", "score", "margin",
+    "own", "reason", "step_length", "cost"}, ...]}`` — ``margin`` is the label's score minus the
+    gait's best other label's, ``own`` the gait's own label, ``"tie"`` or ``"none"``
+    (:attr:`Fit.verdict`); ``top`` keeps the best few."""
     names = [rules.label(n).name for n in labels] if labels else list(rules.RULES)
     entries = verified_entries(library)
     robots: dict = {}
-    feats = [(e, features(e, robots)) for e in entries]
+    fits = [(e, rules.fit(features(e, robots))) for e in entries]
     out: dict[str, list[dict[str, Any]]] = {}
     for name in names:
         rows = []
-        for e, f in feats:
-            s = rules.score(name, f)
+        for e, f in fits:
+            s = f.scores[name]
             rows.append(
                 {
                     "id": e.id,
                     "score": s.score,
+                    "margin": rules.margin(f.scores, name),
+                    "own": f.verdict,
                     "reason": s.reason,
                     "step_length": e.spec.step_length,
                     "cost": e.spec.cost_name,
                 }
             )
-        rows.sort(key=lambda r: (-r["score"], r["id"]))
+        rows.sort(key=lambda r: (-r["score"], -r["margin"], r["id"]))
         out[name] = rows[:top] if top else rows
     return out

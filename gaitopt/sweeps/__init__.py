@@ -11,7 +11,8 @@
   segments that start on their own, refined side by side and reconciled where they meet;
 - :mod:`~gaitopt.sweeps.taskgraph` — each task's duration and dependencies, critical path, replays;
 - :mod:`~gaitopt.sweeps.pipeline` — :func:`sweep`: from a grid to the library and the report;
-- :mod:`~gaitopt.sweeps.report` — what a sweep left: report, summary table, progress.
+- :mod:`~gaitopt.sweeps.report` — what a sweep left: report, summary table;
+- :mod:`~gaitopt.sweeps.progress` — the bar of solves and refinement rounds, from any worker.
 """
 
 from gaitopt._compat import lazy_exports

@@ -30,10 +30,12 @@ dependencies are written beside the library (:func:`gaitopt.sweeps.taskgraph.tas
 from __future__ import annotations
 
 import os
+import signal
 import time
 from dataclasses import replace
 
 from gaitopt import inputs
+from gaitopt.lifetime import Interrupted
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.solver import as_tolerance
 from gaitopt.sweeps.cluster import Watch, lost_worker_error
@@ -43,7 +45,7 @@ from gaitopt.sweeps.report import SweepReport, progress_bar, sweep_report
 from gaitopt.sweeps.schedule import Schedule, TaskRunner, cut, line_cuts
 from gaitopt.sweeps.taskgraph import tasks_path
 from gaitopt.sweeps.tasks import default_starts, spec_of
-from gaitopt.sweeps.writer import open_library
+from gaitopt.sweeps.writer import open_library, without_derived
 
 
 def sweep(
@@ -59,6 +61,7 @@ def sweep(
     refine: bool = True,
     progress: bool = False,
     parallelism: int | None = None,
+    verbose: bool = False,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
 
@@ -71,7 +74,9 @@ def sweep(
     refinement and those that do not survive it are dropped (see
     :func:`gaitopt.sweeps.branches.finish_segment`). ``segment``: step lengths per pass
     segment. ``parallelism``: the number of workers the refined lines are cut for (default: the
-    workers the sweep runs on; see :func:`gaitopt.sweeps.schedule.segment_count`)."""
+    workers the sweep runs on; see :func:`gaitopt.sweeps.schedule.segment_count`).
+    ``progress`` shows a bar that advances with every solve; ``verbose`` prints a line per
+    stored point (:mod:`gaitopt.sweeps.progress`)."""
     start = time.perf_counter()
     validate_grid(grid)
     tolerance = DEFAULT_TOLERANCE if tolerance is None else as_tolerance(tolerance)
@@ -104,7 +109,8 @@ def sweep(
             pool = make_executor(executor, asked if executor != "serial" else None, scheduler)
             facts["workers"] = _pool_width(pool, asked)
             plan = parallelism or facts["workers"]
-            graph = _run(pool, store, todo, starts, progress, (tolerance, refine), unstored,
+            watching = (progress, verbose, executor)
+            graph = _run(pool, store, todo, starts, watching, (tolerance, refine), unstored,
                          (segment, plan), facts)  # fmt: skip
         except KeyboardInterrupt as stop:
             report = sweep_report(
@@ -112,7 +118,7 @@ def sweep(
             )
             _add_facts(report, getattr(stop, "graph", None), facts, library)
             report.interrupted = True
-            raise SweepInterrupted(report) from None
+            raise SweepInterrupted(report, getattr(stop, "signum", signal.SIGINT)) from None
         report = sweep_report(store, grid, skipped, time.perf_counter() - start, library, unstored)
         _add_facts(report, graph, facts, library)
         return report
@@ -142,11 +148,11 @@ def _pool_width(pool, asked: int) -> int:
     return max(1, sum(client.nthreads().values()))
 
 
-def _run(pool, store, lines, starts, progress, checking, unstored, cutting, facts):
+def _run(pool, store, lines, starts, watching, checking, unstored, cutting, facts):
     """The schedule on ``pool``; on Ctrl-C the queued work is dropped and the workers stopped.
     Returns the task graph (also written beside the library, however the sweep ends)."""
-    bar = progress_bar(sum(len(line.step_lengths) for line in lines), progress)
-    runner = TaskRunner(pool)
+    bar = progress_bar(sum(len(line.step_lengths) for line in lines), *watching)
+    runner = TaskRunner(bar.watch(pool))
     runner.save_to = tasks_path(store.path)
     runner.graph.meta.update(_meta(facts, runner))
     schedule = Schedule(runner, store, starts, checking, bar, unstored)
@@ -156,8 +162,9 @@ def _run(pool, store, lines, starts, progress, checking, unstored, cutting, fact
         for line, count in zip(lines, line_cuts(lines, plan), strict=True):
             schedule.add(line, segment, count)
         runner.run(on_error=lambda future, exc: _lost(runner, watch, future, exc))
-    except KeyboardInterrupt as stop:
-        pool.abort()
+    except KeyboardInterrupt as stop:  # stop the workers first: they would compete with the
+        pool.abort()  # storing; what is held is stored without style descriptors
+        without_derived(store)
         stop.graph = runner.graph
         raise
     finally:  # an error or Ctrl-C: the points finished so far are stored all the same
@@ -211,11 +218,12 @@ def _add_facts(report: SweepReport, graph, facts: dict, library) -> None:
         )
 
 
-class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a sweep: every gait stored so far is kept; ``report`` says how many."""
+class SweepInterrupted(Interrupted):
+    """Ctrl-C or SIGTERM during a sweep: every gait stored so far is kept; ``report`` says how
+    many, ``signum`` which signal it was."""
 
-    def __init__(self, report: SweepReport) -> None:
-        super().__init__("sweep interrupted")
+    def __init__(self, report: SweepReport, signum: int = signal.SIGINT) -> None:
+        super().__init__(signum)
         self.report = report
 
 

@@ -306,8 +306,7 @@ class Schedule:
 
     # --- continuations -----------------------------------------------------------------------
     def _strides_done(self, line: Line, strides) -> None:
-        store_line(self.store, line, strides, self.unstored)
-        self.bar.update(len(line.step_lengths))
+        store_line(self.store, line, strides, self.unstored, self.bar)
 
     def _pass_done(self, state: _Line, p: int, run: list[Gait]) -> None:
         state.busy -= 1

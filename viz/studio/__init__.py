@@ -68,13 +68,7 @@ def serve(
         import webbrowser
 
         webbrowser.open(server.url)
-    try:
-        server.serve_forever()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.server_close()
-        server.studio.close()
+    server.serve_until_interrupted()
     return 0
 
 
@@ -86,4 +80,4 @@ def _check_library(path: Path) -> None:
         from gaitopt.library.store import Library
     except ImportError:
         return  # the library tab says it is unavailable
-    Library(path).close()
+    Library(path, readonly=True).close()
