@@ -20,8 +20,13 @@ step at TL 0.14-0.17 m, W 0.2 m). ``--replay FILE`` only replays a task graph wr
 Timed runs share the machine: run it under ``flock /tmp/gaitopt-bench.lock`` and read the load
 printed with each figure; iteration counts and CPU seconds drift far less than wall times.
 
+``--schedule serial`` runs the default schedule (one chain per line) instead of ``segments``;
+``--compare LIB REFERENCE`` only compares two libraries (a library still being swept: the points
+it holds so far).
+
 Run: python bench/bench_scaleout.py [--case study] [--plan 32] [--measure 1,2] [--dask]
-     [--reference LIB] [--keep DIR] | --replay FILE
+     [--schedule segments|serial] [--reference LIB] [--keep DIR] | --replay FILE
+     | --compare LIB REFERENCE
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ import numpy as np
 from gaitopt.library.store import Library
 from gaitopt.sweeps.grid import Grid
 from gaitopt.sweeps.pipeline import sweep
+from gaitopt.sweeps.schedule import SCHEDULES
 from gaitopt.sweeps.taskgraph import TaskGraph, critical_path, replay, tasks_path
 
 CASES = {
@@ -141,10 +147,20 @@ def print_graph(graph: TaskGraph, measured: dict[int, float]) -> None:
         print(f"  {w:<6} {replay(tasks, w):>10.1f} s {replay(cpu, w):>14.1f} s {seen:>14}")
 
 
-def run(grid: Grid, path: str, workers: int, plan: int, executor: str = "local") -> float:
-    print(f"{executor} run, {workers} workers, lines cut for {plan} ({load()})", flush=True)
+def run(
+    grid: Grid,
+    path: str,
+    workers: int,
+    plan: int,
+    executor: str = "local",
+    schedule: str = "segments",
+) -> float:
+    cutting = f"lines cut for {plan}" if schedule == "segments" else "serial schedule"
+    print(f"{executor} run, {workers} workers, {cutting} ({load()})", flush=True)
     start = time.perf_counter()
-    report = sweep(grid, path, executor=executor, workers=workers, parallelism=plan)
+    report = sweep(
+        grid, path, executor=executor, workers=workers, parallelism=plan, schedule=schedule
+    )
     wall = time.perf_counter() - start
     print(
         f"  {report.n_verified}/{report.n_total} points verified, {report.n_gaits} gaits; "
@@ -164,7 +180,16 @@ def main() -> None:
     parser.add_argument("--reference", help="a library of the same grid to compare costs with")
     parser.add_argument("--keep", help="keep the libraries in this directory")
     parser.add_argument("--replay", metavar="FILE", help="only replay this task graph")
+    parser.add_argument(
+        "--schedule", choices=SCHEDULES, default="segments", help="the sweep's schedule"
+    )
+    parser.add_argument(
+        "--compare", nargs=2, metavar=("LIB", "REFERENCE"), help="only compare two libraries"
+    )
     args = parser.parse_args()
+    if args.compare:  # e.g. a library still being swept: the points it holds so far
+        compare(*args.compare, args.compare[1])
+        return
     if args.replay:
         print(f"task graph {args.replay}")
         print_graph(TaskGraph.read(args.replay), {})
@@ -179,7 +204,7 @@ def main() -> None:
             path = os.path.join(where, f"{args.case}-plan{args.plan}-w{w}.sqlite")
             if os.path.exists(path):
                 raise SystemExit(f"{path} exists: a sweep would resume it; name a new --keep")
-            measured[w] = run(grid, path, w, args.plan)
+            measured[w] = run(grid, path, w, args.plan, schedule=args.schedule)
             libraries[w] = path
         last = counts[-1]
         print(f"{args.case}: the task graph of the {last}-worker run, replayed")
@@ -192,7 +217,7 @@ def main() -> None:
             compare(libraries[w], libraries[last], f"the {last}-worker run ({w} workers)")
         if args.dask:
             path = os.path.join(where, f"{args.case}-plan{args.plan}-dask{last}.sqlite")
-            run(grid, path, last, args.plan, executor="dask")
+            run(grid, path, last, args.plan, executor="dask", schedule=args.schedule)
             compare(path, libraries[last], f"the {last}-worker process-pool run (Dask)")
             print_graph(TaskGraph.read(tasks_path(path)), {})
 

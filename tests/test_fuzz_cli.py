@@ -197,6 +197,7 @@ SWEEP_OPTIONS = {
     "--degree": integer_text,
     "--workers": integer_text,
     "--executor": st.sampled_from(["local", "serial", "dask", "threads", ""]),
+    "--schedule": st.sampled_from(["serial", "segments", "parallel", "Serial", ""]),
     "--tolerance": number_text,
     "--position-bound": st.one_of(
         st.tuples(st.sampled_from(["hip_b", "nope"]), pair_text).map(lambda p: f"{p[0]}={p[1]}"),

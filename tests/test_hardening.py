@@ -135,6 +135,7 @@ def test_verification_has_a_time_budget(monkeypatch):
         (["solve", "--degree", "40"], ("--degree", "1 to 9")),
         (["solve", "--intervals", "0"], ("--intervals",)),
         (["sweep", "--workers", "0"], ("--workers",)),
+        (["sweep", "--schedule", "parallel"], ("--schedule", "'parallel'", "serial, segments")),
         (["solve", "--friction", "-1"], ("--friction",)),
         (["solve", "--tolerance", "0"], ("--tolerance",)),
         (["solve", "--tolerance", "-1"], ("--tolerance",)),

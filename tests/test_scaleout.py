@@ -184,7 +184,13 @@ def test_a_dask_worker_lost_mid_sweep_has_its_tasks_run_again(tmp_path):
     ):
         sweeping = threading.Thread(
             target=lambda: out.update(
-                report=sweep(grid, path, executor="dask", scheduler=cluster.scheduler_address)
+                report=sweep(
+                    grid,
+                    path,
+                    executor="dask",
+                    scheduler=cluster.scheduler_address,
+                    schedule="segments",
+                )  # fmt: skip
             )
         )
         sweeping.start()
@@ -200,7 +206,8 @@ def test_a_dask_worker_lost_mid_sweep_has_its_tasks_run_again(tmp_path):
     graph = TaskGraph.read(report.tasks_file)
     again = [t for t in graph.tasks if t.attempts > 1]
     assert again and all(not t.worker.endswith(f":{pid}") for t in again)  # run elsewhere
-    calm = sweep(grid, tmp_path / "calm.sqlite", executor="serial", parallelism=2)
+    calm = sweep(grid, tmp_path / "calm.sqlite", executor="serial", parallelism=2,
+                 schedule="segments")  # fmt: skip
     assert calm.n_verified == 5
 
     def costs(p):
@@ -288,7 +295,7 @@ def test_a_lower_branch_one_segment_found_spreads_across_the_line_once(monkeypat
     store = FakeStore()
     runner = sc.TaskRunner(make_executor("serial"))
     schedule = sc.Schedule(runner, store, [(0.64, False)], (DEFAULT_TOLERANCE, True),
-                           progress_bar(0, False), [])  # fmt: skip
+                           progress_bar(0, False), [], "segments")  # fmt: skip
     schedule.add(line, 20, 5)
     runner.run()
     assert sorted({s for s, _ in store.rows}) == list(steps)
@@ -302,3 +309,70 @@ def test_a_lower_branch_one_segment_found_spreads_across_the_line_once(monkeypat
     assert kinds.count("follow") == 2  # the walk back went on into two more segments
     follows = [t for t in runner.graph.tasks if t.kind == "follow"]
     assert all(len(t.deps) == 3 for t in follows)  # the walk before, both boundaries beyond
+
+
+class FakeLinesStore(FakeStore):
+    """:class:`FakeStore` for several lines: rows by (cost name, step length, branch)."""
+
+    def add(self, gait, branch=0, point=None):
+        key = (point.cost_name, round(point.step_length, 4), branch)
+        assert key not in self.rows, f"{key} stored twice"
+        self.rows[key] = gait
+
+
+def _fake_schedule(monkeypatch, kind: str, anchors: dict, lines, count: int):
+    """``lines`` driven through the ``kind`` schedule on the two-branch landscape (no solver):
+    the store it filled and the task graph."""
+    import gaitopt.sweeps.branches as br
+    import gaitopt.sweeps.schedule as sc
+    from gaitopt.results.verify import DEFAULT_TOLERANCE
+    from gaitopt.sweeps.executors import make_executor
+    from gaitopt.sweeps.report import progress_bar
+
+    monkeypatch.setattr(br, "solver_for", lambda line: FakeSolver())
+    monkeypatch.setattr(sc, "finish_segment", _fake_finish(anchors))
+    monkeypatch.setattr(
+        sc, "run_pass", lambda part, guess, down: [FakeGait(s, "high") for s in part.step_lengths]
+    )
+    store = FakeLinesStore()
+    runner = sc.TaskRunner(make_executor("serial"))
+    schedule = sc.Schedule(runner, store, [(0.64, False)], (DEFAULT_TOLERANCE, True),
+                           progress_bar(0, False), [], kind)  # fmt: skip
+    for line, n in zip(lines, sc.line_cuts(lines, count, kind), strict=True):
+        schedule.add(line, 10, n)
+    runner.run()
+    return store, runner.graph
+
+
+def test_the_serial_schedule_refines_each_line_as_one_chain(monkeypatch):
+    """Two lines of 21 points (two pass segments each) on 8 workers: ``serial`` cuts no line.
+    Each line's refinement is one chain (seed, the continuation up the whole line, then the
+    follow-backs of its pass segments one after another), with no anchors and no
+    reconciliation; its critical path stays on one line; and it stores the same points and
+    branches as ``segments`` where every start lands on the same branch."""
+    from gaitopt.sweeps.grid import Grid, segments
+    from gaitopt.sweeps.schedule import line_cuts
+
+    steps = tuple(round(0.10 + 0.01 * i, 2) for i in range(21))
+    lines = list(Grid(step_length=steps, cost=("effort", "constant")).lines())
+    assert line_cuts(lines, 8, "serial") == [1, 1] and min(line_cuts(lines, 8)) > 1
+    passes = len(segments(lines[0], 10))
+    assert passes >= 2
+    serial, graph = _fake_schedule(monkeypatch, "serial", {}, lines, 8)
+    for cost in ("effort", "constant"):
+        chain = sorted(
+            (t for t in graph.tasks if t.kind != "pass" and f" {cost} " in t.label),
+            key=lambda t: t.id,
+        )
+        assert [t.kind for t in chain] == ["seed", "up", *["follow"] * passes]
+        assert all(a.id in b.deps for a, b in zip(chain, chain[1:], strict=False))
+    assert not {"anchor", "down", "reconcile"} & {t.kind for t in graph.tasks}
+    _, path = critical_path(graph.tasks)
+    on = {t.label.split()[1] for t in graph.tasks if t.id in path}
+    assert len(on) == 1  # one line's chain (its passes included)
+    segmented, graph = _fake_schedule(monkeypatch, "segments", {}, lines, 8)
+    assert {"anchor", "reconcile"} <= {t.kind for t in graph.tasks}
+    assert len(serial.rows) == 2 * len(steps) and sorted(serial.rows) == sorted(segmented.rows)
+    assert {k: g.branch for k, g in serial.rows.items()} == {
+        k: g.branch for k, g in segmented.rows.items()
+    }

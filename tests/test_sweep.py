@@ -1,5 +1,7 @@
 """Sweeps into gait libraries: continuation, distinct optima, resuming after kill -9, Dask."""
 
+import contextlib
+import io
 import json
 import os
 import signal
@@ -10,6 +12,7 @@ import time
 
 import pytest
 
+from gaitopt import inputs
 from gaitopt.library.store import Library
 from gaitopt.results.verify import DEFAULT_TOLERANCE
 from gaitopt.sweeps.grid import STUDY_COSTS, STUDY_STEP_LENGTHS, Grid
@@ -196,7 +199,9 @@ def test_segments_start_on_the_seeds_mesh_and_chain_down_and_up(tmp_path):
     the points beside each anchor continue from it on its refined mesh."""
     path = tmp_path / "chained.sqlite"
     grid = Grid(step_length=(0.47, 0.48, 0.49, 0.5, 0.51), cost=("effort",))
-    report = sweep(grid, path, executor="serial", starts=[(0.64, False)], parallelism=2)
+    report = sweep(
+        grid, path, executor="serial", starts=[(0.64, False)], parallelism=2, schedule="segments"
+    )
     assert report.n_verified == 5
     with Library(path) as lib:
         gaits = {e.spec.step_length: e.gait() for e in lib.query(branch=0)}
@@ -236,7 +241,14 @@ def test_finished_points_are_kept_when_a_later_segment_fails(tmp_path, monkeypat
     path = tmp_path / "kept.sqlite"
     grid = Grid(step_length=(0.47, 0.48, 0.49, 0.5, 0.51), cost=("effort",))
     with pytest.raises(RuntimeError, match="worker died"):
-        sweep(grid, path, executor="serial", starts=[(0.64, False)], parallelism=2)
+        sweep(
+            grid,
+            path,
+            executor="serial",
+            starts=[(0.64, False)],
+            parallelism=2,
+            schedule="segments",
+        )
     with Library(path) as lib:
         assert sorted({e.spec.step_length for e in lib.query()}) == [0.47, 0.48]
         assert all(e.summary["verified"] for e in lib.query())
@@ -289,3 +301,29 @@ def test_a_sharp_fall_of_the_cost_marks_a_new_branch():
     assert not _dropped(back=1.0, here=1.2, earlier=None)  # a rise is never a new lower branch
     assert not _dropped(back=0.0135, here=0.01349, earlier=None)  # 0.07 %: the same optimum
     assert _dropped(back=0.0135, here=0.0130, earlier=None)  # a small cost falls relatively
+
+
+def test_both_schedules_give_the_same_coarse_points_and_say_which_ran(tmp_path):
+    """``--schedule`` reaches the sweep and its report (coarse: a few points in seconds); a bad
+    value is refused before a file is touched (see tests/test_hardening.py for the message), and
+    ``sweep(schedule=...)`` refuses it the same way."""
+    from gaitopt.cli import main
+
+    def run(schedule: str) -> tuple[dict, dict]:
+        path = tmp_path / f"{schedule}.sqlite"
+        argv = ["sweep", "--executor", "serial", "--no-refine", "--step-length", "0.3,0.35,0.4",
+                "--cost", "effort", "--library", str(path), "--json", "--schedule", schedule]  # fmt: skip
+        with contextlib.redirect_stdout(io.StringIO()) as out:
+            assert main(argv) == 0
+        with Library(path) as lib:
+            costs = {(e.spec.step_length, e.branch): e.cost for e in lib.query()}
+        return json.loads(out.getvalue().strip().splitlines()[-1]), costs
+
+    (serial, a), (segmented, b) = run("serial"), run("segments")
+    assert serial["schedule"] == "serial" and segmented["schedule"] == "segments"
+    assert a.keys() == b.keys() and len({s for s, _ in a}) == 3
+    assert a == pytest.approx(b, rel=1e-6)
+    assert serial["workers"] == 1 and serial["work_seconds"] >= serial["critical_path_seconds"] > 0
+    with pytest.raises(inputs.InputError, match="unknown schedule 'parallel'"):
+        sweep(SMALL, tmp_path / "bad.sqlite", executor="serial", schedule="parallel")
+    assert not (tmp_path / "bad.sqlite").exists()

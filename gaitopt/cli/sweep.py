@@ -18,6 +18,7 @@ from gaitopt.cli.common import (
 from gaitopt.sweeps.grid import STUDY_COSTS, Grid
 from gaitopt.sweeps.pipeline import SweepInterrupted, sweep
 from gaitopt.sweeps.report import parallel_summary, summary_table
+from gaitopt.sweeps.schedule import SCHEDULES
 
 
 def _floats(text: str, name: str = "value") -> tuple[float, ...]:
@@ -78,6 +79,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             refine=not args.no_refine,
             progress=not args.json,
             verbose=args.verbose,
+            schedule=args.schedule,
         )
     except SweepInterrupted as stop:
         r = stop.report
@@ -146,6 +148,14 @@ def register(sub) -> None:
     p.add_argument("--library", default="gaits.sqlite", help="library file (created or resumed)")
     p.add_argument("--executor", default="local", choices=["local", "serial", "dask"])
     p.add_argument("--workers", type=arg(inputs.integer, "--workers", inputs.WORKERS), default=None)
+    p.add_argument(
+        "--schedule",
+        default=SCHEDULES[0],
+        type=arg(inputs.choice, "--schedule", SCHEDULES),
+        help="serial (default): each line refined as one chain, the same optima on any number "
+        "of workers; segments: lines cut into segments refined side by side (shorter critical "
+        "path; docs/scaleout.md)",
+    )
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
     )

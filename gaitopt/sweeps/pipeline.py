@@ -18,9 +18,12 @@ How a sweep runs, and why:
    on their own — the line's first point refined cold, the others' anchors on its verified mesh —
    and are refined down and up from their anchors by continuation, then reconciled where they
    meet: lower branches are followed across, both ways (:mod:`gaitopt.sweeps.schedule`). How
-   many segments follows from the number of workers. A line is stored once it is reconciled. A
-   restarted sweep skips the lines its library already holds whole, and never stores a point
-   twice.
+   many segments follows from the number of workers. That is ``schedule="segments"``; the
+   default, ``schedule="serial"``, refines each line as one chain and follows lower branches
+   back along it, as sweeps did before, so a library holds the same optima on any number of
+   workers (cut for 2 workers, 20 of the study grid's 324 points reach a neighbouring optimum
+   0.1-1.4 % away). A line is stored once it is reconciled. A restarted sweep skips the lines
+   its library already holds whole, and never stores a point twice.
 
 Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process
 with ``executor="serial"``. Only the main process writes the library. Each task's duration and
@@ -42,7 +45,7 @@ from gaitopt.sweeps.cluster import Watch, lost_worker_error
 from gaitopt.sweeps.executors import make_executor
 from gaitopt.sweeps.grid import Grid, Line, segments, validate_grid
 from gaitopt.sweeps.report import SweepReport, progress_bar, sweep_report
-from gaitopt.sweeps.schedule import Schedule, TaskRunner, cut, line_cuts
+from gaitopt.sweeps.schedule import SCHEDULES, Schedule, TaskRunner, cut, line_cuts
 from gaitopt.sweeps.taskgraph import tasks_path
 from gaitopt.sweeps.tasks import default_starts, spec_of
 from gaitopt.sweeps.writer import open_library, without_derived
@@ -62,6 +65,7 @@ def sweep(
     progress: bool = False,
     parallelism: int | None = None,
     verbose: bool = False,
+    schedule: str = "serial",
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
 
@@ -73,14 +77,20 @@ def sweep(
     ``refine=False``, its mesh refined until it meets it; branches are compared after
     refinement and those that do not survive it are dropped (see
     :func:`gaitopt.sweeps.branches.finish_segment`). ``segment``: step lengths per pass
-    segment. ``parallelism``: the number of workers the refined lines are cut for (default: the
-    workers the sweep runs on; see :func:`gaitopt.sweeps.schedule.segment_count`).
+    segment. ``schedule``: ``"serial"`` (default) refines each line as one chain, whatever the
+    number of workers (lines run side by side), and gives the optima sweeps gave before;
+    ``"segments"`` cuts refined lines into segments refined side by side, for a shorter critical
+    path, but 20 of the study grid's 324 points then land on a neighbouring optimum 0.1-1.4 %
+    away (:mod:`gaitopt.sweeps.schedule`). ``parallelism``: with ``"segments"``, the number of
+    workers the refined lines are cut for (default: the workers the sweep runs on; see
+    :func:`gaitopt.sweeps.schedule.segment_count`).
     ``progress`` shows a bar that advances with every solve; ``verbose`` prints a line per
     stored point (:mod:`gaitopt.sweeps.progress`)."""
     start = time.perf_counter()
     validate_grid(grid)
     tolerance = DEFAULT_TOLERANCE if tolerance is None else as_tolerance(tolerance)
     executor = inputs.choice(executor, "executor", ("local", "serial", "dask"))
+    schedule = inputs.choice(schedule, "schedule", SCHEDULES)
     if workers is not None:
         workers = inputs.integer(workers, "workers", inputs.WORKERS)
     if parallelism is not None:
@@ -96,7 +106,7 @@ def sweep(
         skipped = len(grid) - len(todo) * len(grid.step_length)
         notes: list[str] = []
         asked = workers or (1 if executor == "serial" else os.cpu_count() or 1)
-        width = _width(todo, starts, segment, parallelism or asked)
+        width = _width(todo, starts, segment, parallelism or asked, schedule)
         if executor != "serial" and not scheduler and asked > width:
             notes.append(
                 f"--workers {asked}: this sweep has at most {width} tasks at a time, so it "
@@ -104,7 +114,7 @@ def sweep(
             )
             asked = width
         unstored: list[str] = []
-        facts = {"executor": executor, "workers": asked, "notes": notes}
+        facts = {"executor": executor, "workers": asked, "notes": notes, "schedule": schedule}
         try:
             pool = make_executor(executor, asked if executor != "serial" else None, scheduler)
             facts["workers"] = _pool_width(pool, asked)
@@ -124,11 +134,11 @@ def sweep(
         return report
 
 
-def _width(lines: list[Line], starts, segment: int, workers: int) -> int:
+def _width(lines: list[Line], starts, segment: int, workers: int, schedule: str) -> int:
     """The most tasks this sweep can have running at once: its passes and stride runs (all
     ready at the start), or its refinement pieces (an anchor and two chains per segment),
     whichever are more."""
-    counts = line_cuts(lines, workers)
+    counts = line_cuts(lines, workers, schedule)
     passes = sum(len(segments(line, segment)) * len(starts) for line in lines if not line.turning)
     strides = sum(c for line, c in zip(lines, counts, strict=True) if line.turning)
     pieces = sum(
@@ -155,11 +165,11 @@ def _run(pool, store, lines, starts, watching, checking, unstored, cutting, fact
     runner = TaskRunner(bar.watch(pool))
     runner.save_to = tasks_path(store.path)
     runner.graph.meta.update(_meta(facts, runner))
-    schedule = Schedule(runner, store, starts, checking, bar, unstored)
+    schedule = Schedule(runner, store, starts, checking, bar, unstored, facts["schedule"])
     watch = Watch.of(pool)
     segment, plan = cutting
     try:
-        for line, count in zip(lines, line_cuts(lines, plan), strict=True):
+        for line, count in zip(lines, line_cuts(lines, plan, facts["schedule"]), strict=True):
             schedule.add(line, segment, count)
         runner.run(on_error=lambda future, exc: _lost(runner, watch, future, exc))
     except KeyboardInterrupt as stop:  # stop the workers first: they would compete with the
@@ -193,6 +203,7 @@ def _meta(facts: dict, runner: TaskRunner) -> dict:
     return {
         "executor": facts["executor"],
         "workers": facts["workers"],
+        "schedule": facts["schedule"],
         "wall_seconds": runner.clock(),
         "lost_workers": facts.get("lost_workers", []),
     }
@@ -201,6 +212,7 @@ def _meta(facts: dict, runner: TaskRunner) -> dict:
 def _add_facts(report: SweepReport, graph, facts: dict, library) -> None:
     """What parallelism bought: work, critical path and workers, from the task graph."""
     report.workers = facts["workers"]
+    report.schedule = facts["schedule"]
     report.notes = list(facts["notes"])
     if graph is None:
         return

@@ -37,6 +37,9 @@ class SweepReport:
     #: on, the sum of its tasks' durations, and its longest chain of tasks that waited for one
     #: another; ``wall_seconds`` is at least the larger of work / workers and the critical path.
     workers: int = 1
+    #: The schedule the refined lines ran on (``serial`` or ``segments``,
+    #: :mod:`gaitopt.sweeps.schedule`).
+    schedule: str = "serial"
     work_seconds: float = 0.0
     critical_path_seconds: float = 0.0
     n_tasks: int = 0

@@ -23,6 +23,15 @@ Started cold, a segment costs what a seed costs (8-15 refinement rounds on that 
 on the seed's mesh it costs 0-3 rounds (measured), so segments can be short and many. The
 longest chain (the critical path) is then pass → seed → anchor → half a segment → reconciliation.
 
+That is the ``segments`` schedule. The default, ``serial``, refines each line as one chain, as
+the sweeps before it did (lines still run side by side): the seed, then one continuation up the
+whole line, then lower branches followed back one pass segment after another
+(:func:`gaitopt.sweeps.branches.follow_back`). Why it is the default: a library must hold the
+same verified optima whatever the worker count. On the study grid cut for 2 workers, 304 of 324
+points had the serial schedule's lowest verified cost to 0.1 %; the other 20, on the slow effort
+branch at TL 0.61-0.82, differed by 0.1-1.4 % (two neighbouring optima; which one a chain
+reaches depends on the mesh it came from).
+
 Every task is recorded with its duration and dependencies (:mod:`gaitopt.sweeps.taskgraph`).
 Coarse lines (``refine=False``) finish each pass segment on its own; a turning line is one task.
 """
@@ -45,6 +54,7 @@ from gaitopt.sweeps.branches import (
     by_point,
     distinct,
     finish_segment,
+    follow_back,
     lowest_cost,
     reconcile,
     retry_unsolved,
@@ -57,6 +67,9 @@ from gaitopt.sweeps.writer import store_line, store_segment
 
 #: Segments per worker and line (see :func:`segment_count`).
 SEGMENTS_PER_WORKER = 2
+
+#: The schedules a sweep can run (see the module docstring); the first is the default.
+SCHEDULES = ("serial", "segments")
 
 
 def segment_count(n_points: int, n_lines: int, workers: int) -> int:
@@ -72,12 +85,14 @@ def segment_count(n_points: int, n_lines: int, workers: int) -> int:
     return int(min(most, max(2, wanted)))
 
 
-def line_cuts(lines: list[Line], workers: int) -> list[int]:
+def line_cuts(lines: list[Line], workers: int, schedule: str = "segments") -> list[int]:
     """For each line, how many parts it is cut into on ``workers`` workers: segments of a
     straight line (:func:`segment_count`), runs of a turning line (each run one task whose
     first stride starts from its straight step, the others warm from the stride before, see
     :func:`gaitopt.sweeps.strides.solve_line`; strides are not reconciled: a stride point has
-    one start)."""
+    one start). The ``serial`` schedule cuts no line: one part each."""
+    if schedule == "serial":
+        return [1] * len(lines)
     n = max(1, len(lines))
     out = []
     for line in lines:
@@ -251,6 +266,7 @@ class _Line:
     finished: set[int] = field(default_factory=set)  # segments whose pieces are all back
     boundary_ids: dict[int, int] = field(default_factory=dict)
     boundaries_done: set[int] = field(default_factory=set)
+    followed: list[int] = field(default_factory=list)  # serial: pass segments' follow-back ids
     waiting: list[tuple[int, str, float, int]] = field(default_factory=list)  # frontier follows
     busy: int = 0
     stored: bool = False
@@ -272,10 +288,16 @@ class Schedule:
     """Drives a sweep's lines through passes, seeds, anchors, chains and reconciliation (see
     the module docstring) on a :class:`TaskRunner`, storing each line once it is done."""
 
-    def __init__(self, runner: TaskRunner, store, starts, checking: tuple, bar, unstored) -> None:
+    def __init__(
+        self, runner: TaskRunner, store, starts, checking: tuple, bar, unstored,
+        schedule: str = "serial",
+    ) -> None:  # fmt: skip
         self.runner, self.store, self.starts = runner, store, starts
         self.tolerance, self.refine = checking
         self.bar, self.unstored = bar, unstored
+        #: The ``serial`` schedule: each refined line one chain, followed back pass segment by
+        #: pass segment, not reconciled across segments (see the module docstring).
+        self.serial = schedule == "serial"
         self.lines: list[_Line] = []
 
     # --- planning ----------------------------------------------------------------------------
@@ -408,6 +430,9 @@ class Schedule:
     # --- reconciliation ----------------------------------------------------------------------
     def _segment_done(self, state: _Line, k: int) -> None:
         state.finished.add(k)
+        if self.serial:
+            self._follow_back(state)
+            return
         for b in (k, k + 1):  # the boundaries before and after segment k
             if b not in state.boundary_ids and self._boundary_ready(state, b):
                 self._submit_boundary(state, b)
@@ -475,9 +500,40 @@ class Schedule:
             )  # fmt: skip
         state.waiting = keep
 
+    # --- the serial schedule's follow-back ---------------------------------------------------
+    def _follow_back(self, state: _Line) -> None:
+        """Serial: the next pass segment's lower branches followed back into it and into the
+        pass segment before it (whose costs include what its own follow-back found), as the
+        sweeps before the ``segments`` schedule did, one after another."""
+        i = len(state.followed)
+        part = state.passes[i]
+        lowest = {s: state.own_lowest.get(s) for s in part.step_lengths}
+        before = state.passes[i - 1].step_lengths if i else ()
+        behind = {s: lowest_cost(state.points.get(s, [])) for s in before} or None
+        deps = [*self._segment_ids(state, 0), *state.followed[-1:]]
+        then = lambda found, state=state: self._followed_back(state, found)  # noqa: E731
+        state.busy += 1
+        state.followed.append(-1)  # its id, once submitted
+        state.followed[i] = self.runner.submit(
+            "follow", label("follow", state.line, part.step_lengths), deps, then, follow_back,
+            part, lowest, self.tolerance, behind,
+        )  # fmt: skip
+
+    def _followed_back(self, state: _Line, found: dict[float, Gait]) -> None:
+        state.busy -= 1
+        for s, gait in found.items():
+            state.points[s] = add_branch(state.points.get(s, []), gait)
+        if len(state.followed) < len(state.passes):
+            self._follow_back(state)
+        self._maybe_store(state)
+
     def _maybe_store(self, state: _Line) -> None:
         n = len(state.segments)
-        done = len(state.boundaries_done) == n + 1 and not state.waiting and state.busy == 0
+        if self.serial:
+            reconciled = len(state.followed) == len(state.passes)
+        else:
+            reconciled = len(state.boundaries_done) == n + 1
+        done = reconciled and not state.waiting and state.busy == 0
         if done and not state.stored:
             self.store_line(state)
 
