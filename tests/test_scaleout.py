@@ -1,6 +1,7 @@
 """The sweep's task graph (critical path, replays) and the schedule that cuts lines for workers."""
 
 import json
+import math
 import random
 
 import networkx as nx
@@ -344,6 +345,22 @@ def _fake_schedule(monkeypatch, kind: str, anchors: dict, lines, count: int):
     return store, runner.graph
 
 
+def _assert_one_chain_per_line(graph: TaskGraph, costs, passes: int) -> None:
+    """Each line's refinement tasks (all but its passes) are one chain: seed, the continuation
+    up the line, a follow-back per pass segment, each waiting for the one before; nothing is
+    anchored or reconciled; the critical path runs on one line."""
+    for cost in costs:
+        chain = sorted(
+            (t for t in graph.tasks if t.kind != "pass" and f" {cost} " in t.label),
+            key=lambda t: t.id,
+        )
+        assert [t.kind for t in chain] == ["seed", "up", *["follow"] * passes]
+        assert all(a.id in b.deps for a, b in zip(chain, chain[1:], strict=False))
+    assert not {"anchor", "down", "reconcile"} & {t.kind for t in graph.tasks}
+    _, path = critical_path(graph.tasks)
+    assert len({t.label.split()[1] for t in graph.tasks if t.id in path}) == 1
+
+
 def test_the_serial_schedule_refines_each_line_as_one_chain(monkeypatch):
     """Two lines of 21 points (two pass segments each) on 8 workers: ``serial`` cuts no line.
     Each line's refinement is one chain (seed, the continuation up the whole line, then the
@@ -359,20 +376,40 @@ def test_the_serial_schedule_refines_each_line_as_one_chain(monkeypatch):
     passes = len(segments(lines[0], 10))
     assert passes >= 2
     serial, graph = _fake_schedule(monkeypatch, "serial", {}, lines, 8)
-    for cost in ("effort", "constant"):
-        chain = sorted(
-            (t for t in graph.tasks if t.kind != "pass" and f" {cost} " in t.label),
-            key=lambda t: t.id,
-        )
-        assert [t.kind for t in chain] == ["seed", "up", *["follow"] * passes]
-        assert all(a.id in b.deps for a, b in zip(chain, chain[1:], strict=False))
-    assert not {"anchor", "down", "reconcile"} & {t.kind for t in graph.tasks}
-    _, path = critical_path(graph.tasks)
-    on = {t.label.split()[1] for t in graph.tasks if t.id in path}
-    assert len(on) == 1  # one line's chain (its passes included)
+    _assert_one_chain_per_line(graph, ("effort", "constant"), passes)
     segmented, graph = _fake_schedule(monkeypatch, "segments", {}, lines, 8)
     assert {"anchor", "reconcile"} <= {t.kind for t in graph.tasks}
     assert len(serial.rows) == 2 * len(steps) and sorted(serial.rows) == sorted(segmented.rows)
     assert {k: g.branch for k, g in serial.rows.items()} == {
         k: g.branch for k, g in segmented.rows.items()
     }
+
+
+@pytest.mark.slow
+def test_serial_and_segments_reach_the_same_refined_optima_on_a_smooth_line(tmp_path):
+    """Two refined lines of five points (one optimum each, no nearby rival), at the default
+    tolerance: ``serial`` and ``segments`` cut for 4 workers verify every point with the same
+    lowest cost to 0.1 %, and ``serial``'s task graph is one chain per line."""
+    from gaitopt.library.store import Library
+    from gaitopt.sweeps.grid import Grid
+    from gaitopt.sweeps.pipeline import sweep
+
+    costs = ("effort", "constant")
+    grid = Grid(step_length=(0.3, 0.32, 0.34, 0.36, 0.38), cost=costs)
+    lowest, reports = {}, {}
+    for kind in ("serial", "segments"):
+        path = tmp_path / f"{kind}.sqlite"
+        reports[kind] = sweep(grid, path, executor="serial", starts=[(0.64, False)],
+                              schedule=kind, parallelism=4)  # fmt: skip
+        assert reports[kind].n_verified == reports[kind].n_total == 10
+        with Library(path) as lib:
+            found: dict = {}
+            for e in lib.query(verified=True):
+                key = (e.spec.cost_name, e.spec.step_length)
+                found[key] = min(found.get(key, math.inf), e.cost)
+            lowest[kind] = found
+    assert lowest["serial"].keys() == lowest["segments"].keys() and len(lowest["serial"]) == 10
+    assert lowest["serial"] == pytest.approx(lowest["segments"], rel=1e-3)
+    _assert_one_chain_per_line(TaskGraph.read(reports["serial"].tasks_file), costs, 1)
+    segmented = TaskGraph.read(reports["segments"].tasks_file)
+    assert {"anchor", "reconcile"} <= {t.kind for t in segmented.tasks}
