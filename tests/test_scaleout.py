@@ -346,16 +346,22 @@ def _fake_schedule(monkeypatch, kind: str, anchors: dict, lines, count: int):
 
 
 def _assert_one_chain_per_line(graph: TaskGraph, costs, passes: int) -> None:
-    """Each line's refinement tasks (all but its passes) are one chain: seed, the continuation
-    up the line, a follow-back per pass segment, each waiting for the one before; nothing is
-    anchored or reconciled; the critical path runs on one line."""
+    """Each line is refined as one chain: the seed, then the continuation up the line in a piece
+    per pass segment, each waiting for the one before; a follow-back per pass segment, each
+    waiting for the one before and for a piece of the chain; nothing is anchored or
+    reconciled; the critical path runs on one line."""
     for cost in costs:
-        chain = sorted(
+        tasks = sorted(
             (t for t in graph.tasks if t.kind != "pass" and f" {cost} " in t.label),
             key=lambda t: t.id,
         )
-        assert [t.kind for t in chain] == ["seed", "up", *["follow"] * passes]
-        assert all(a.id in b.deps for a, b in zip(chain, chain[1:], strict=False))
+        chain = [t for t in tasks if t.kind in ("seed", "up")]
+        follows = [t for t in tasks if t.kind == "follow"]
+        assert [t.kind for t in chain] == ["seed", *["up"] * passes] and len(follows) == passes
+        for run in (chain, follows):
+            assert all(a.id in b.deps for a, b in zip(run, run[1:], strict=False))
+        assert all({t.id for t in chain} & set(f.deps) for f in follows)
+        assert len(tasks) == len(chain) + len(follows)
     assert not {"anchor", "down", "reconcile"} & {t.kind for t in graph.tasks}
     _, path = critical_path(graph.tasks)
     assert len({t.label.split()[1] for t in graph.tasks if t.id in path}) == 1
@@ -363,9 +369,9 @@ def _assert_one_chain_per_line(graph: TaskGraph, costs, passes: int) -> None:
 
 def test_the_serial_schedule_refines_each_line_as_one_chain(monkeypatch):
     """Two lines of 21 points (two pass segments each) on 8 workers: ``serial`` cuts no line.
-    Each line's refinement is one chain (seed, the continuation up the whole line, then the
-    follow-backs of its pass segments one after another), with no anchors and no
-    reconciliation; its critical path stays on one line; and it stores the same points and
+    Each line's refinement is one chain (seed, the continuation up the line pass segment by
+    pass segment, the follow-backs of its pass segments one after another), with no anchors and
+    no reconciliation; its critical path stays on one line; and it stores the same points and
     branches as ``segments`` where every start lands on the same branch."""
     from gaitopt.sweeps.grid import Grid, segments
     from gaitopt.sweeps.schedule import line_cuts

@@ -24,9 +24,9 @@ on the seed's mesh it costs 0-3 rounds (measured), so segments can be short and 
 longest chain (the critical path) is then pass → seed → anchor → half a segment → reconciliation.
 
 That is the ``segments`` schedule. The default, ``serial``, refines each line as one chain, as
-the sweeps before it did (lines still run side by side): the seed, then one continuation up the
-whole line, then lower branches followed back one pass segment after another
-(:func:`gaitopt.sweeps.branches.follow_back`). Why it is the default: a library must hold the
+the sweeps before it did (lines still run side by side): the seed, then a continuation up the
+line, one pass segment after another (:func:`chain_pieces`); a pass segment's lower branches are
+followed back (:func:`gaitopt.sweeps.branches.follow_back`) beside the next one's refinement. Why it is the default: a library must hold the
 same verified optima whatever the worker count. On the study grid cut for 2 workers, 304 of 324
 points had the serial schedule's lowest verified cost to 0.1 %; the other 20, on the slow effort
 branch at TL 0.61-0.82, differed by 0.1-1.4 % (two neighbouring optima; which one a chain
@@ -134,6 +134,16 @@ def cut(steps: tuple[float, ...], count: int) -> list[Segment]:
         out.append(Segment(run[down], tuple(run[:down]), tuple(run[down + 1 :])))
         i += down + 1 + up
     return out
+
+
+def chain_pieces(passes: list[Line]) -> list[tuple[float, ...]]:
+    """The ``serial`` schedule's one chain of a line, in the tasks it runs as: its first point
+    (the seed, refined cold), the rest of its first pass segment, then each next pass segment,
+    each continuing from the one before. Why in pieces: a pass segment's follow-back can start
+    as soon as its points are refined, beside the next piece (as sweeps did before segments)."""
+    first = passes[0].step_lengths
+    pieces = [first[:1], first[1:], *(p.step_lengths for p in passes[1:])]
+    return [tuple(p) for p in pieces if p]
 
 
 def piece(line: Line, steps) -> Line:
@@ -266,7 +276,12 @@ class _Line:
     finished: set[int] = field(default_factory=set)  # segments whose pieces are all back
     boundary_ids: dict[int, int] = field(default_factory=dict)
     boundaries_done: set[int] = field(default_factory=set)
-    followed: list[int] = field(default_factory=list)  # serial: pass segments' follow-back ids
+    #: Serial: the line's chain (:func:`chain_pieces`), the ids of the pieces submitted, the ids
+    #: of the pass segments' follow-backs, and whether one is running.
+    chain: list[tuple[float, ...]] = field(default_factory=list)
+    chain_ids: list[int] = field(default_factory=list)
+    followed: list[int] = field(default_factory=list)
+    following: bool = False
     waiting: list[tuple[int, str, float, int]] = field(default_factory=list)  # frontier follows
     busy: int = 0
     stored: bool = False
@@ -313,6 +328,8 @@ class Schedule:
                 )  # fmt: skip
             return
         state = _Line(line, segments(line, segment), cut(line.step_lengths, count))
+        if self.serial:
+            state.chain = chain_pieces(state.passes)
         self.lines.append(state)
         for p, part in enumerate(state.passes):
             state.runs[p] = []
@@ -381,6 +398,9 @@ class Schedule:
 
     def _advance(self, state: _Line) -> None:
         """Submit whatever of the line's refinement can start now."""
+        if self.serial:
+            self._advance_chain(state)
+            return
         for k, seg in enumerate(state.segments):
             if (k, "anchor") not in state.started and self._ready(state, [seg.anchor]):
                 if k == 0:
@@ -414,12 +434,14 @@ class Schedule:
         state.lowest.update(finished.lowest)
         state.own.update(finished.points)
         state.own_lowest.update(finished.lowest)
-        if name == "anchor":
+        if name == "anchor" or self.serial:
             state.tails[k] = finished.tail
             if k == 0:
                 state.predict = finished.tail
         self._advance(state)
-        if all((k, n) in state.done for n in self._pieces(state, k)):
+        if self.serial:
+            self._follow_back(state)
+        elif all((k, n) in state.done for n in self._pieces(state, k)):
             self._segment_done(state, k)
         self._maybe_store(state)
 
@@ -430,9 +452,6 @@ class Schedule:
     # --- reconciliation ----------------------------------------------------------------------
     def _segment_done(self, state: _Line, k: int) -> None:
         state.finished.add(k)
-        if self.serial:
-            self._follow_back(state)
-            return
         for b in (k, k + 1):  # the boundaries before and after segment k
             if b not in state.boundary_ids and self._boundary_ready(state, b):
                 self._submit_boundary(state, b)
@@ -500,37 +519,58 @@ class Schedule:
             )  # fmt: skip
         state.waiting = keep
 
-    # --- the serial schedule's follow-back ---------------------------------------------------
+    # --- the serial schedule -----------------------------------------------------------------
+    def _advance_chain(self, state: _Line) -> None:
+        """Serial: the chain's next piece, once the one before it is back (it continues from
+        that piece's last verified gaits) and its passes are."""
+        i = len(state.chain_ids)
+        if i == len(state.chain) or (i and i - 1 not in state.tails):
+            return
+        if not self._ready(state, state.chain[i]):
+            return
+        name, seed = ("anchor", []) if i == 0 else ("up", state.tails[i - 1])
+        self._submit_piece(state, i, name, state.chain[i], seed, [], state.chain_ids[-1:])
+        state.chain_ids.append(state.ids[(i, name)])
+
     def _follow_back(self, state: _Line) -> None:
         """Serial: the next pass segment's lower branches followed back into it and into the
-        pass segment before it (whose costs include what its own follow-back found), as the
-        sweeps before the ``segments`` schedule did, one after another."""
+        pass segment before it (whose costs include what its own follow-back found), once its
+        points are refined and the follow-back before it is back, as the sweeps before the
+        ``segments`` schedule did."""
         i = len(state.followed)
+        if state.following or i == len(state.passes):
+            return
         part = state.passes[i]
-        lowest = {s: state.own_lowest.get(s) for s in part.step_lengths}
+        if not all(s in state.own_lowest for s in part.step_lengths):
+            return
+        lowest = {s: state.own_lowest[s] for s in part.step_lengths}
         before = state.passes[i - 1].step_lengths if i else ()
         behind = {s: lowest_cost(state.points.get(s, [])) for s in before} or None
-        deps = [*self._segment_ids(state, 0), *state.followed[-1:]]
+        pieces = [t for t, p in zip(state.chain_ids, state.chain, strict=False)
+                  if set(p) & set(part.step_lengths)]  # fmt: skip
         then = lambda found, state=state: self._followed_back(state, found)  # noqa: E731
         state.busy += 1
-        state.followed.append(-1)  # its id, once submitted
-        state.followed[i] = self.runner.submit(
-            "follow", label("follow", state.line, part.step_lengths), deps, then, follow_back,
-            part, lowest, self.tolerance, behind,
+        state.following = True
+        state.followed.append(
+            self.runner.submit(
+                "follow", label("follow", state.line, part.step_lengths),
+                [*pieces, *state.followed[-1:]], then, follow_back, part, lowest,
+                self.tolerance, behind,
+            )
         )  # fmt: skip
 
     def _followed_back(self, state: _Line, found: dict[float, Gait]) -> None:
         state.busy -= 1
+        state.following = False
         for s, gait in found.items():
             state.points[s] = add_branch(state.points.get(s, []), gait)
-        if len(state.followed) < len(state.passes):
-            self._follow_back(state)
+        self._follow_back(state)
         self._maybe_store(state)
 
     def _maybe_store(self, state: _Line) -> None:
         n = len(state.segments)
         if self.serial:
-            reconciled = len(state.followed) == len(state.passes)
+            reconciled = len(state.followed) == len(state.passes) and not state.following
         else:
             reconciled = len(state.boundaries_done) == n + 1
         done = reconciled and not state.waiting and state.busy == 0
