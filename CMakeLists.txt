@@ -24,7 +24,12 @@ pinned = [n for n in names if n in ("casadi", "libpinocchio", "pybind11") or n.s
 print(";".join(f"{n}=={md.version(n)}" for n in pinned))
 ]=]
   OUTPUT_VARIABLE _versions OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
-file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/gaitopt/_native/pinocchio_casadi.cpp" _source_hash)
+set(_sources gaitopt/_native/pinocchio_casadi.cpp gaitopt/_native/forward_dynamics.cpp)
+set(_source_hash "")
+foreach(_source ${_sources} gaitopt/_native/native.hpp)
+  file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/${_source}" _hash)
+  string(APPEND _source_hash "${_hash};")
+endforeach()
 file(SHA256 "${CMAKE_CURRENT_LIST_FILE}" _cmake_hash)
 string(SHA256 _key "${_source_hash};${_cmake_hash};${_versions};${Python_SOABI};${CMAKE_CXX_COMPILER_ID};${CMAKE_CXX_COMPILER_VERSION}")
 string(SUBSTRING "${_key}" 0 20 _key)
@@ -60,7 +65,8 @@ find_package(casadi CONFIG REQUIRED)
 find_package(pinocchio CONFIG REQUIRED)
 
 # NO_EXTRAS: pybind11 would otherwise add -flto, which multiplies the memory of an already heavy build.
-pybind11_add_module(_pinocchio_casadi MODULE NO_EXTRAS gaitopt/_native/pinocchio_casadi.cpp)
+# Two translation units (see native.hpp), built side by side (build.tool-args in pyproject.toml).
+pybind11_add_module(_pinocchio_casadi MODULE NO_EXTRAS ${_sources})
 target_link_libraries(_pinocchio_casadi PRIVATE pinocchio::pinocchio_headers casadi::casadi)
 # The build is front-end bound; the generated code only runs once per model, so -O1 is plenty.
 target_compile_options(_pinocchio_casadi PRIVATE -O1 -g0)

@@ -6,11 +6,10 @@
 // serialized casadi::Function objects go out (Function::serialize), and the Python side deserializes
 // them with the casadi wheel. No casadi or pinocchio C++ type ever crosses into Python.
 
-#include <pinocchio/autodiff/casadi.hpp>
+#include "native.hpp"
+
 #include <casadi/config.h>
 
-#include <pinocchio/multibody.hpp>
-#include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/center-of-mass.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -23,46 +22,17 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include <map>
-#include <string>
+#include <stdexcept>
 
 namespace py = pybind11;
 
-namespace
+namespace gaitopt_native
 {
-  using SX = casadi::SX;
-  using ADModel = pinocchio::ModelTpl<SX>;
-  using ADData = pinocchio::DataTpl<SX>;
-  using ADVector = ADModel::VectorXs;
-  using FunctionMap = std::map<std::string, std::string>;
-
   ADModel load_model(const std::string & serialized)
   {
     pinocchio::Model model;
     model.loadFromString(serialized);
     return model.cast<SX>();
-  }
-
-  // A column of fresh casadi symbols, plus the same symbols as an Eigen vector of SX scalars.
-  struct Symbol
-  {
-    SX sx;
-    ADVector eigen;
-    Symbol(const std::string & name, Eigen::Index n)
-    : sx(SX::sym(name, n))
-    , eigen(n)
-    {
-      for (Eigen::Index i = 0; i < n; ++i)
-        eigen[i] = sx(i);
-    }
-  };
-
-  template<typename Derived>
-  SX to_sx(const Eigen::MatrixBase<Derived> & m)
-  {
-    SX out;
-    pinocchio::casadi::copy(m, out);
-    return out;
   }
 
   std::string serialize(
@@ -81,7 +51,7 @@ namespace
     ADModel model = load_model(serialized);
     ADData data(model);
     FunctionMap out;
-    Symbol q("q", model.nq), v("v", model.nv), a("a", model.nv), tau("tau", model.nv);
+    Symbol q("q", model.nq), v("v", model.nv), a("a", model.nv);
     Symbol q1("q1", model.nq);
 
     pinocchio::crba(model, data, q.eigen, pinocchio::Convention::LOCAL);
@@ -97,10 +67,7 @@ namespace
     out["rnea"] =
       serialize("rnea", {q.sx, v.sx, a.sx}, {"q", "v", "a"}, {to_sx(t)}, {"tau"});
 
-    ADVector ddq =
-      pinocchio::aba(model, data, q.eigen, v.eigen, tau.eigen, pinocchio::Convention::LOCAL);
-    out["aba"] =
-      serialize("aba", {q.sx, v.sx, tau.sx}, {"q", "v", "tau"}, {to_sx(ddq)}, {"a"});
+    add_forward_dynamics(model, out);
 
     ADModel::Vector3 c = pinocchio::centerOfMass(model, data, q.eigen, false);
     out["com"] = serialize("com", {q.sx}, {"q"}, {to_sx(c)}, {"com"});
@@ -147,13 +114,13 @@ namespace
       tag + "_drift", {q.sx, v.sx}, {"q", "v"}, {to_sx(acc.toVector())}, {"drift"});
     return out;
   }
-} // namespace
+} // namespace gaitopt_native
 
 PYBIND11_MODULE(_pinocchio_casadi, m)
 {
   m.doc() = "Pinocchio algorithms on casadi::SX; returns serialized casadi Functions.";
-  m.def("model_functions", &model_functions, py::arg("serialized_model"));
-  m.def("frame_functions", &frame_functions, py::arg("serialized_model"), py::arg("frame"));
+  m.def("model_functions", &gaitopt_native::model_functions, py::arg("serialized_model"));
+  m.def("frame_functions", &gaitopt_native::frame_functions, py::arg("serialized_model"), py::arg("frame"));
   m.attr("pinocchio_version") = PINOCCHIO_VERSION;
   m.attr("casadi_version") = CASADI_VERSION_STRING;
 }
