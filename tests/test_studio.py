@@ -74,7 +74,7 @@ class Client:
         assert job["state"] == "done", job
         return job
 
-    def wait_job(self, job_id: str, timeout: float = 30.0) -> dict:
+    def wait_job(self, job_id: str, timeout: float = 300.0) -> dict:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             status, job = self.get(f"/api/jobs/{job_id}")
@@ -509,7 +509,9 @@ def make_driver(offline: bool = False):
     options.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
     driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     driver._studio_profile = profile
-    driver.set_page_load_timeout(60)  # software WebGL on a busy 2-core machine: 30 s was hit
+    # Hang guards, not speed limits: software WebGL on a 2-core machine at load average 8 took
+    # more than 60 s to load a page.
+    driver.set_page_load_timeout(300)
     if offline:
         driver.execute_cdp_cmd("Network.enable", {})
         driver.execute_cdp_cmd(
@@ -524,14 +526,18 @@ def quit_driver(driver) -> None:
     shutil.rmtree(driver._studio_profile, ignore_errors=True)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def driver():
+    """A browser per test: a page left drawing its animation (software WebGL) slowed the next
+    test's page load past its timeout on a loaded machine."""
     d = make_driver()
     yield d
     quit_driver(d)
 
 
-def wait_for(predicate, timeout: float = 20.0, what: str = "condition"):
+def wait_for(predicate, timeout: float = 300.0, what: str = "condition"):
+    """Poll ``predicate`` until it is true; the timeout is a hang guard (a loaded machine solved
+    and drew for more than 20 s)."""
     from selenium.common.exceptions import StaleElementReferenceException
 
     deadline = time.monotonic() + timeout

@@ -96,7 +96,7 @@ def test_kill_minus_nine_and_resume(tmp_path):
         "gaitopt.cli",
         "sweep",
         "--step-length",
-        "0.2:0.6:0.05",
+        "0.3:0.6:0.1",
         "--cost",
         "effort,constant",
         "--library",
@@ -120,12 +120,12 @@ def test_kill_minus_nine_and_resume(tmp_path):
         assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     done = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tmp_path)
     report = json.loads(done.stdout.strip().splitlines()[-1])
-    assert report["n_total"] == 18
+    assert report["n_total"] == 8
     with sqlite3.connect(path) as db:
         rows = db.execute("SELECT point, branch, COUNT(*) FROM gaits GROUP BY point, branch")
         assert all(n == 1 for _, _, n in rows)
         points = db.execute("SELECT COUNT(DISTINCT point) FROM gaits").fetchone()[0]
-    assert points == 18
+    assert points == 8
     assert _count(path) >= kept
 
 

@@ -39,7 +39,7 @@ P = np.diag([1.0, -1.0, 1.0])  # the reflection y -> -y
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
     path = tmp_path_factory.mktemp("turning") / "turning.sqlite"
-    report = sweep(GRID, path, executor="serial")
+    report = sweep(GRID, path, executor="local", workers=2)  # the two lines side by side
     return path, report
 
 
