@@ -1,5 +1,6 @@
-"""The study's core-actuated 3D prototype: its actuators' rotor inertia (armature) in the dynamics,
-checked against numeric Pinocchio on the model without it, and a verified walking gait."""
+"""The study's core-actuated 3D prototype: rotor inertia (armature, an option: its URDF gives none)
+in the dynamics, checked against numeric Pinocchio on the model without it, and a verified walking
+gait without any."""
 
 from dataclasses import replace
 
@@ -21,12 +22,20 @@ def core():
     return gaitopt.load_robot("core_biped")
 
 
+@pytest.fixture(scope="module")
+def geared(core):
+    """The prototype with a geared motor's rotor inertia at every actuator (0.05 kg m²)."""
+    armature = dict.fromkeys(core.description.actuated, 0.05)
+    return gaitopt.model.robot.Robot(replace(core.description, armature=armature))
+
+
 def _bare_model(robot) -> pin.Model:
     """The same URDF built by Pinocchio directly: no armature."""
     return pin.buildModelFromXML(robot.urdf_xml, pin.JointModelFreeFlyer())
 
 
-def test_armature_is_each_actuated_joints_rotor_inertia(core):
+def test_armature_is_each_actuated_joints_rotor_inertia(geared):
+    core = geared
     bare = _bare_model(core)
     assert not bare.armature.any()
     rng = np.random.default_rng(5)
@@ -71,7 +80,10 @@ def test_bad_armature_is_refused_by_name(armature, message):
 
 
 def test_the_core_prototype_walks_verified(core):
-    """TL 0.3 m, 0.2 m wide, effort: verified at the default tolerance on the first mesh."""
+    """TL 0.3 m, 0.2 m wide, effort, no rotor inertia (its URDF gives none): verified at the
+    default tolerance on the first mesh (the posture terms and the clearance's flat ends make
+    its light pelvis well posed; see gaitopt.model.posture)."""
+    assert not core.model.armature.any()
     solver = GaitSolver(GaitProblem(core, "lgr", 10, 4, costs=("effort",)))
     gait = solver.solve(0.3, "effort", step_width=0.2, refine=False)
     report = gait.verification

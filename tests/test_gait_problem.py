@@ -210,7 +210,8 @@ def test_five_link_walker_from_the_same_code():
     # the swing foot clears the ground, lifted mid-step, at every point
     heights = np.array([_frame(walker, q, "foot_b")[2] for q in g.q])
     tau = g.times / g.step_time
-    assert np.all(heights[1:-1] >= 0.03 * 4 * tau[1:-1] * (1 - tau[1:-1]) - 1e-7)
+    bump = 0.03 * 16 * (tau[1:-1] * (1 - tau[1:-1])) ** 2  # flat at lift-off and landing
+    assert np.all(heights[1:-1] >= bump - 1e-7)
     assert heights.max() > 0.02
 
 

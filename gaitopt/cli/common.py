@@ -76,6 +76,65 @@ def add_position_bound_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_posture_arguments(p: argparse.ArgumentParser) -> None:
+    """--tilt, --yaw, --height, --posture-weight, --acceleration-weight: the robot's
+    ``[posture]`` overridden (see gaitopt.model.posture)."""
+    group = p.add_argument_group("posture (overrides the robot's [posture])")
+    group.add_argument(
+        "--tilt", default=None, metavar="DEG", help="free-flyers: largest base tilt (default 20)"
+    )
+    group.add_argument(
+        "--yaw",
+        default=None,
+        metavar="DEG",
+        help="free-flyers: largest base heading from the walking direction (default 20)",
+    )
+    group.add_argument(
+        "--height",
+        type=arg(inputs.pair, "--height"),
+        default=None,
+        metavar="MIN,MAX",
+        help="base height bounds, m (the base_z coordinate's)",
+    )
+    group.add_argument(
+        "--posture-weight",
+        default=None,
+        metavar="W",
+        help="weight of the distance to the nominal pose (default 1e-3 beyond the compass's "
+        "joints, else 0)",
+    )
+    group.add_argument(
+        "--acceleration-weight",
+        default=None,
+        metavar="W",
+        help="weight of the squared accelerations (default 1e-6 beyond the compass's joints)",
+    )
+
+
+def posture_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The posture options given, checked (one line naming the option, before any solve)."""
+    from gaitopt.model.description import check_posture
+
+    given = {
+        "tilt": args.tilt,
+        "yaw": args.yaw,
+        "weight": args.posture_weight,
+        "acceleration": args.acceleration_weight,
+    }
+    given = {k: v for k, v in given.items() if v is not None}
+    names = {"weight": "--posture-weight", "acceleration": "--acceleration-weight"}
+    out = {k: float(v) for k, v in vars(check_posture(given, "--", names)).items() if v is not None}
+    if args.height is not None:
+        out["height"] = args.height
+    return out
+
+
+def wants_posture_terms(posture: dict[str, Any]) -> bool | None:
+    """True if ``posture`` asks for a posture or acceleration weight (the problem must have the
+    terms), else None (the robot's default)."""
+    return True if posture.get("weight") or posture.get("acceleration") else None
+
+
 def add_verification_arguments(p: argparse.ArgumentParser) -> None:
     """--tolerance and --no-refine, the same for every command that solves."""
     p.add_argument(

@@ -11,11 +11,14 @@ from gaitopt.cli import styles as styles_cli
 from gaitopt.cli.common import (
     EXIT_FAILED,
     add_position_bound_argument,
+    add_posture_arguments,
     add_structure_arguments,
     add_verification_arguments,
     arg,
     parameters,
+    posture_overrides,
     print_summary,
+    wants_posture_terms,
 )
 from gaitopt.model.robot import load_robot
 from gaitopt.results.gait import Gait, jsonable
@@ -62,6 +65,7 @@ def register(sub) -> None:
         help="joint velocity limit",
     )
     add_position_bound_argument(p)
+    add_posture_arguments(p)
     p.add_argument(
         "--step-time-guess", type=arg(inputs.positive, "--step-time-guess"), default=None
     )
@@ -85,9 +89,15 @@ def cmd_solve(args: argparse.Namespace) -> int:
         inputs.output_file(args.html, "--html")
     if args.png:
         inputs.output_file(args.png, "--png", allowed=(".png", ".svg"))
+    posture = posture_overrides(args)
     robot = load_robot(args.robot, **parameters(args.param))
     problem = GaitProblem(
-        robot, args.scheme, args.intervals, args.degree, impact_validity=args.impact_validity
+        robot,
+        args.scheme,
+        args.intervals,
+        args.degree,
+        impact_validity=args.impact_validity,
+        posture_terms=wants_posture_terms(posture),
     )
     args.cost = styles_cli.solve_cost(problem, args)  # --style / --effort: style cost terms
     solver = GaitSolver(problem)
@@ -103,6 +113,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         velocity_limit=args.velocity_limit,
         position_bounds=inputs.position_overrides(args.position_bound),
         step_width=args.step_width,
+        posture=posture,
         **bounds,
     )
     if args.turning:  # a turning gait is a two-step stride: see gaitopt.solving.stride

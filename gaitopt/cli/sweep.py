@@ -13,10 +13,12 @@ from gaitopt.cli.common import (
     EXIT_FAILED,
     EXIT_INTERRUPTED,
     add_position_bound_argument,
+    add_posture_arguments,
     add_structure_arguments,
     add_verification_arguments,
     arg,
     figure_formats,
+    posture_overrides,
 )
 from gaitopt.sweeps.grid import STUDY_COSTS, Grid
 from gaitopt.sweeps.pipeline import SweepInterrupted, sweep
@@ -53,6 +55,7 @@ def grid_from_args(args) -> Grid:
         robot_parameters=robot_parameters,
         step_width=_floats(args.step_width) if args.step_width else (0.0,),
         turning=_floats(args.turning, "--turning") if args.turning else (0.0,),
+        posture=(posture_overrides(args) or None,),
         scheme=args.scheme,
         intervals=args.intervals,
         degree=args.degree,
@@ -134,6 +137,7 @@ def register(sub) -> None:
     )
     p.add_argument("--velocity-limit", default=None, help="joint velocity limits to sweep")
     add_position_bound_argument(p)
+    add_posture_arguments(p)
     p.add_argument(
         "--step-time",
         action="append",

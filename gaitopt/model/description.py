@@ -34,6 +34,27 @@ class Bounds:
 
 
 @dataclass(frozen=True)
+class Posture:
+    """How the base may stand while walking (the ``[posture]`` table); None: the robot's default
+    (see :func:`gaitopt.model.posture.resolve`).
+
+    Why bounds and a term: a free-flyer's base is otherwise free to tip (measured, the core
+    prototype's pelvis at 45-88° with its hips on their bounds), and a robot with more joints than
+    the compass has motions no cost of the study's sees, which an optimum leaves anywhere."""
+
+    #: Largest angle (degrees) between the base's z axis and the vertical: cos(tilt) <= R[2, 2].
+    tilt: float | None = None
+    #: Largest heading (degrees) of the base's x axis from the walking direction.
+    yaw: float | None = None
+    #: Base height bounds (m): the base_z coordinate's position bounds.
+    height: tuple[float, float] | None = None
+    #: Weight of the posture term, the squared distance to the nominal pose.
+    weight: float | None = None
+    #: Weight of the acceleration term, the squared generalized accelerations.
+    acceleration: float | None = None
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     """The walking facts about a URDF (see ``robots/compass/robot.toml`` for a commented example)."""
 
@@ -64,6 +85,8 @@ class RobotDescription:
     #: the stance foot. Off by default: measured, it helps the core prototype (cold start 151 ->
     #: 50 IPOPT iterations) but not Bolt (61 -> 114) or the compass (about even).
     consistent_guess: bool = False
+    #: Posture bounds and regularization weights (``[posture]``); see :class:`Posture`.
+    posture: Posture = field(default_factory=Posture)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotDescription:
@@ -121,6 +144,7 @@ class RobotDescription:
             },
             armature=_armature(data, get.strings("actuated"), source),
             consistent_guess=get.boolean("consistent_guess", False),
+            posture=_posture(get.table("posture"), source),
         )
 
 
@@ -140,6 +164,55 @@ def _armature(data: dict, actuated: list[str], source: str) -> dict[str, float]:
                 f"{source}: armature.{name} must be >= 0 (a rotor inertia in kg m²), got {amount}"
             )
     return out
+
+
+#: The keys of ``[posture]``: name -> what the value must be (angles in degrees).
+POSTURE_KEYS = {
+    "tilt": "an angle in degrees, 0 < tilt < 90",
+    "yaw": "an angle in degrees, 0 < yaw < 90",
+    "height": "[MIN, MAX] in m",
+    "weight": "a weight >= 0",
+    "acceleration": "a weight >= 0",
+}
+
+
+def _posture(table: dict, source: str) -> Posture:
+    """The ``[posture]`` table, each key checked (see :func:`check_posture`)."""
+    unknown = sorted(set(table) - set(POSTURE_KEYS))
+    if unknown:
+        raise RobotError(
+            f"{source}: posture.{unknown[0]} is not a posture key; the keys are "
+            + ", ".join(POSTURE_KEYS)
+        )
+    try:
+        return check_posture(table, f"{source}: posture.")
+    except inputs.InputError as exc:
+        raise RobotError(str(exc)) from None
+
+
+def check_posture(
+    values: dict[str, Any], prefix: str, names: dict[str, str] | None = None
+) -> Posture:
+    """A :class:`Posture` from ``values`` (robot.toml keys, or command-line overrides), each
+    checked; an error names the key as ``prefix + key`` (or ``names[key]``)."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        if value is None:
+            continue
+        name = (names or {}).get(key, f"{prefix}{key}")
+        if key in ("tilt", "yaw"):
+            out[key] = inputs.number(value, name)
+            if not 0.0 < out[key] < 90.0:
+                raise inputs.InputError(
+                    f"{name} must be an angle in degrees with 0 < {key} < 90, got {out[key]:g}"
+                )
+        elif key == "height":
+            out[key] = inputs.pair(value, name)
+        else:
+            out[key] = inputs.number(value, name)
+            if out[key] < 0:
+                raise inputs.InputError(f"{name} must be a weight >= 0, got {out[key]:g}")
+    return Posture(**out)
 
 
 class _Keys:

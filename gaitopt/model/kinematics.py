@@ -18,12 +18,12 @@ class Kinematics:
         dyn = robot.dynamics
         stance, swing = robot.description.feet
         self.axes = list(robot.contact_axes)
-        self._placement = {
-            n: dyn.frame_placement(n) for n in (stance, swing, robot.description.hip_frame)
-        }
-        self._jacobian = {
-            n: dyn.frame_jacobian(n) for n in (stance, swing, robot.description.hip_frame)
-        }
+        #: The swing leg's hip (:attr:`gaitopt.model.robot.Robot.swing_hip`): the hip frame for
+        #: the compass, the swing leg's first joint for a 3D robot.
+        self.swing_hip = robot.swing_hip
+        frames = dict.fromkeys((stance, swing, robot.description.hip_frame, self.swing_hip))
+        self._placement = {n: dyn.frame_placement(n) for n in frames}
+        self._jacobian = {n: dyn.frame_jacobian(n) for n in frames}
         self._drift = {n: dyn.frame_drift(n) for n in (stance, swing)}
         self.stance, self.swing, self.hip = stance, swing, robot.description.hip_frame
 
@@ -41,9 +41,25 @@ class Kinematics:
         return self._jacobian[frame](q)[:3, :] @ v
 
     def swing_leg(self, q, v) -> tuple[ca.SX, ca.SX]:
-        """The swing leg's angle from the vertical in the sagittal plane, and its rate."""
-        d = self.position(self.hip, q) - self.position(self.swing, q)
-        dd = self.velocity(self.hip, q, v) - self.velocity(self.swing, q, v)
+        """The swing leg's angle from the vertical in the walking frame's sagittal (x-z) plane,
+        and its rate: the angle of the vector from the swing foot to the swing leg's hip
+        (:attr:`swing_hip`), projected on that plane. For the compass it is the study's q_sw."""
+        d = self.position(self.swing_hip, q) - self.position(self.swing, q)
+        dd = self.velocity(self.swing_hip, q, v) - self.velocity(self.swing, q, v)
         angle = ca.atan2(d[0], d[2])
         rate = (d[2] * dd[0] - d[0] * dd[2]) / (d[0] ** 2 + d[2] ** 2)
         return angle, rate
+
+
+def clearance_floor(height: float, tau):
+    """How high the swing foot must be at normalized time ``tau`` (0 at lift-off, 1 at landing)
+    for a clearance ``height``: ``16 h τ² (1 − τ)²``, ``h`` at mid-step.
+
+    Why this bump and not the parabola ``4 h τ (1 − τ)``: the parabola rises at once, so the
+    trailing foot had to leave the ground at 4h/T from the impact on, or the first interval had
+    to accelerate it without bound; a robot with a light body (the core prototype without rotor
+    inertia) then chattered there on every mesh (measured at TL 0.3, effort: state error 0.023
+    in the first interval on 10 intervals, 0.0085 on 16, every other interval < 2e-4). The bump
+    starts and ends flat and lies below the parabola everywhere, so a gait that cleared the
+    parabola clears it too."""
+    return 16.0 * height * (tau * (1.0 - tau)) ** 2

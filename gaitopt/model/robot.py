@@ -28,6 +28,7 @@ from gaitopt.model.urdf import (
     check_physics,
     model_from_xml,
     render_urdf,
+    transmission_armature,
     validate_urdf,
 )
 
@@ -74,10 +75,19 @@ class Robot:
         self._check_mass_matrix()
 
     def _set_armature(self) -> None:
-        """The description's rotor inertias into ``model.armature`` (so every algorithm, numeric
-        and symbolic, sees them; the serialized model that keys the dynamics cache carries them)."""
+        """Rotor inertias into ``model.armature`` (so every algorithm, numeric and symbolic, sees
+        them; the serialized model that keys the dynamics cache carries them): the description's
+        ``armature`` if it has one, else what the URDF's transmissions give (see
+        :func:`gaitopt.model.urdf.transmission_armature`)."""
         model = self.model
-        for name, value in self.description.armature.items():
+        armature = self.description.armature or transmission_armature(
+            self.urdf_xml, str(self.description.urdf)
+        )
+        #: Where each joint's rotor inertia came from: "robot.toml", "URDF", or none.
+        self.armature_source = (
+            "robot.toml" if self.description.armature else "URDF" if armature else None
+        )
+        for name, value in armature.items():
             if not model.existJointName(name) or model.getJointId(name) == 0:  # 0: universe
                 joints = ", ".join(n for n in model.names[1:] if n != "root")
                 raise RobotError(
@@ -207,7 +217,10 @@ class Robot:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper position bounds: the description's, with ``overrides`` by name."""
         lo, hi = np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
-        for name, (a, b) in {**self.description.bounds.position, **(overrides or {})}.items():
+        defaults = dict(self.description.bounds.position)
+        if self.description.posture.height is not None:  # [posture] height: base_z's bounds
+            defaults["base_z"] = self.description.posture.height
+        for name, (a, b) in {**defaults, **(overrides or {})}.items():
             i = self.config_index(name)
             lo[i], hi[i] = a, b
         return lo, hi
@@ -267,11 +280,50 @@ class Robot:
                 )
 
     @cached_property
+    def swing_hip(self) -> str:
+        """The frame at the swing leg's hip, where the swing leg's angle is measured from.
+
+        It is the joint nearest the root on the swing foot's chain that the stance foot's chain
+        does not share (the leg's first joint), unless that joint sits at the hip frame (the
+        compass, the five-link walker): then the hip frame itself, so the study's swing angle is
+        unchanged. Why not the hip frame of a 3D robot: a pelvis centre sits half a hip width
+        from either hip, and tipping the pelvis moves it against the foot without moving the leg
+        (measured: swing-velocity held the pelvis-to-toe angle constant, cost 5e-15)."""
+        model, d = self.model, self.description
+        joint = leg_root(self, d.feet[1])
+        if joint is None:
+            return d.hip_frame
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, pin.neutral(model))
+        hip = data.oMf[model.getFrameId(d.hip_frame)].translation
+        if np.linalg.norm(data.oMi[joint].translation - hip) < 1e-9:
+            return d.hip_frame
+        return model.names[joint]
+
+    @cached_property
     def dynamics(self):
         """The robot's :class:`gaitopt.model.dynamics.SymbolicDynamics` (generated or cached)."""
         from gaitopt.model.dynamics import symbolic_dynamics
 
         return symbolic_dynamics(self.model)
+
+
+def _chain(model: pin.Model, frame: str) -> list[int]:
+    """The joints from ``frame``'s parent joint up to the root (universe excluded)."""
+    joint, out = model.frames[model.getFrameId(frame)].parentJoint, []
+    while joint > 0:
+        out.append(joint)
+        joint = model.parents[joint]
+    return out
+
+
+def leg_root(robot, foot: str) -> int | None:
+    """The first joint of ``foot``'s leg: the joint nearest the root on its chain that the other
+    foot's chain does not share (None if the feet share every joint)."""
+    other = next(f for f in robot.description.feet if f != foot)
+    shared = set(_chain(robot.model, other))
+    own = [j for j in _chain(robot.model, foot) if j not in shared]
+    return own[-1] if own else None
 
 
 def leg_length(robot) -> float:

@@ -246,3 +246,37 @@ def resolve_urdf(urdf: str, base: Path, source: str = "description") -> Path:
     except OSError as exc:  # getModelPath raises IOError when the file is in no known folder
         raise RobotError(f"{source}: {urdf!r} is not in example-robot-data ({exc})") from None
     return (root / relative).resolve()
+
+
+def transmission_armature(xml: str, source: str = "URDF") -> dict[str, float]:
+    """Reflected rotor inertia (kg m²) of each joint a ``<transmission>`` drives, where its
+    actuator gives a rotor inertia: ``rotor_inertia × reduction²``.
+
+    The rotor inertia is Drake's ``<drake:rotor_inertia value=.../>`` (or a ``<rotorInertia>``
+    element); the reduction is ROS's ``<mechanicalReduction>`` (or Drake's ``<drake:gear_ratio
+    value=.../>``), 1 if absent. Why only with a rotor inertia: a reduction alone says nothing
+    about a rotor's inertia, and gaitopt invents no physics."""
+    import xml.etree.ElementTree as ET
+
+    out: dict[str, float] = {}
+    for transmission in ET.fromstring(xml).iter("transmission"):
+        joints = [j.get("name") for j in transmission.iter() if _local(j.tag) == "joint"]
+        for actuator in (a for a in transmission.iter() if _local(a.tag) == "actuator"):
+            values = {_local(e.tag): e.get("value", e.text) for e in actuator.iter()}
+            inertia = values.get("rotor_inertia", values.get("rotorInertia"))
+            if inertia is None:
+                continue
+            reduction = values.get("mechanicalReduction", values.get("gear_ratio", "1"))
+            where = f"{source}: transmission {transmission.get('name')!r}"
+            if not (_is_number(str(inertia)) and _is_number(str(reduction))):
+                raise RobotError(f"{where}: rotor inertia and reduction must be numbers")
+            if float(inertia) < 0:
+                raise RobotError(f"{where}: rotor inertia must be >= 0, got {inertia}")
+            for joint in joints:
+                out[joint] = out.get(joint, 0.0) + float(inertia) * float(reduction) ** 2
+    return out
+
+
+def _local(tag: str) -> str:
+    """An XML tag without its namespace or prefix (``{uri}gear_ratio``, ``drake:gear_ratio``)."""
+    return tag.rsplit("}", 1)[-1].rsplit(":", 1)[-1]

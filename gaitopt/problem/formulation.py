@@ -8,9 +8,13 @@ and the swing-foot impact impulse Λ. Constraints, all in terms of the robot's s
   (the stance foot does not accelerate); ``λ_N ≥ ε`` and friction ``|λ_T| ≤ μ λ_N``;
 - the transcription's defects between [q; v] and [v; a] (for a quaternion base in a chart at each
   interval's first point, and every quaternion of unit norm: see :mod:`gaitopt.model.configuration`);
+- posture (a free-flyer base, every point): tilt ``R[2, 2] ≥ cos(tilt)`` and heading within ±yaw
+  of the walking direction (see :mod:`gaitopt.model.posture`);
 - landing: the swing foot is at (TL, −W, ground) at T (W, the step width, is 0 for planar robots);
 - impact (plastic, impulsive): ``M (v⁺ − v⁻) = J_swᵀ Λ`` and ``J_sw v⁺ = 0``; optionally valid
   (``Λ_N ≥ 0`` and the trailing foot lifts off);
+- swing clearance (if asked): the swing foot above ``16 h τ²(1 − τ)²`` at the points between the
+  ends, not moving down at t = 0 and not up at T;
 - periodicity through the relabelling S of the robot's symmetry (its mirror map for a 3D robot):
   ``q(0) = S q(T) − TL e_x − W e_y`` (a tangent-space difference on a manifold),
   ``v(0) = S v⁺``. This also pins the stance foot at the origin at t = 0.
@@ -30,8 +34,9 @@ import casadi as ca
 import numpy as np
 
 from gaitopt import inputs
+from gaitopt.model import posture as posture_model
 from gaitopt.model.configuration import ConfigurationSpace, relabel
-from gaitopt.model.kinematics import Kinematics
+from gaitopt.model.kinematics import Kinematics, clearance_floor
 from gaitopt.model.robot import Robot, load_robot
 from gaitopt.problem.costs import BUILTIN_COSTS, Point, as_point_function
 from gaitopt.problem.transcription import (
@@ -160,6 +165,7 @@ class GaitProblem:
         continuous_control: bool = True,
         costs: Sequence[str] | None = None,
         smoothing_term: bool = True,
+        posture_terms: bool | None = None,
     ) -> None:
         _check_structure(scheme, intervals, degree)  # before any work, one message per input
         chosen = _builtin_costs(costs)  # before loading the robot, like the other inputs
@@ -197,6 +203,13 @@ class GaitProblem:
         #: (measured on Bolt: the built-ins other than effort are 0.50M of its 1.93M
         #: instructions); a problem that solves one cost need not evaluate the others.
         self.costs: dict[str, Callable[[Point], ca.SX]] = chosen
+        #: Whether the NLP has the posture and acceleration terms (their weights are parameters,
+        #: per solve: ``GaitSpec.posture``). None: where the robot's default weights are not zero
+        #: (robots with more joints than the compass), so the compass's NLP is the study's.
+        if posture_terms is None:
+            defaults = posture_model.resolve(self.robot)
+            posture_terms = bool(defaults.get("weight") or defaults.get("acceleration"))
+        self.posture_terms = bool(posture_terms)
         self.user_constraints: list[UserConstraint] = []
         self._built = None
 
@@ -221,6 +234,7 @@ class GaitProblem:
             path_midpoints=self.path_midpoints,
             continuous_control=self.continuous_control,
             smoothing_term=self.smoothing_term,
+            posture_terms=self.posture_terms,
         )
         other.costs = dict(self.costs)  # the same terms, built-in subset and user terms alike
         other.user_constraints = list(self.user_constraints)
@@ -285,6 +299,9 @@ class BuiltProblem:
         self.backoff = p.add("force_backoff", (1,))
         smoothing = p.add("smoothing", (1,))  # weight of ∫|du/dt|², see _control_rate
         step_width = p.add("step_width", (1,))
+        # the posture and acceleration terms' weights, and the heading bound (rad)
+        regularization, yaw = p.add("regularization", (2,)), p.add("yaw_limit", (1,))
+        self.base = posture_model.free_flyer(robot)
         tau = tr.points(mesh)  # normalized point times, symbolic in the mesh
 
         g = self.g = Constraints()
@@ -295,6 +312,7 @@ class BuiltProblem:
         ]
         for j, pt in enumerate(points):
             self._swing_phase(g, pt, B, friction, tau[j], j)
+            self._posture(g, pt, yaw, j)
         for k, defect in enumerate(self.config.defects(tr, Q, V, A, T * mesh)):
             g.equal(f"defect[{k}]", defect)
         if not self.config.euclidean:
@@ -325,11 +343,17 @@ class BuiltProblem:
         effort = T * sum(
             w[j] * ca.sumsqr(pt.u) for j, pt in enumerate(points) if not _is_zero(w[j])
         )
+        regularizers = self._regularizers(points, w, T)
+        #: (x, p) -> the posture and acceleration terms (unweighted), reported apart from the cost
+        self.regularization_terms = ca.Function(
+            "regularization_terms", [x.vector(), p.vector()], [regularizers]
+        )
         self.nlp = {
             "x": x.vector(),
             "p": p.vector(),
             "f": self.objective
             + problem.regularization * effort
+            + (ca.dot(regularization, regularizers) if problem.posture_terms else 0)
             + (smoothing * self._control_rate(U, T * mesh) if problem.smoothing_term else 0),
             "g": ca.vertcat(*g.exprs),
         }
@@ -343,6 +367,26 @@ class BuiltProblem:
     def tau(self) -> np.ndarray:
         """Normalized times of the points on the uniform mesh."""
         return self.points()
+
+    def _regularizers(self, points: list[Point], w, T) -> ca.SX:
+        """∫ posture distance dt and ∫ acceleration² dt (see :mod:`gaitopt.model.posture`), or
+        zeros for a problem built without them."""
+        if not self.problem.posture_terms:
+            return ca.SX.zeros(2)
+        robot = self.problem.robot
+        pairs = [(w[j], pt) for j, pt in enumerate(points) if not _is_zero(w[j])]
+        return T * ca.vertcat(
+            sum(wj * posture_model.distance(robot, pt.q) for wj, pt in pairs),
+            sum(wj * posture_model.acceleration(robot, pt.a) for wj, pt in pairs),
+        )
+
+    def _posture(self, g: Constraints, pt: Point, yaw, j: int) -> None:
+        """A free-flyer base's tilt and heading rows at one point: ``tilt[j]`` (its lower
+        bound, cos(tilt), is set per solve in :meth:`constraint_bounds`) and ``heading[j]``."""
+        if self.base is None:
+            return
+        g.add(f"tilt[{j}]", posture_model.tilt_rows(pt.q, self.base), -np.inf, np.inf)
+        g.positive(f"heading[{j}]", posture_model.heading_rows(pt.q, self.base, yaw))
 
     def _control_rate(self, U: ca.SX, h: ca.SX) -> ca.SX:
         """∫ |du/dt|² over the step, by each interval's control polynomial at its nodes.
@@ -407,9 +451,10 @@ class BuiltProblem:
             g.positive(f"path_friction[{k}]", cone)
 
     def constraint_bounds(
-        self, q_bounds: tuple, v_bounds: tuple, coarse: bool = False
+        self, q_bounds: tuple, v_bounds: tuple, coarse: bool = False, tilt: float | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """lbg, ubg of one solve: the q and v bounds of the rows between the points.
+        """lbg, ubg of one solve: the q and v bounds of the rows between the points, and the
+        tilt rows' lower bound cos(``tilt``) (rad; None: unbounded).
 
         ``coarse``: the plain collocation problem, the control bounded at its nodes only and free
         to jump between intervals (those rows unbounded). Why: on a coarse mesh these rows only
@@ -421,6 +466,9 @@ class BuiltProblem:
             for block, start, stop in self.g.names:
                 if block.startswith(("control_bound[", "control_jump[")):
                     lbg[start:stop], ubg[start:stop] = -np.inf, np.inf
+        for block, start, stop in self.g.names:
+            if block.startswith("tilt["):
+                lbg[start:stop] = -np.inf if tilt is None else np.cos(tilt)
         for k in range(self.transcription.intervals):
             for name, (lo, hi) in (("path_q", q_bounds), ("path_v", v_bounds)):
                 if f"{name}[{k}]" in names:
@@ -467,7 +515,7 @@ class BuiltProblem:
             g.positive(f"friction[{j}]", (friction * normal) ** 2 - ca.sumsqr(tangential))
         if prob.swing_clearance and 0 < j < self.n_points - 1:
             height = kin.position(kin.swing, pt.q)[2]
-            g.positive(f"clearance[{j}]", height - prob.clearance_height * 4.0 * tau * (1.0 - tau))
+            g.positive(f"clearance[{j}]", height - clearance_floor(prob.clearance_height, tau))
         for c in prob.user_constraints:
             g.add(f"{c.name}[{j}]", c.fn(pt), c.lower, c.upper)
 
@@ -484,6 +532,15 @@ class BuiltProblem:
         g.equal("impact_rest", J_sw @ v_plus)
         g.equal("periodic_q", self.config.mismatch(relabel(robot, q_end, step_length, width), q0))
         g.equal("periodic_v", v0 - ca.DM(robot.symmetry) @ v_plus)
+        if self.problem.swing_clearance:
+            # The swing foot starts and ends on the ground and stays above it in between, so it
+            # cannot start downwards or land upwards (both follow from the clearance, which the
+            # points between the ends hold only). Why rows: without them the trailing foot left
+            # the impact moving down and the swing foot landed from below the ground (measured,
+            # core prototype without rotor inertia: -0.09 and +0.07 m/s), reversed within
+            # milliseconds in the first and last intervals: a chatter no mesh resolved.
+            g.positive("liftoff", kin.velocity(kin.swing, q0, v0)[2])
+            g.positive("touchdown", -kin.velocity(kin.swing, q_end, v_minus)[2])
         if self.problem.impact_validity:
             g.positive("impact_normal_impulse", impulse[-1])
             trailing = kin.contact_jacobian(kin.stance, q_end) @ v_plus

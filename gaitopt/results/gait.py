@@ -51,6 +51,10 @@ class GaitSpec:
     velocity_limit: float | None = None
     #: Position bounds by coordinate name, replacing the robot's defaults for those coordinates.
     position_bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: The posture the gait was solved with (see :func:`gaitopt.model.posture.resolve`): a
+    #: free-flyer's ``tilt`` and ``yaw`` bounds (degrees), the posture and acceleration terms'
+    #: ``weight`` and ``acceleration``; empty for the compass (and gaits written before).
+    posture: dict[str, float] = field(default_factory=dict)
 
     @property
     def cost_name(self) -> str:
@@ -64,7 +68,8 @@ class GaitSpec:
         d = asdict(self)
         d["step_time"] = list(self.step_time)
         d["position_bounds"] = {k: list(v) for k, v in sorted(self.position_bounds.items())}
-        for name in ("step_width", "turning"):  # older gaits keep their files and library keys
+        d["posture"] = dict(sorted(self.posture.items()))
+        for name in ("step_width", "turning", "posture"):  # older gaits keep files and keys
             if not d[name]:
                 del d[name]
         return d
@@ -291,6 +296,7 @@ _SPEC_TYPES: dict[str, Callable[[Any], bool]] = {
     "swing_clearance": lambda x: isinstance(x, bool),
     "velocity_limit": lambda x: x is None or _is_number(x),
     "position_bounds": _is_names_to(_is_pair),
+    "posture": _is_names_to(_is_number),
 }
 
 

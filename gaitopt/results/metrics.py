@@ -246,7 +246,7 @@ def _swing_metrics(gait: Gait, robot: Robot, dense: int) -> dict[str, float]:
     t = dense_times(gait.times, dense)
     q = resample_q(robot, gait.times, gait.q, t, gait.v)
     foot = frame_positions(robot, q, [swing])[:, 0]
-    pos, vel = frame_velocities(robot, gait.q, gait.v, [hip, swing])
+    pos, vel = frame_velocities(robot, gait.q, gait.v, [getattr(robot, "swing_hip", hip), swing])
     rate = swing_angle_rate(pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1])
     landing_x = pos[-1, 1, 0]
     return {

@@ -108,6 +108,7 @@ def margins(spec, robot, tolerance: Tolerance) -> dict[str, float]:
         "position": tolerance.state,
         "velocity": tolerance.velocity * float(np.min(v_hi)),
         "clearance": tolerance.state,
+        "posture": tolerance.state,  # rad: a base's tilt or heading past its bound
     }
 
 
@@ -491,11 +492,30 @@ class _Violations:
         v_lo, v_hi = robot.velocity_bounds(spec.velocity_limit)
         self._note("position", np.max(np.maximum(q_lo - q, q - q_hi), axis=-1))
         self._note("velocity", np.max(np.maximum(v_lo - v, v - v_hi), axis=-1))
+        self._posture(robot, spec, flat_q, times.shape)
         if self.clearance_height is not None:
             tau = times / gait.step_time
-            floor = self.clearance_height * 4.0 * tau * (1.0 - tau)
+            from gaitopt.model.kinematics import clearance_floor
+
+            floor = clearance_floor(self.clearance_height, tau)
             height = np.array([contact.position(qi, swing)[2] for qi in flat_q])
             self._note("clearance", floor - height.reshape(times.shape))
+
+    def _posture(self, robot, spec, flat_q: np.ndarray, shape: tuple) -> None:
+        """A free-flyer base's tilt and heading past their bounds (rad), numeric Pinocchio's."""
+        bounds = getattr(spec, "posture", {}) or {}
+        if "tilt" not in bounds and "yaw" not in bounds:
+            return
+        from gaitopt.model.posture import angles
+
+        tilt, heading = angles(robot, flat_q)
+        excess = np.full(tilt.shape, -np.inf)
+        if "tilt" in bounds:
+            excess = np.maximum(excess, tilt - np.radians(bounds["tilt"]))
+        if "yaw" in bounds:
+            limit = np.radians(bounds["yaw"]) + abs(getattr(spec, "turning", 0.0))
+            excess = np.maximum(excess, np.abs(heading) - min(limit, np.radians(89.0)))
+        self._note("posture", excess.reshape(shape))
 
     def report(self) -> dict[str, Any]:
         return {

@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from gaitopt import inputs
+from gaitopt.model import posture as posture_model
 from gaitopt.model.robot import RobotError, leg_length, pendulum_step_time
 from gaitopt.problem.costs import cost_weights
 from gaitopt.problem.formulation import GaitProblem
@@ -193,8 +194,12 @@ class GaitSolver:
         velocity_limit: float | None = None,
         position_bounds: dict[str, tuple[float, float]] | None = None,
         step_width: float = 0.0,
+        posture: dict[str, Any] | None = None,
     ) -> GaitSpec:
-        """The full, validated description of one gait request (raises :class:`GaitError`)."""
+        """The full, validated description of one gait request (raises :class:`GaitError`).
+
+        ``posture`` overrides the robot's ``[posture]`` (``tilt``, ``yaw`` in degrees, ``height``
+        as (MIN, MAX) m, i.e. base_z's bounds, ``weight``, ``acceleration``)."""
         prob, robot = self.problem, self.problem.robot
         bounds = robot.description.bounds
         if not 0.0 < float(step_length) < self._reach:
@@ -221,6 +226,7 @@ class GaitSolver:
         if velocity_limit is not None and not velocity_limit > 0:
             raise GaitError(f"velocity_limit must be positive, got {velocity_limit}")
         inputs.limits(friction=friction, torque_limit=torque_limit, step_length=step_length)
+        resolved = self._posture(posture, position_bounds)
         tr = prob.transcription
         return GaitSpec(
             robot=robot.name,
@@ -238,7 +244,32 @@ class GaitSolver:
             swing_clearance=prob.swing_clearance,
             velocity_limit=None if velocity_limit is None else float(velocity_limit),
             position_bounds=position_bounds,
+            posture=resolved,
         )
+
+    def _posture(self, posture: dict[str, Any] | None, position_bounds: dict) -> dict:
+        """The resolved posture of a request (see :func:`gaitopt.model.posture.resolve`); a
+        ``height`` override becomes base_z's position bound (in ``position_bounds``)."""
+        robot = self.problem.robot
+        posture = dict(posture or {})
+        try:
+            if posture.get("height") is not None:
+                if "base_z" in position_bounds:
+                    raise GaitError("height and a base_z position bound both bound the base height")
+                height = posture_model.check_height(robot, posture["height"], "height")
+                position_bounds["base_z"] = tuple(float(h) for h in height)
+            posture.pop("height", None)
+            resolved = posture_model.resolve(robot, posture)
+        except inputs.InputError as exc:
+            raise GaitError(str(exc)) from None
+        if (resolved.get("weight") or resolved.get("acceleration")) and not (
+            self.problem.posture_terms
+        ):
+            raise GaitError(
+                "this problem was built without the posture terms, so a posture or acceleration "
+                "weight cannot be applied; build it with GaitProblem(..., posture_terms=True)"
+            )
+        return resolved
 
     def solve(
         self,
@@ -258,6 +289,7 @@ class GaitSolver:
         budget: Budget | None = None,
         engine: str = "pinocchio",
         step_width: float = 0.0,
+        posture: dict[str, Any] | None = None,
     ) -> Gait:
         """One gait, verified and — unless ``refine=False`` — refined on adaptive meshes until it
         meets ``tolerance`` (a :class:`~gaitopt.results.verify.Tolerance`, or a state tolerance) or
@@ -272,6 +304,7 @@ class GaitSolver:
             velocity_limit=velocity_limit,
             position_bounds=position_bounds,
             step_width=step_width,
+            posture=posture,
         )
         tolerance = as_tolerance(tolerance)
         if verify and refine and _neighbour(guess, spec):
@@ -443,7 +476,15 @@ class GaitSolver:
         built.p.put(p, "torque_limit", spec.torque_limit)
         built.p.put(p, "force_backoff", force_backoff(robot, tolerance) if backoff else 0.0)
         built.p.put(p, "smoothing", smoothing)
-        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse)
+        posture = spec.posture
+        built.p.put(
+            p, "regularization", [posture.get("weight", 0.0), posture.get("acceleration", 0.0)]
+        )
+        # a stride's steps turn: each one's heading spans the turn too (see gaitopt.solving.stride)
+        yaw = np.radians(posture.get("yaw", 89.0)) + abs(spec.turning) - margin
+        built.p.put(p, "yaw_limit", min(yaw, np.radians(89.0)))
+        tilt = np.radians(posture["tilt"]) - margin if "tilt" in posture else None
+        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse, tilt)
         return p, lbx, ubx, lbg, ubg
 
     def verify(self, gait: Gait, engine: str = "pinocchio", tolerance=DEFAULT_TOLERANCE) -> Gait:
@@ -478,6 +519,20 @@ class GaitSolver:
         x.put(ubx, "u", spec.torque_limit)
         return lbx, ubx
 
+    def _regularization(self, w: np.ndarray, p: np.ndarray) -> dict[str, Any]:
+        """What the posture and acceleration terms added to the objective (weighted), reported
+        apart from the gait's cost as refinement's smoothing is; nothing without the terms."""
+        if not self.problem.posture_terms:
+            return {}
+        terms = np.asarray(self.built.regularization_terms(w, p), dtype=float).ravel()
+        weights = self.built.p.get(p, "regularization")
+        return {
+            "regularization": {
+                "posture": float(weights[0] * terms[0]),
+                "acceleration": float(weights[1] * terms[1]),
+            }
+        }
+
     def _gait(
         self, spec: GaitSpec, sol: dict, p, stats: dict, seconds: float, mesh, smoothing: float
     ) -> Gait:
@@ -509,6 +564,7 @@ class GaitSolver:
                 "smoothing": smoothing,
                 "coarse": bool(stats.get("coarse", False)),  # the plain problem: see solve_spec
                 "backoff": bool(stats.get("backoff", True)),  # points held inside their bounds
+                **self._regularization(w, p),
             },
             warm={
                 "x": w,

@@ -9,7 +9,9 @@ peak height, excursion past the landing point, reversals, time below ground) are
 there, never defined twice: a descriptor is at most that metric divided by a scale.
 
 The swing-leg angle θ is the virtual leg's angle from the vertical, atan2(hip_x - foot_x,
-hip_z - foot_z) (the study's q_sw for the compass). θ at the gait's points is interpolated by a
+hip_z - foot_z) from the swing leg's hip (:attr:`gaitopt.model.robot.Robot.swing_hip`: the hip
+frame for planar robots, the swing leg's first joint for 3D ones), the study's q_sw for the
+compass and the angle the swing-angle costs use. θ at the gait's points is interpolated by a
 quintic spline (SciPy ``make_interp_spline``) for its acceleration and jerk; positions between the
 points come from metrics' Hermite resampling (``dense`` samples per interval).
 
@@ -122,11 +124,12 @@ def gait_descriptors(gait: Gait, robot: Robot, dense: int = metrics.DENSE) -> di
 
     t = metrics.dense_times(times, dense)
     q = metrics.resample_q(robot, times, gait.q, t, gait.v)
-    dense_pos = metrics.frame_positions(robot, q, [d.hip_frame, d.feet[1]])
+    swing_hip = getattr(robot, "swing_hip", d.hip_frame)  # the swing leg's angle's origin
+    dense_pos = metrics.frame_positions(robot, q, [d.hip_frame, d.feet[1], swing_hip])
     hip, foot = dense_pos[:, 0], dense_pos[:, 1]
-    theta_dense = _angle(hip, foot)
+    theta_dense = _angle(dense_pos[:, 2], foot)
 
-    pos, vel = metrics.frame_velocities(robot, gait.q, gait.v, [d.hip_frame, d.feet[1]])
+    pos, vel = metrics.frame_velocities(robot, gait.q, gait.v, [swing_hip, d.feet[1]])
     rate = metrics.swing_angle_rate(pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1])
     theta = _angle(pos[:, 0], pos[:, 1])
     distinct = np.concatenate([[True], np.diff(times) > 0])  # a repeated time is one sample

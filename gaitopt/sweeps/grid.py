@@ -31,6 +31,7 @@ SOLVE_AXES = (
     "velocity_limit",
     "position_bounds",
     "step_width",
+    "posture",
 )
 
 
@@ -60,6 +61,9 @@ class Grid:
     #: Heading changes per step (rad, positive to the left), for free-flyer robots: a line with
     #: a non-zero turning solves two-step strides (see :mod:`gaitopt.sweeps.strides`).
     turning: tuple[float, ...] = (0.0,)
+    #: Posture overrides (see :meth:`gaitopt.solving.solver.GaitSolver.spec`), e.g.
+    #: ({"tilt": 15.0}, None); None keeps the robot's ``[posture]``.
+    posture: tuple[dict[str, Any] | None, ...] = (None,)
     scheme: str = "lgr"
     intervals: int | None = None
     degree: int = 4
@@ -82,9 +86,10 @@ class Grid:
                 self.velocity_limit,
                 self.position_bounds,
                 self.step_width,
+                self.posture,
                 self.turning,
             ):
-                cost, mu, torque, step_time, velocity, positions, width = axes
+                cost, mu, torque, step_time, velocity, positions, width, posture = axes
                 yield Line(
                     robot=self.robot,
                     robot_parameters=params,
@@ -97,6 +102,7 @@ class Grid:
                         "velocity_limit": velocity,
                         "position_bounds": positions,
                         "step_width": float(width) or None,
+                        "posture": dict(posture) if posture else None,
                     },
                     step_lengths=tuple(sorted(float(s) for s in self.step_length)),
                     turning=float(turning),

@@ -26,14 +26,22 @@ _SOLVERS: dict[tuple, Any] = {}
 def solver_for(line: Line):
     """This process's solver for the line's group (its other mesh sizes: ``.on_mesh``)."""
     styled = uses_terms(line.solve["cost"])  # style/Effort terms are registered only if used
-    key = (line.group, styled)
+    posture = line.solve.get("posture") or {}
+    terms = True if posture.get("weight") or posture.get("acceleration") else None
+    key = (line.group, styled, terms)
     if key not in _SOLVERS:
         scheme, intervals, degree, impact_validity = line.structure
         robot = load_robot(line.robot, **line.robot_parameters)
         plain = {"control_samples": 0, "continuous_control": False, "smoothing_term": False}
         plain = plain if line.plain else {}
         problem = GaitProblem(
-            robot, scheme, intervals, degree, impact_validity=impact_validity, **plain
+            robot,
+            scheme,
+            intervals,
+            degree,
+            impact_validity=impact_validity,
+            posture_terms=terms,
+            **plain,
         )
         _SOLVERS[key] = GaitSolver(add_terms(problem) if styled else problem)
     return _SOLVERS[key]

@@ -1,0 +1,264 @@
+"""Posture (issue 23): tilt and heading rows against rotation matrices computed independently, the
+swing leg's angle against the study's q_sw, rotor inertia from a URDF's transmissions, the
+posture checks verification makes, and bad posture input refused in one line before any solve.
+The walks themselves (verified, not degenerate) are in tests/test_walk3d.py (slow)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+import pytest
+import tomllib
+from scipy.spatial.transform import Rotation
+
+import gaitopt
+from gaitopt.model import posture
+from gaitopt.model.description import Posture, RobotDescription
+from gaitopt.model.kinematics import Kinematics, clearance_floor
+from gaitopt.model.robot import Robot, RobotError, robots_dir
+from gaitopt.model.urdf import transmission_armature
+from gaitopt.results.gait import GaitSpec
+from gaitopt.results.verify import _Violations
+
+ROOT = Path(__file__).resolve().parents[1]
+KNEE_BIPED = ROOT / "bench" / "fixtures" / "knee_biped" / "robot.toml"
+
+
+@pytest.fixture(scope="module")
+def core():
+    return gaitopt.load_robot("core_biped")
+
+
+def _random_quaternions(n: int, seed: int = 3) -> np.ndarray:
+    return Rotation.random(n, random_state=seed).as_quat()  # (x, y, z, w), Pinocchio's order
+
+
+def test_tilt_and_heading_rows_are_the_rotation_matrix_entries():
+    """R[2,2] is cos(tilt) and sin(ψ)R00 ∓ cos(ψ)R10 >= 0 iff |heading| <= ψ, with R from
+    scipy (not the quaternion formula the rows use)."""
+    q = ca.SX.sym("q", 7)
+    rows = ca.Function("rows", [q], [ca.vertcat(*posture.rotation_entries(q, 0))])
+    yaw = np.radians(20.0)
+    heading_rows = ca.Function("h", [q], [posture.heading_rows(q, 0, yaw)])
+    for quat in _random_quaternions(50):
+        R = Rotation.from_quat(quat).as_matrix()
+        value = np.array(rows(np.r_[0, 0, 0, quat])).ravel()
+        np.testing.assert_allclose(value, [R[2, 2], R[0, 0], R[1, 0]], atol=1e-12)
+        tilt = np.arccos(np.clip(R[2, 2], -1, 1))  # angle between body z and world z
+        assert np.isclose(np.cos(tilt), value[0])
+        heading = np.arctan2(R[1, 0], R[0, 0])
+        inside = bool(np.all(np.array(heading_rows(np.r_[0, 0, 0, quat])).ravel() >= 0))
+        assert inside == (abs(heading) <= yaw)
+
+
+def test_numeric_angles_agree_with_scipy(core):
+    quats = _random_quaternions(20, seed=8)
+    qs = np.tile(pin.neutral(core.model), (len(quats), 1))
+    qs[:, 3:7] = quats
+    tilt, heading = posture.angles(core, qs)
+    R = Rotation.from_quat(quats).as_matrix()
+    z_axis = R[:, :, 2]
+    np.testing.assert_allclose(np.cos(tilt), z_axis[:, 2], atol=1e-12)
+    np.testing.assert_allclose(heading, np.arctan2(R[:, 1, 0], R[:, 0, 0]), atol=1e-12)
+
+
+def test_the_compass_swing_angle_is_the_studys_q_sw():
+    """The study's q_sw is the swing leg's absolute angle (hip_b): with hip at r(sin q_st, cos
+    q_st) over the stance foot, swing_leg gives q_sw and its rate q̇_sw exactly."""
+    robot = gaitopt.load_robot("compass")
+    kin = Kinematics(robot)
+    assert robot.swing_hip == robot.description.hip_frame  # the compass keeps its hip frame
+    q, v = ca.SX.sym("q", robot.nq), ca.SX.sym("v", robot.nv)
+    leg = ca.Function("leg", [q, v], list(kin.swing_leg(q, v)))
+    rng = np.random.default_rng(11)
+    r = robot.parameters["leg_length"]
+    for _ in range(20):
+        q_st, q_sw, dq_st, dq_sw = rng.uniform(-1.0, 1.0, 4)
+        qn = np.array([r * np.sin(q_st), r * np.cos(q_st), q_st, q_sw])
+        vn = np.array([r * np.cos(q_st) * dq_st, -r * np.sin(q_st) * dq_st, dq_st, dq_sw])
+        angle, rate = (float(x) for x in leg(qn, vn))
+        assert angle == pytest.approx(q_sw, abs=1e-12)
+        assert rate == pytest.approx(dq_sw, abs=1e-12)
+
+
+def test_a_3d_swing_angle_is_measured_from_the_swing_hip(core):
+    """core_biped: from its right hip joint, not the pelvis centre, in the world x-z plane."""
+    assert core.swing_hip == "hip_pitch_r"
+    kin = Kinematics(core)
+    q = ca.SX.sym("q", core.nq)
+    angle = ca.Function("a", [q], [kin.swing_leg(q, ca.SX.zeros(core.nv))[0]])
+    model, data = core.model, core.model.createData()
+    for seed in range(5):
+        qn = pin.randomConfiguration(model, -np.ones(core.nq) * 0.5, np.ones(core.nq) * 0.5)
+        pin.forwardKinematics(model, data, qn)
+        pin.updateFramePlacements(model, data)
+        hip = data.oMi[model.getJointId("hip_pitch_r")].translation
+        foot = data.oMf[model.getFrameId("foot_r")].translation
+        d = hip - foot
+        assert float(angle(qn)) == pytest.approx(np.arctan2(d[0], d[2]), abs=1e-12), seed
+
+
+def test_the_clearance_bump_starts_flat_and_lies_below_the_parabola():
+    tau = np.linspace(0, 1, 101)
+    bump = clearance_floor(0.03, tau)
+    assert bump[50] == pytest.approx(0.03) and bump[0] == bump[-1] == 0.0
+    assert np.all(bump <= 0.03 * 4 * tau * (1 - tau) + 1e-15)
+    slope = np.gradient(bump, tau)
+    assert abs(slope[0]) < 1e-2 and abs(slope[-1]) < 1e-2
+
+
+def test_default_posture_per_robot(core):
+    assert posture.resolve(gaitopt.load_robot("compass")) == {}  # the study's problem
+    assert posture.resolve(core) == {
+        "tilt": posture.DEFAULT_TILT,
+        "yaw": posture.DEFAULT_YAW,
+        "weight": posture.DEFAULT_WEIGHT,
+        "acceleration": posture.DEFAULT_ACCELERATION,
+    }
+    five = posture.resolve(gaitopt.load_robot("five_link"))  # planar: no tilt, but the terms
+    assert "tilt" not in five and five["weight"] == posture.DEFAULT_WEIGHT
+    assert posture.resolve(core, {"tilt": 10.0, "weight": 0.0}) == {
+        "tilt": 10.0,
+        "yaw": posture.DEFAULT_YAW,
+        "acceleration": posture.DEFAULT_ACCELERATION,
+    }
+
+
+def test_the_posture_distance_is_zero_at_the_nominal_pose_and_grows_with_tilt(core):
+    q = ca.SX.sym("q", core.nq)
+    distance = ca.Function("d", [q], [posture.distance(core, q)])
+    upright = pin.neutral(core.model)
+    upright[:3] = [0.4, -0.1, 0.8]  # the base's position is free
+    assert float(distance(upright)) == pytest.approx(0.0, abs=1e-12)
+    tipped = upright.copy()
+    tipped[3:7] = Rotation.from_euler("y", 0.1).as_quat()
+    torque, _ = posture.scales(core)
+    # |2 vec(quaternion)|² = (2 sin(θ/2))² for a rotation θ
+    assert float(distance(tipped)) == pytest.approx(torque**2 * (2 * np.sin(0.05)) ** 2)
+
+
+def test_verification_flags_a_base_past_its_tilt_bound(core):
+    """_Violations measures tilt from the configurations (numeric Pinocchio), in rad past the
+    spec's bound; a gait without posture bounds (written before) is not checked."""
+    qs = np.tile(pin.neutral(core.model), (4, 1))
+    qs[:, 3:7] = Rotation.from_euler("x", [[0.0], [0.1], [0.3], [0.2]]).as_quat()
+    spec = GaitSpec(robot="core_biped", posture={"tilt": np.degrees(0.25), "yaw": 20.0})
+    checks = _Violations(None)
+    checks._posture(core, spec, qs, (2, 2))
+    assert checks.worst["posture"] == pytest.approx(0.05, abs=1e-9)
+    assert checks.per_interval["posture"] == pytest.approx([0.0, 0.05], abs=1e-9)
+    unchecked = _Violations(None)
+    unchecked._posture(core, GaitSpec(robot="core_biped"), qs, (2, 2))
+    assert "posture" not in unchecked.worst
+
+
+TRANSMISSION = """<robot name="t" xmlns:drake="http://drake.mit.edu">
+  <link name="a"><inertial><mass value="1"/>
+    <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="b"><inertial><mass value="1"/>
+    <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <transmission name="t1"><type>transmission_interface/SimpleTransmission</type>
+    <joint name="j1"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="m1"><mechanicalReduction>30</mechanicalReduction>{inertia}</actuator>
+  </transmission>
+</robot>"""
+
+
+def test_armature_comes_from_a_transmission_only_with_a_rotor_inertia():
+    with_inertia = TRANSMISSION.format(inertia='<drake:rotor_inertia value="6e-5"/>')
+    assert transmission_armature(with_inertia) == {"j1": pytest.approx(6e-5 * 30**2)}
+    assert transmission_armature(TRANSMISSION.format(inertia="")) == {}  # a ratio alone: none
+    bad = TRANSMISSION.format(inertia='<drake:rotor_inertia value="-1"/>')
+    with pytest.raises(RobotError, match="rotor inertia must be >= 0"):
+        transmission_armature(bad)
+
+
+def test_a_robot_takes_its_transmissions_armature_unless_robot_toml_gives_one(tmp_path):
+    urdf = KNEE_BIPED.with_name("knee_biped.urdf").read_text()
+    given = urdf.replace(
+        "<mechanicalReduction>9</mechanicalReduction>",
+        '<mechanicalReduction>9</mechanicalReduction><drake:rotor_inertia value="1e-4"/>',
+    ).replace('<robot name="knee_biped">', '<robot name="knee_biped" xmlns:drake="drake">')
+    (tmp_path / "knee_biped.urdf").write_text(given)
+    data = tomllib.loads(KNEE_BIPED.read_text())
+    robot = Robot(RobotDescription.from_dict(data, tmp_path, "robot.toml"))
+    assert robot.armature_source == "URDF"
+    for name in robot.description.actuated:
+        assert robot.model.armature[robot.index(name)] == pytest.approx(1e-4 * 81)
+    own = Robot(RobotDescription.from_dict({**data, "armature": 0.02}, tmp_path, "robot.toml"))
+    assert own.armature_source == "robot.toml"
+    assert own.model.armature[own.index("knee_l")] == pytest.approx(0.02)
+    plain = gaitopt.load_robot(KNEE_BIPED)  # ratios, no rotor inertia: no armature
+    assert plain.armature_source is None and not plain.model.armature.any()
+
+
+def _description(**posture_table):
+    path = robots_dir() / "core_biped" / "robot.toml"
+    data = tomllib.loads(path.read_text())
+    data["posture"] = posture_table
+    return lambda: Robot(RobotDescription.from_dict(data, path.parent, str(path)))
+
+
+def _resolved(**posture_table):
+    """A description's posture, loaded and resolved as a gait problem does (before any solve)."""
+    return lambda: posture.resolve(_description(**posture_table)())
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ({"tilt": 0}, r"posture.tilt must be an angle in degrees with 0 < tilt < 90, got 0"),
+        ({"tilt": 90}, r"posture.tilt must be .* got 90"),
+        ({"yaw": -5}, r"posture.yaw must be .* got -5"),
+        ({"weight": -1e-3}, r"posture.weight must be a weight >= 0"),
+        ({"acceleration": "x"}, r"posture.acceleration must be a number"),
+        ({"height": [1.0, 2.0]}, r"posture.height \[1, 2\] m excludes the nominal pose's base"),
+        ({"pitch": 3}, r"posture.pitch is not a posture key"),
+    ],
+)
+def test_bad_posture_in_robot_toml_names_the_key(table, message):
+    with pytest.raises(RobotError, match=message):
+        _resolved(**table)()
+
+
+def test_posture_height_bounds_base_z(core):
+    robot = _description(height=[0.6, 1.0])()
+    lo, hi = robot.position_bounds()
+    assert (lo[robot.config_index("base_z")], hi[robot.config_index("base_z")]) == (0.6, 1.0)
+    assert replace(core.description.posture) == Posture()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--robot", "core_biped", "--tilt", "0"], "--tilt must be an angle"),
+        (["--robot", "core_biped", "--yaw", "90"], "--yaw must be an angle"),
+        (["--robot", "core_biped", "--posture-weight", "-1"], "--posture-weight must be a weight"),
+        (["--robot", "core_biped", "--acceleration-weight", "-2"], "--acceleration-weight"),
+        (["--robot", "core_biped", "--height", "1.5,2"], "height [1.5, 2] m excludes"),
+        (["--robot", "compass", "--tilt", "10"], "has no free-flyer base"),
+    ],
+)
+def test_bad_posture_on_the_command_line_is_one_line_and_exit_2(args, message, capsys, monkeypatch):
+    """In-process, with the solver replaced by a failure: refused before any solve."""
+    from gaitopt.cli.commands import main
+    from gaitopt.solving import solver
+
+    def no_solve(*_, **__):
+        raise AssertionError("a solve started")
+
+    monkeypatch.setattr(solver.GaitSolver, "solve_spec", no_solve)
+    width = ["--step-width", "0.2"] if "core_biped" in args else []
+    try:
+        status = main(["solve", *args, *width])
+    except SystemExit as exc:  # argparse's own refusals
+        status = exc.code
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert message in err and len(err.strip().splitlines()) == 1, err
