@@ -52,3 +52,40 @@ def test_a_design_walks_only_where_a_gait_is_verified(tmp_path):
     times = [e.metrics["step_time"] for e in entries if e.verified]
     assert row.spread.get("step_time") == ((min(times), max(times)) if times else None)
     assert f"{len(row.unverified):>11}" in comparison_table([row])
+
+
+def test_design_styles_volume_is_the_hull_of_the_standardized_principal_components(tmp_path):
+    """Hand-made compass gaits (two knobs, several step lengths and tempi) in a library: the
+    knobs and step lengths that walk are the verified entries', and the style volume equals the
+    convex hull of scikit-learn's PCA of the standardized descriptors (computed here directly)."""
+    from library_fixtures import compass_gait
+    from scipy.spatial import ConvexHull
+    from sklearn.decomposition import PCA
+    from sklearn.preprocessing import StandardScaler
+
+    from gaitopt import load_robot
+    from gaitopt.compare import design_styles, knob_name, styles_table
+    from gaitopt.styles.descriptors import DESCRIPTORS, gait_descriptors
+    from gaitopt.styles.synthesis import RECIPES
+
+    compass = load_robot("compass")
+    path = tmp_path / "styles.sqlite"
+    drag = dict(RECIPES["drag"])
+    with Library(path, create=True, derive=gait_descriptors) as lib:
+        for n, (step, time) in enumerate([(0.3, 0.5), (0.4, 0.7), (0.5, 0.6), (0.6, 0.9)]):
+            for cost in ({"effort": 1.0}, drag):
+                gait = compass_gait(step_length=step, step_time=time + 0.05 * len(cost), cost=cost)
+                gait.verification = {"verified": not (n == 3 and cost is drag)}
+                lib.add(gait, compass)
+        entries = [e for e in lib.query() if e.verified]
+    (row,) = design_styles(path)
+    assert knob_name(drag) == "drag" and knob_name({"effort": 1.0}) == "effort"
+    assert row.walks == {"drag": [0.3, 0.4, 0.5], "effort": [0.3, 0.4, 0.5, 0.6]}
+    assert row.tried["drag"] == [0.3, 0.4, 0.5, 0.6] and row.gaits == len(entries) == 7
+    values = np.array([[e.descriptors[k] for k in DESCRIPTORS] for e in entries])
+    values = values[:, values.std(axis=0) > 1e-9 * (1 + np.abs(values.mean(axis=0)))]
+    z = StandardScaler().fit_transform(values)
+    projected = PCA(n_components=3).fit_transform(z)
+    assert row.volume == pytest.approx(ConvexHull(projected).volume, rel=1e-9)
+    assert row.variance == pytest.approx(np.trace(np.cov(z.T)), rel=1e-9)
+    assert "drag 3/4 [0.30..0.50]" in styles_table([row])
