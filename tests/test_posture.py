@@ -119,6 +119,10 @@ def test_default_posture_per_robot(core):
         "weight": posture.DEFAULT_WEIGHT,
         "acceleration": posture.DEFAULT_ACCELERATION,
     }
+    free = posture.resolve(core, cost={"swing-velocity": 1.0, "effort": 0.0})
+    assert free["acceleration"] == posture.TORQUE_FREE_ACCELERATION  # a cost blind to torques
+    mix = posture.resolve(core, cost={"swing-velocity": 1.0, "effort": 0.5})
+    assert mix["acceleration"] == posture.DEFAULT_ACCELERATION
     five = posture.resolve(gaitopt.load_robot("five_link"))  # planar: no tilt, but the terms
     assert "tilt" not in five and five["weight"] == posture.DEFAULT_WEIGHT
     assert posture.resolve(core, {"tilt": 10.0, "weight": 0.0}) == {

@@ -107,7 +107,8 @@ def add_posture_arguments(p: argparse.ArgumentParser) -> None:
         "--acceleration-weight",
         default=None,
         metavar="W",
-        help="weight of the squared accelerations (default 1e-6 beyond the compass's joints)",
+        help="weight of the squared accelerations (default beyond the compass's joints: 1e-6 "
+        "with effort in the cost, 1e-4 without)",
     )
 
 

@@ -30,6 +30,15 @@ def _floats(text: str, name: str = "value") -> tuple[float, ...]:
     return inputs.number_list(text, name)
 
 
+def _knob(text: str) -> str | dict[str, float]:
+    """A cost name or mix (see :func:`gaitopt.inputs.cost_choice`), or a style label with a
+    synthesis recipe (e.g. ``drag``), which sweeps the recipe's cost mix."""
+    from gaitopt.styles.synthesis import RECIPES
+
+    name = text.strip()
+    return dict(RECIPES[name]) if name in RECIPES else inputs.cost_choice(text)
+
+
 def grid_from_args(args) -> Grid:
     robot_parameters = {}
     for item in args.param:
@@ -38,7 +47,7 @@ def grid_from_args(args) -> Grid:
     return Grid(
         robot=args.robot,
         step_length=inputs.positive_list(args.step_length, "--step-length"),
-        cost=tuple(inputs.cost_choice(c) for c in args.cost.split(",")),
+        cost=tuple(_knob(c) for c in args.cost.split(",")),
         friction=inputs.positive_list(args.friction, "--friction") if args.friction else (None,),
         torque_limit=(
             inputs.positive_list(args.torque_limit, "--torque-limit")
@@ -127,7 +136,8 @@ def register(sub) -> None:
     p.add_argument(
         "--cost",
         default=",".join(STUDY_COSTS),
-        help="comma-separated cost names or mixes, e.g. effort,effort+laban-sustained*2",
+        help="comma-separated cost names, mixes or style labels (their recipes), e.g. "
+        "effort,effort+laban-sustained*2,drag",
     )
     p.add_argument("--friction", default=None, help="values to sweep (range or list)")
     p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")

@@ -38,6 +38,13 @@ DEFAULT_YAW = 20.0
 #: compass (see the module docstring); the compass's are zero.
 DEFAULT_WEIGHT = 1e-3
 DEFAULT_ACCELERATION = 1e-6
+#: The acceleration term's default for a cost that does not penalise the torques (no ``effort``
+#: in it: swing-angle, swing-velocity, constant). Why larger: such a cost leaves every motion
+#: it does not measure free, torque-free or not. Measured, swing-velocity from the default guess:
+#: Bolt (TL 0.2, W 0.127) state error 8.5 on the first mesh at 1e-6 (1354 s to verify, 64
+#: intervals), 0.015 at 1e-5 (589 s), 0.028 after 33 iterations at 1e-4, the cost 0.257, 0.261,
+#: 0.265; the core prototype (TL 0.3, W 0.2) 0.55 at 1e-6 (376 s to verify), 0.006 at 1e-4.
+TORQUE_FREE_ACCELERATION = 1e-4
 #: Joints (besides the root) of the study's compass: robots with more get the default weights.
 COMPASS_JOINTS = 2
 _BASE_TRANSLATIONS = ("base_x", "base_y", "base_z")
@@ -58,11 +65,14 @@ def joint_count(robot) -> int:
     return sum(1 for j in range(1 + root, robot.model.njoints) if robot.model.joints[j].nv)
 
 
-def resolve(robot, overrides: dict[str, Any] | Posture | None = None) -> dict[str, float]:
+def resolve(
+    robot, overrides: dict[str, Any] | Posture | None = None, cost: dict[str, float] | None = None
+) -> dict[str, float]:
     """The posture a gait of ``robot`` is solved with: ``overrides`` (e.g. from the command
-    line) over the robot's ``[posture]`` over the defaults. Only what applies is in the dict:
-    ``tilt``/``yaw`` (degrees) for a free-flyer, ``weight``/``acceleration`` when not zero, so a
-    compass gait's posture is empty (its spec and library key stay the study's)."""
+    line) over the robot's ``[posture]`` over the defaults (the acceleration term's depends on
+    ``cost``, {term: weight}: see :data:`TORQUE_FREE_ACCELERATION`). Only what applies is in the
+    dict: ``tilt``/``yaw`` (degrees) for a free-flyer, ``weight``/``acceleration`` when not zero,
+    so a compass gait's posture is empty (its spec and library key stay the study's)."""
     given = overrides if isinstance(overrides, Posture) else check_posture(overrides or {}, "")
     own = robot.description.posture
     if own.height is not None:
@@ -72,7 +82,7 @@ def resolve(robot, overrides: dict[str, Any] | Posture | None = None) -> dict[st
         "tilt": DEFAULT_TILT,
         "yaw": DEFAULT_YAW,
         "weight": DEFAULT_WEIGHT if many else 0.0,
-        "acceleration": DEFAULT_ACCELERATION if many else 0.0,
+        "acceleration": (_acceleration_default(cost) if many else 0.0),
     }
     out = {}
     for key, default in defaults.items():
@@ -88,6 +98,14 @@ def resolve(robot, overrides: dict[str, Any] | Posture | None = None) -> dict[st
                 )
             del out[key]
     return {k: v for k, v in out.items() if k in ("tilt", "yaw") or v}
+
+
+def _acceleration_default(cost: dict[str, float] | None) -> float:
+    """:data:`DEFAULT_ACCELERATION` for a cost with ``effort`` in it (or none given), else
+    :data:`TORQUE_FREE_ACCELERATION`."""
+    if cost is None or cost.get("effort", 0.0):
+        return DEFAULT_ACCELERATION
+    return TORQUE_FREE_ACCELERATION
 
 
 def rotation_entries(q, base: int):

@@ -226,7 +226,7 @@ class GaitSolver:
         if velocity_limit is not None and not velocity_limit > 0:
             raise GaitError(f"velocity_limit must be positive, got {velocity_limit}")
         inputs.limits(friction=friction, torque_limit=torque_limit, step_length=step_length)
-        resolved = self._posture(posture, position_bounds)
+        resolved = self._posture(posture, position_bounds, weights)
         tr = prob.transcription
         return GaitSpec(
             robot=robot.name,
@@ -247,7 +247,7 @@ class GaitSolver:
             posture=resolved,
         )
 
-    def _posture(self, posture: dict[str, Any] | None, position_bounds: dict) -> dict:
+    def _posture(self, posture: dict[str, Any] | None, position_bounds: dict, cost) -> dict:
         """The resolved posture of a request (see :func:`gaitopt.model.posture.resolve`); a
         ``height`` override becomes base_z's position bound (in ``position_bounds``)."""
         robot = self.problem.robot
@@ -259,7 +259,7 @@ class GaitSolver:
                 height = posture_model.check_height(robot, posture["height"], "height")
                 position_bounds["base_z"] = tuple(float(h) for h in height)
             posture.pop("height", None)
-            resolved = posture_model.resolve(robot, posture)
+            resolved = posture_model.resolve(robot, posture, cost)
         except inputs.InputError as exc:
             raise GaitError(str(exc)) from None
         if (resolved.get("weight") or resolved.get("acceleration")) and not (
