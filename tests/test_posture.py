@@ -86,8 +86,10 @@ def test_the_compass_swing_angle_is_the_studys_q_sw():
 
 
 def test_a_3d_swing_angle_is_measured_from_the_swing_hip(core):
-    """core_biped: from its right hip joint, not the pelvis centre, in the world x-z plane."""
+    """core_biped: from its right hip joint, not the pelvis centre: the fore-aft offset of hip
+    and foot over the leg's length (0.8 m, the xacro's), as the angle of a straight leg."""
     assert core.swing_hip == "hip_pitch_r"
+    assert core.swing_reach == pytest.approx(core.parameters["leg_length"])
     kin = Kinematics(core)
     q = ca.SX.sym("q", core.nq)
     angle = ca.Function("a", [q], [kin.swing_leg(q, ca.SX.zeros(core.nv))[0]])
@@ -99,7 +101,34 @@ def test_a_3d_swing_angle_is_measured_from_the_swing_hip(core):
         hip = data.oMi[model.getJointId("hip_pitch_r")].translation
         foot = data.oMf[model.getFrameId("foot_r")].translation
         d = hip - foot
-        assert float(angle(qn)) == pytest.approx(np.arctan2(d[0], d[2]), abs=1e-12), seed
+        assert float(angle(qn)) == pytest.approx(np.arcsin(d[0] / 0.8), abs=1e-12), seed
+        if abs(d[1]) < 1e-12:  # a leg in the sagittal plane: the angle of the leg itself
+            assert float(angle(qn)) == pytest.approx(np.arctan2(d[0], d[2]), abs=1e-12)
+
+
+def test_a_knee_lifting_the_foot_does_not_turn_the_swing_angle():
+    """Bolt: bending the swing knee (foot up, not forward) changes atan2(dx, dz) a lot and the
+    swing angle only by what the foot moves fore-aft (its rate is that offset's rate)."""
+    robot = gaitopt.load_robot("bolt")
+    kin = Kinematics(robot)
+    q, v = ca.SX.sym("q", robot.nq), ca.SX.sym("v", robot.nv)
+    leg = ca.Function("leg", [q, v], list(kin.swing_leg(q, v)))
+    model, data = robot.model, robot.model.createData()
+    qn = pin.neutral(model)
+    knee, hip_id = robot.config_index("FR_KFE"), model.getJointId(robot.swing_hip)
+    foot = model.getFrameId("FR_FOOT")
+    for bend in (0.0, -1.0, -2.0):
+        qn[knee] = bend
+        vn = np.zeros(robot.nv)
+        vn[robot.index("FR_KFE")] = 1.0
+        pin.forwardKinematics(model, data, qn, vn)
+        pin.updateFramePlacements(model, data)
+        d = data.oMi[hip_id].translation - data.oMf[foot].translation
+        rate = -pin.getFrameVelocity(model, data, foot, pin.LOCAL_WORLD_ALIGNED).linear[0]
+        angle, angle_rate = (float(x) for x in leg(qn, vn))
+        assert angle == pytest.approx(np.arcsin(d[0] / robot.swing_reach), abs=1e-12)
+        expected = rate / np.sqrt(robot.swing_reach**2 - d[0] ** 2)
+        assert angle_rate == pytest.approx(expected, abs=1e-9)
 
 
 def test_the_clearance_bump_starts_flat_and_lies_below_the_parabola():

@@ -2,7 +2,8 @@
 
 Every fact is measured independently of the optimizer: tilt and heading from scipy rotations of the
 trajectory's quaternions, feet from numeric Pinocchio on a dense resampling, and the swing-velocity
-cost against the Cauchy–Schwarz bound ∫θ̇² dt ≥ (θ(T) − θ(0))² / T, with θ from numeric Pinocchio.
+cost against the Cauchy–Schwarz bound ∫θ̇² dt ≥ (θ(T) − θ(0))² / T, with θ = asin(dx / ℓ) from numeric
+Pinocchio.
 Slow (minutes each on 2 cores): ``pytest -m slow tests/test_walk3d.py``.
 """
 
@@ -93,7 +94,7 @@ def test_swing_velocity_is_not_degenerate_on_the_prototype(core_solver):
         pin.framesForwardKinematics(model, data, q)
         d = data.oMi[model.getJointId(robot.swing_hip)].translation
         d = d - data.oMf[model.getFrameId(robot.description.feet[1])].translation
-        return np.arctan2(d[0], d[2])
+        return np.arcsin(d[0] / robot.swing_reach)  # the fore-aft angle the cost measures
 
     travel = angle(gait.q[-1]) - angle(gait.q[0])
     bound = travel**2 / gait.step_time

@@ -21,6 +21,7 @@ class Kinematics:
         #: The swing leg's hip (:attr:`gaitopt.model.robot.Robot.swing_hip`): the hip frame for
         #: the compass, the swing leg's first joint for a 3D robot.
         self.swing_hip = robot.swing_hip
+        self.swing_reach = robot.swing_reach
         frames = dict.fromkeys((stance, swing, robot.description.hip_frame, self.swing_hip))
         self._placement = {n: dyn.frame_placement(n) for n in frames}
         self._jacobian = {n: dyn.frame_jacobian(n) for n in frames}
@@ -42,13 +43,18 @@ class Kinematics:
 
     def swing_leg(self, q, v) -> tuple[ca.SX, ca.SX]:
         """The swing leg's angle from the vertical in the walking frame's sagittal (x-z) plane,
-        and its rate: the angle of the vector from the swing foot to the swing leg's hip
-        (:attr:`swing_hip`), projected on that plane. For the compass it is the study's q_sw."""
+        and its rate: ``asin(dx / ℓ)``, with ``dx`` the fore-aft offset of the swing leg's hip
+        (:attr:`swing_hip`) from the swing foot and ℓ the leg's length (:attr:`swing_reach`).
+
+        For a leg of constant length (the compass's) this is ``atan2(dx, dz)``, the study's q_sw,
+        exactly: dx = ℓ sin q_sw. Why not ``atan2`` for every leg: a knee'd leg that lifts its
+        foot towards the hip's height turns that angle to ±90° without moving the foot forward
+        (measured, swing-angle on Bolt: the toe kicked to 0.54 m, above the hip); the fore-aft
+        offset is what the study's angle measures of a leg, and the foot's height is not."""
         d = self.position(self.swing_hip, q) - self.position(self.swing, q)
         dd = self.velocity(self.swing_hip, q, v) - self.velocity(self.swing, q, v)
-        angle = ca.atan2(d[0], d[2])
-        rate = (d[2] * dd[0] - d[0] * dd[2]) / (d[0] ** 2 + d[2] ** 2)
-        return angle, rate
+        ratio = d[0] / self.swing_reach
+        return ca.asin(ratio), dd[0] / (self.swing_reach * ca.sqrt(1.0 - ratio**2))
 
 
 def clearance_floor(height: float, tau):

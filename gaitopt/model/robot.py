@@ -301,6 +301,20 @@ class Robot:
         return model.names[joint]
 
     @cached_property
+    def swing_reach(self) -> float:
+        """The swing leg's length from :attr:`swing_hip` to the swing foot along its chain (the
+        joints' offsets summed): the longest the hip-to-foot vector can be."""
+        model, d = self.model, self.description
+        foot = model.frames[model.getFrameId(d.feet[1])]
+        root = leg_root(self, d.feet[1])
+        length = float(np.linalg.norm(foot.placement.translation))
+        joint = foot.parentJoint
+        while root is not None and joint != root and joint > 0:
+            length += float(np.linalg.norm(model.jointPlacements[joint].translation))
+            joint = model.parents[joint]
+        return length
+
+    @cached_property
     def dynamics(self):
         """The robot's :class:`gaitopt.model.dynamics.SymbolicDynamics` (generated or cached)."""
         from gaitopt.model.dynamics import symbolic_dynamics

@@ -7,9 +7,10 @@ Terms are weighted by solver parameters, so one built problem serves every cost 
 
 Built-in terms (the study's cost set {q_sw, q̇_sw², 100, ‖u‖²}):
 
-- ``swing-angle``: the swing leg's absolute angle from the vertical, ``atan2(hip_x − foot_x,
-  hip_z − foot_z)``; for the compass this is exactly the study's q_sw; for other robots it is the
-  virtual leg (hip to swing foot).
+- ``swing-angle``: the swing leg's absolute angle from the vertical in the walking frame's
+  sagittal plane, ``asin((hip_x − foot_x) / ℓ)`` from the swing leg's own hip (ℓ its length; see
+  :meth:`gaitopt.model.kinematics.Kinematics.swing_leg`); for the compass this is exactly the
+  study's q_sw, for other robots the angle of a straight leg with the foot's fore-aft offset.
 - ``swing-velocity``: that angle's rate, squared.
 - ``constant``: 100, i.e. 100 × step time (fast steps).
 - ``effort``: ‖u‖², the squared actuator torques.

@@ -11,7 +11,8 @@ there, never defined twice: a descriptor is at most that metric divided by a sca
 The swing-leg angle θ is the virtual leg's angle from the vertical, atan2(hip_x - foot_x,
 hip_z - foot_z) from the swing leg's hip (:attr:`gaitopt.model.robot.Robot.swing_hip`: the hip
 frame for planar robots, the swing leg's first joint for 3D ones), the study's q_sw for the
-compass and the angle the swing-angle costs use. θ at the gait's points is interpolated by a
+compass. (The swing-angle costs use the fore-aft form asin(dx / ℓ), equal for a leg of constant
+length; a descriptor of how a gait looks keeps the lifted foot's angle.) θ at the gait's points is interpolated by a
 quintic spline (SciPy ``make_interp_spline``) for its acceleration and jerk; positions between the
 points come from metrics' Hermite resampling (``dense`` samples per interval).
 
