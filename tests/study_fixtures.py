@@ -6,6 +6,8 @@ they are three distinct library points; the study rates them as drag, lope and s
 
 from __future__ import annotations
 
+import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -29,10 +31,28 @@ def make_library(path: Path) -> list[int]:
         ]
 
 
-def make_study(root: Path, *, video: bool = False) -> tuple[Path, Path, list[int]]:
-    """(study dir, library path, gait ids) of a fresh study under ``root``."""
+def make_study(
+    root: Path, *, video: bool = False, design: str = "rating"
+) -> tuple[Path, Path, list[int]]:
+    """(study dir, library path, gait ids) of a fresh study of ``design`` under ``root``."""
     library = root / "gaits.sqlite"
     ids = make_library(library)
     gaits = [StudyGait(i, label) for i, (_, _, label) in zip(ids, GAITS, strict=True)]
-    out = create_study(library, gaits, root / "study", video=video, log=lambda *_: None)
+    out = create_study(
+        library, gaits, root / "study", video=video, design=design, log=lambda *_: None
+    )
     return out, library, ids
+
+
+def redesign(study_dir: Path, design: str, out: Path) -> Path:
+    """A copy of a study (no answers) as ``create_study(..., design=design)`` would have written
+    it: the same pages and media, the design's default config for the same gaits. Cheaper than
+    rendering the gaits again."""
+    from gaitopt.study.config import default_config
+
+    shutil.copytree(study_dir, out, ignore=shutil.ignore_patterns("responses.*", "*.csv"))
+    old = json.loads((study_dir / "study.json").read_text())
+    config = default_config(old["gaits"], design=design)
+    config["library"] = old["library"]
+    (out / "study.json").write_text(json.dumps(config, indent=2))
+    return out

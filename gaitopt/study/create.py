@@ -24,7 +24,7 @@ from pathlib import Path
 
 from gaitopt.styles.catalogue import label as catalogue_label
 
-from .config import CONFIG_NAME, StudyError, default_config
+from .config import CONFIG_NAME, DESIGNS, StudyError, default_config
 
 STATIC = Path(__file__).resolve().parent / "static"
 RESPONSES_NAME = "responses.sqlite"
@@ -50,8 +50,12 @@ def parse_gait(text: str) -> StudyGait:
     return StudyGait(gait_id, catalogue_label(name).name)
 
 
-def read_palette(path: str | Path) -> list[StudyGait]:
-    """The gaits and labels of a ``gaitopt palette --json`` file (its ``gaits``: id and label)."""
+def read_palette(path: str | Path, warn=None) -> list[StudyGait]:
+    """The gaits and labels of a ``gaitopt palette --json`` file (its ``gaits``: id and label).
+
+    Whatever ``gaitopt palette --json`` prints is read: a gait it left unnamed (``"label":
+    null``: a tie, a poor fit, or a label another gait has) has no label to rate, so it is left
+    out with a warning; ``"missing"`` labels are reported the same way."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no palette file at {path}")
@@ -60,13 +64,24 @@ def read_palette(path: str | Path) -> list[StudyGait]:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise StudyError(f"{path} is not valid JSON: {exc}") from None
     gaits = data.get("gaits") if isinstance(data, dict) else None
-    if not isinstance(gaits, list) or not gaits:
+    if not isinstance(gaits, list):
         raise StudyError(f'{path}: expected {{"gaits": [{{"id", "label", ...}}, ...]}}')
+    warn = warn or (lambda message: print(f"warning: {message}", file=sys.stderr))
     out = []
     for i, item in enumerate(gaits):
         if not isinstance(item, dict) or "id" not in item or "label" not in item:
             raise StudyError(f'{path}: "gaits"[{i}] needs an "id" and a "label"')
+        if item["label"] is None:
+            warn(f"{path}: gait {item['id']} has no label of its own; it is left out")
+            continue
         out.append(parse_gait(f"{item['id']}:{item['label']}"))
+    for item in data.get("missing") or []:
+        if isinstance(item, dict) and item.get("label"):
+            warn(f"{path}: no gait for label {item['label']!r} ({item.get('reason', '')})")
+    if not out:
+        raise StudyError(
+            f"{path}: no gait with a label (a study rates each gait against its label)"
+        )
     return out
 
 
@@ -95,16 +110,23 @@ def create_study(
     *,
     video: bool = True,
     title: str | None = None,
+    design: str = "rating",
     log=print,
 ) -> Path:
     """Write a study directory (see the module docstring) and return its path.
 
-    Fails before writing anything on an unknown gait id or label, and refuses a directory that
-    already holds responses (they are finished work).
+    ``design``: ``rating`` (the study's: each gait against its own label), ``all-labels`` (each
+    gait against every label) or ``forced-choice`` (which label fits each gait best); see
+    :mod:`gaitopt.study.config`. Fails before writing anything on an unknown design, gait id or
+    label, and refuses a directory that already holds responses (they are finished work).
     """
     from gaitopt.library.store import Library
 
+    if design not in DESIGNS:
+        raise StudyError(f"unknown --design {design!r}; choose one of {', '.join(DESIGNS)}")
     check_gaits(gaits)
+    if design != "rating" and len(gaits) < 2:
+        raise StudyError(f"a {design} study compares labels: give two or more gaits")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise StudyError(f"--out {out} is a file; give a directory for the study")
@@ -139,7 +161,7 @@ def create_study(
             for g, entry in zip(gaits, entries, strict=True)
         ]
         _robot_figure(entries[0], www / "media" / "robot.png")
-    config = default_config(records, **({"title": title} if title else {}))
+    config = default_config(records, design=design, **({"title": title} if title else {}))
     config["library"] = str(library.resolve())
     (out / CONFIG_NAME).write_text(json.dumps(config, indent=2) + "\n", encoding="utf-8")
     if video:
