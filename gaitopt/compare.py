@@ -50,12 +50,11 @@ def design_comparison(
 ) -> list[DesignRange]:
     """One :class:`DesignRange` per (robot, cost) in ``library`` (all its robots by default)."""
     from gaitopt.library.store import Library
-    from gaitopt.model.robot import load_robot
+    from gaitopt.results.gait_robot import gait_robot
     from gaitopt.results.metrics import lateral_sway
 
     rows: dict[tuple[str, str], DesignRange] = {}
     values: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
-    loaded = {}
     with Library(library, create=False) as lib:
         for entry in lib.query():
             spec = entry.spec
@@ -78,9 +77,8 @@ def design_comparison(
                 if value is not None and math.isfinite(value):
                     values[key][name].append(float(value))
             if sway:
-                if spec.robot not in loaded:
-                    loaded[spec.robot] = load_robot(spec.robot, **spec.robot_parameters)
-                values[key]["lateral_sway"].append(lateral_sway(entry.gait(), loaded[spec.robot]))
+                gait = entry.gait()  # its own robot (cached by its copy), shipped or not
+                values[key]["lateral_sway"].append(lateral_sway(gait, gait_robot(gait)))
     for key, row in rows.items():
         row.points.sort()
         row.solved.sort()

@@ -14,6 +14,7 @@ import gaitopt
 from gaitopt.inputs import InputError
 from gaitopt.model.configuration import configuration_symmetry, relabel, turn
 from gaitopt.problem.formulation import GaitProblem
+from gaitopt.results.gait import Gait
 from gaitopt.results.stride import Stride
 from gaitopt.results.verify import ContactModel
 from gaitopt.solving.solver import GaitError
@@ -198,7 +199,6 @@ def test_planar_robots_cannot_turn():
     [
         (["--turning", "0.1"], "'compass' has no free-flyer base"),
         (["--turning", "nan"], "argument --turning: must be a finite number"),
-        (["--robot", "bolt", "--turning", "0.1", "--html", "x.html"], "--turning draws no views"),
     ],
 )
 def test_cli_refuses_bad_turning_in_one_line(argv, message, capsys, tmp_path, monkeypatch):
@@ -231,3 +231,40 @@ def test_both_steps_refine_on_one_mesh_with_every_break_either_asks_for(strides,
         assert mesh.degree >= asked.degree
         for b in np.cumsum(asked.fractions):
             assert np.min(np.abs(breaks - b)) < 1e-9
+
+
+@pytest.mark.slow
+def test_a_stride_is_drawn_as_its_two_steps_in_turn(strides, bolt, tmp_path):
+    from gaitopt.cli.show import stride_steps
+    from viz import snapshot_figure
+    from viz._common import frame_positions, walk
+
+    _, stride, _ = strides
+    a, b = stride.steps
+    times, configs, index = walk(stride.steps, bolt, steps=3, fps=60)
+    assert np.all(np.diff(times) > 0)
+    feet = frame_positions(bolt, configs, ["FL_FOOT", "FR_FOOT"])
+    # each step's stance foot stands where the step before landed: step 1 on A's landing point,
+    # step 2 on B's (B's frame is A's landing turned by psi; B lands at (TL, -W) mirrored in it)
+    landing_b = _frame(PSI, STEP, -WIDTH).act(P @ np.array([STEP, -WIDTH, 0.0]))
+    for k, foot, expected in ((0, "FL_FOOT", [0, 0, 0]), (1, "FR_FOOT", [STEP, -WIDTH, 0])):
+        np.testing.assert_allclose(feet[foot][index == k][0], expected, atol=1e-8)  # a point
+        # between the points the interpolated stance foot stays within this coarse mesh's error
+        assert np.abs(feet[foot][index == k] - expected).max() < 1e-3
+    np.testing.assert_allclose(feet["FL_FOOT"][index == 2][0], landing_b, atol=1e-8)
+    # and the walk turns by psi per step: step 2 starts at A's start heading + 2 psi
+    start = configs[index == 2][0]
+    yaw = math.atan2(*pin.XYZQUATToSE3(start[:7]).rotation[[1, 0], 0])
+    yaw0 = math.atan2(*pin.XYZQUATToSE3(a.q[0][:7]).rotation[[1, 0], 0])
+    assert yaw - yaw0 == pytest.approx(2 * PSI, abs=1e-6)
+    # the snapshot shows both steps in three views; the files of a stride pair up in `show`
+    fig = snapshot_figure(stride.steps, bolt, n=4, path=tmp_path / "stride.png")
+    side, front, top = fig.axes
+    gids = {line.get_gid() for line in top.lines}
+    assert {"link:base_link:7", "swing_path", "swing_path:1", "stance_foot:1"} <= gids
+    (marker,) = [line for line in top.lines if line.get_gid() == "stance_foot:1"]
+    np.testing.assert_allclose(marker.get_xydata()[0], [STEP, -WIDTH], atol=1e-6)
+    paths = [a.save(tmp_path / "turn.A.npz"), b.save(tmp_path / "turn.B.npz")]
+    for path in paths:
+        pair = stride_steps(Gait.load(path), path)
+        assert [g.solver_stats["stride"]["step"] for g in pair] == ["A", "B"]

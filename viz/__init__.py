@@ -2,7 +2,7 @@
 trajectory plots against their limits.
 
 ``show`` is what ``gaitopt show FILE [--html OUT]`` runs: it needs only the gait file, because the
-file names its robot and the robot's parameters.
+file carries the robot it was solved with (older files name a shipped robot).
 """
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ from pathlib import Path
 
 import meshcat
 
-from gaitopt.model.robot import Robot, load_robot
+from gaitopt.model.robot import Robot
 from gaitopt.results.gait import Gait
+from gaitopt.results.gait_robot import gait_robot
 
+from ._common import as_steps
 from .animation import RecordingWindow, animate, build_scene, close, export_html
 from .meshcat_server import loopback_visualizer
 from .plots import result_plots
@@ -34,7 +36,7 @@ __all__ = [
 
 
 def show(
-    gait_or_path: Gait | str | os.PathLike,
+    gait_or_path: Gait | tuple[Gait, ...] | str | os.PathLike,
     robot: Robot | str | None = None,
     html: str | os.PathLike | None = None,
     open_browser: bool = True,
@@ -43,18 +45,19 @@ def show(
     steps: int = 4,
     speed: float = 1.0,
 ) -> meshcat.Visualizer | Path:
-    """Show a gait (or a ``.gait.npz`` file): write ``html`` if given, else serve it with meshcat.
+    """Show a gait (or a ``.gait.npz`` file, or a stride's steps ``(A, B)``): write ``html`` if
+    given, else serve it with meshcat.
 
-    The robot defaults to the one the gait names (``gait.spec.robot`` with its parameters). With a
+    The robot defaults to the one the gait carries (:func:`gaitopt.results.gait_robot.gait_robot`;
+    a ``robot.toml`` path or a :class:`Robot` overrides it). With a
     server, its URL is printed, the browser opened if ``open_browser``, and the visualizer returned
     (stop it with :func:`close`); ``block`` keeps serving until Ctrl-C, for a command-line tool
     whose exit would otherwise stop the server. With ``html``, the file's path is returned.
     """
-    gait = gait_or_path if isinstance(gait_or_path, Gait) else Gait.load(gait_or_path)
-    if robot is None:
-        robot = load_robot(gait.spec.robot, **gait.spec.robot_parameters)
-    elif not isinstance(robot, Robot):
-        robot = load_robot(robot, **gait.spec.robot_parameters)
+    gait = gait_or_path
+    if isinstance(gait_or_path, str | os.PathLike):
+        gait = Gait.load(gait_or_path)
+    robot = gait_robot(as_steps(gait)[0], robot)
     if html is not None:
         out = export_html(gait, robot, html, steps=steps, speed=speed)
         print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, plays offline)")

@@ -153,21 +153,22 @@ def is_base(robot: Robot, coordinate: str) -> bool:
 
 
 # --- the walk ------------------------------------------------------------------------------------
-def interpolator(gait: Gait) -> Callable[[np.ndarray], np.ndarray]:
+def interpolator(gait: Gait, robot: Robot | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """q(t) within one step: cubic Hermite through the gait's points using its velocities.
 
     Why Hermite and not linear: a collocation gait has few points per step, and a straight line
     between them lets a pinned stance foot visibly slide; q and v together fix a cubic per interval.
+    A quaternion base needs the robot (geodesics): the one given, else the gait's own.
     """
     times = np.asarray(gait.times, dtype=float)
     q, v = np.asarray(gait.q, dtype=float), np.asarray(gait.v, dtype=float)
     keep = np.concatenate(([True], np.diff(times) > 1e-12))  # transcriptions may repeat knots
     times, q, v = times[keep], q[keep], v[keep]
     if q.shape[1] != v.shape[1]:  # a quaternion base: geodesics between points, on the manifold
-        from gaitopt.model.robot import load_robot
+        from gaitopt.results.gait_robot import gait_robot
         from gaitopt.results.metrics import resample_q
 
-        robot = load_robot(gait.spec.robot, **gait.spec.robot_parameters)
+        robot = gait_robot(gait, robot)
         t0, t1 = times[0], times[-1]
         return lambda t: resample_q(robot, times, q, np.clip(np.atleast_1d(t), t0, t1))
     spline = CubicHermiteSpline(times, q, v, axis=0)
@@ -176,14 +177,29 @@ def interpolator(gait: Gait) -> Callable[[np.ndarray], np.ndarray]:
 
 
 def relabel(
-    robot: Robot, q: np.ndarray, k: int, step_length: float, step_width: float = 0.0
+    robot: Robot,
+    q: np.ndarray,
+    k: int,
+    step_length: float,
+    step_width: float = 0.0,
+    turning: float = 0.0,
 ) -> np.ndarray:
     """The configurations of step ``k``: legs relabelled k times (S^k q), k step lengths ahead.
 
     Why: a gait is one step with leg a in stance; the next step is the same motion with the legs'
-    roles swapped (the symmetry S), starting where the previous one ended.
+    roles swapped (the symmetry S), starting where the previous one ended. With ``turning`` ψ
+    (a stride's steps, see :mod:`gaitopt.solving.stride`) step j's frame is also turned by
+    ψ (−ψ in a mirrored step's own frame) about the foot it lands on.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
+    if turning:
+        out = q.copy()
+        for j in reversed(range(k)):  # step k's frame -> step k-1's -> ... -> step 0's
+            heading = turning if j % 2 == 0 else -turning
+            out = np.array(
+                [_previous_frame(robot, qi, step_length, step_width, heading) for qi in out]
+            )
+        return out
     if q.shape[1] != robot.nv or step_width:
         # Step k is the mirror of step k − 1 moved to where that one ended (the inverse of
         # gaitopt.model.configuration.relabel): q ↦ S_q (q + TL e_x + W e_y), k times.
@@ -202,29 +218,63 @@ def relabel(
     return out
 
 
+def _previous_frame(robot: Robot, q: np.ndarray, step_length, step_width, heading) -> np.ndarray:
+    """A step's configuration seen from the previous step's frame: the inverse of
+    :func:`gaitopt.model.configuration.relabel` with a heading (un-mirror, then undo the turn
+    about the landing point (TL, −W): the base pose M becomes Z M, Z = (Rz(ψ), pivot))."""
+    from gaitopt.model.configuration import turn
+    from gaitopt.model.symmetry import configuration_symmetry
+
+    seen = configuration_symmetry(robot) @ q  # the mirror is an involution
+    c, s = np.cos(heading), np.sin(heading)
+    px, py = step_length, -step_width
+    # turn() maps M to Z'^-1 M; Z' = Z^-1 = (Rz(-ψ), -Rz(-ψ) pivot) gives Z M
+    return turn(robot, seen, -heading, (-(c * px + s * py), -(-s * px + c * py)))
+
+
+def as_steps(gait) -> tuple[Gait, ...]:
+    """What a view walks in turn: a gait (the same step, relabelled at each step), a
+    :class:`~gaitopt.results.stride.Stride` or a stride's steps (A, B). A turning step without its
+    partner is no periodic walk: it is drawn once (see :func:`walk`)."""
+    if isinstance(gait, Gait):
+        return (gait,)
+    steps = tuple(getattr(gait, "steps", gait))
+    if not steps or not all(isinstance(g, Gait) for g in steps):
+        raise TypeError(f"a view needs a Gait, a Stride or a stride's steps, got {gait!r}")
+    return steps
+
+
 def walk(
-    gait: Gait, robot: Robot, steps: int = 4, fps: float = 30.0
+    gait: Gait | tuple[Gait, ...], robot: Robot, steps: int = 4, fps: float = 30.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Uniform samples of ``steps`` consecutive steps: (times, Q (N×nq), step index (N,)).
 
     Each step is sampled on its own uniform grid that includes both ends; the shared instant between
-    two steps appears once (from the later step), so times are strictly increasing.
+    two steps appears once (from the later step), so times are strictly increasing. A stride's
+    steps (``(A, B)``, see :func:`as_steps`) alternate, each turning the walk by its ``turning``.
     """
     if steps < 1:
         raise ValueError(f"steps must be at least 1, got {steps}")
     if fps <= 0:
         raise ValueError(f"fps must be positive, got {fps}")
-    q_of = interpolator(gait)
-    t0, period = float(gait.times[0]), float(gait.times[-1] - gait.times[0])
-    n = max(2, int(np.ceil(period * fps)))
-    local = np.linspace(t0, t0 + period, n + 1)
-    q_step = q_of(local)
+    cycle = as_steps(gait)
+    first = cycle[0].spec
+    if first.turning and len(cycle) == 1:
+        steps = 1  # one step of a stride does not repeat by itself
+    samples = []
+    for g in cycle:
+        t0, period = float(g.times[0]), float(g.times[-1] - g.times[0])
+        local = np.linspace(t0, t0 + period, max(2, int(np.ceil(period * fps))) + 1)
+        samples.append((local - t0, interpolator(g, robot)(local)))
     times, configs, index = [], [], []
+    offset = 0.0
     for k in range(steps):
-        last = k == steps - 1
-        sl = slice(None) if last else slice(0, -1)
-        times.append(k * period + local[sl] - t0)
-        configs.append(relabel(robot, q_step[sl], k, gait.spec.step_length, gait.spec.step_width))
+        local, q_step = samples[k % len(cycle)]
+        sl = slice(None) if k == steps - 1 else slice(0, -1)
+        times.append(offset + local[sl])
+        offset += float(local[-1])
+        q_k = relabel(robot, q_step[sl], k, first.step_length, first.step_width, first.turning)
+        configs.append(q_k)
         index.append(np.full(len(local[sl]), k))
     return np.concatenate(times), np.vstack(configs), np.concatenate(index)
 

@@ -160,7 +160,7 @@ def _draw_link(vis: meshcat.Visualizer, link: Link, radius: float, rgba) -> bool
 
 def build_scene(
     vis: meshcat.Visualizer,
-    gait: Gait,
+    gait: Gait | tuple[Gait, ...],
     robot: Robot,
     steps: int = 4,
     speed: float = 1.0,
@@ -170,7 +170,8 @@ def build_scene(
     """Draw robot, ground and traces under ``vis/gaitopt`` and return the walk's Animation.
 
     The Animation has one clip per link, keyed at ``fps`` samples per second of gait time; its
-    clips play at ``fps * speed`` frames per second, so ``speed=2`` walks twice as fast.
+    clips play at ``fps * speed`` frames per second, so ``speed=2`` walks twice as fast. ``gait``
+    may be a stride's steps ``(A, B)``, which then alternate (see :func:`viz._common.walk`).
     """
     if speed <= 0:
         raise ValueError(f"speed must be positive, got {speed}")
@@ -231,7 +232,7 @@ def _parent_of(links: list[Link], name: str) -> str | None:
 
 
 def animate(
-    gait: Gait,
+    gait: Gait | tuple[Gait, ...],
     robot: Robot,
     vis: meshcat.Visualizer | None = None,
     steps: int = 4,
@@ -271,7 +272,7 @@ def close(vis: meshcat.Visualizer) -> None:
 _EXTERNAL_SCRIPT = re.compile(r"<script[^>]*\bsrc\s*=\s*[\"']?\s*(https?:)?//", re.IGNORECASE)
 
 
-def export_html(gait: Gait, robot: Robot, path: str | Path, **kw: Any) -> Path:
+def export_html(gait: Gait | tuple[Gait, ...], robot: Robot, path: str | Path, **kw: Any) -> Path:
     """Write a self-contained HTML file that plays the walk with no server (``kw`` → :func:`animate`).
 
     Uses meshcat's own ``static_html()`` (viewer JavaScript inlined, scene as data URLs); a

@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from gaitopt.model.robot import Robot
 from gaitopt.results.gait import Gait
 
-from ._common import DEFAULT_RGBA, frame_poses, robot_links, walk
+from ._common import DEFAULT_RGBA, as_steps, frame_poses, robot_links, walk
 
 SUFFIXES = (".mp4", ".gif")
 
@@ -29,13 +29,14 @@ SUFFIXES = (".mp4", ".gif")
 MAX_STEPS = 4
 
 
-def video_steps(gait: Gait, max_seconds: float) -> int:
+def video_steps(gait: Gait | tuple[Gait, ...], max_seconds: float) -> int:
     """How many steps fit in ``max_seconds`` of playback: 2 (the legs swap once) to MAX_STEPS."""
-    return int(np.clip(max_seconds // max(gait.step_time, 1e-6), 2, MAX_STEPS))
+    step_time = as_steps(gait)[0].step_time
+    return int(np.clip(max_seconds // max(step_time, 1e-6), 2, MAX_STEPS))
 
 
 def video_frames(
-    gait: Gait,
+    gait: Gait | tuple[Gait, ...],
     robot: Robot,
     *,
     steps: int | None = None,
@@ -94,7 +95,9 @@ def video_frames(
     return frames
 
 
-def export_video(gait: Gait, robot: Robot, path: str | Path, *, fps: float = 20.0, **kw) -> Path:
+def export_video(
+    gait: Gait | tuple[Gait, ...], robot: Robot, path: str | Path, *, fps: float = 20.0, **kw
+) -> Path:
     """Write the walk to ``path`` (.mp4 or .gif); ``kw`` → :func:`video_frames`."""
     import imageio.v2 as imageio
 

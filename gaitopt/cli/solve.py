@@ -17,8 +17,9 @@ from gaitopt.cli.common import (
     parameters,
     print_summary,
 )
+from gaitopt.cli.show import write_views
 from gaitopt.model.robot import load_robot
-from gaitopt.results.gait import Gait, jsonable
+from gaitopt.results.gait import jsonable
 from gaitopt.results.verify import Tolerance
 
 
@@ -114,7 +115,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         gait = solver.refine(gait, tolerance)  # finer meshes keep the problem's style terms
     if out:
         out = gait.save(out)
-    _views(gait, robot, args)
+    write_views(gait, robot, args.html, args.png)
     summary = styles_cli.summary(gait, robot)  # gait.summary() with "styles": {label: score}
     if args.json:
         print(json.dumps(jsonable(summary, nonfinite=str)))  # strict JSON: no inf
@@ -128,26 +129,12 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return 0 if ok else EXIT_FAILED
 
 
-def _views(gait: Gait, robot, args: argparse.Namespace) -> None:
-    if not (args.html or args.png):
-        return
-    import viz
-
-    if args.html:
-        viz.export_html(gait, robot, args.html)
-    if args.png:
-        viz.snapshot_figure(gait, robot, path=args.png)
-
-
 def solve_stride(solver, spec, args, tolerance: Tolerance, out) -> int:
     """``gaitopt solve --turning PSI``: solve and verify a stride, save its steps as
     ``OUT.A.npz`` and ``OUT.B.npz`` (each an ordinary gait file), print them; exit status 0 if
     verified (or solved, with ``--no-refine``), else 1."""
-    from gaitopt.solving.solver import GaitError
     from gaitopt.solving.stride import StrideSolver, _turning
 
-    if args.html or args.png:
-        raise GaitError("--turning draws no views yet: leave out --html and --png")
     _turning(solver.problem.robot, args.turning)  # refused before any solve
     stride = StrideSolver(solver).solve_spec(
         spec, args.turning, refine=not args.no_refine, tolerance=tolerance
@@ -156,6 +143,7 @@ def solve_stride(solver, spec, args, tolerance: Tolerance, out) -> int:
     if out:
         stem = str(out)[: -len(".npz")] if str(out).endswith(".npz") else str(out)
         saved = [g.save(f"{stem}.{name}.npz") for name, g in zip("AB", stride.steps, strict=True)]
+    write_views(stride.steps, solver.problem.robot, args.html, args.png)  # both steps, in turn
     if args.json:
         summary = {**stride.verification, "turning": stride.turning, "success": stride.success}
         summary["steps"] = [g.summary() for g in stride.steps]
@@ -173,5 +161,8 @@ def solve_stride(solver, spec, args, tolerance: Tolerance, out) -> int:
             print_summary(gait)
         for path in saved:
             print(f"  saved             {path}")
+        for label, path in (("animation", args.html), ("figure", args.png)):
+            if path:
+                print(f"  {label:<17} {path}")
     ok = stride.success and (args.no_refine or bool(stride.verified))
     return 0 if ok else EXIT_FAILED

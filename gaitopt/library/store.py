@@ -535,7 +535,7 @@ class Library:
         if robot is not None and robot.name != gait.spec.robot:
             raise LibraryError(f"gait of robot {gait.spec.robot!r} given robot {robot.name!r}")
         try:
-            return gait_metrics(gait, robot or self._robot(gait.spec))
+            return gait_metrics(gait, robot or self._robot(gait))
         except Exception:
             if gait.success:
                 raise
@@ -548,17 +548,20 @@ class Library:
         if self.derive is None:
             return {}
         try:
-            values = self.derive(gait, robot or self._robot(gait.spec))
+            values = self.derive(gait, robot or self._robot(gait))
             return {str(k): _sql_scalar(v) for k, v in values.items()}
         except Exception:
             return {}
 
-    def _robot(self, spec: GaitSpec) -> Robot:
-        from gaitopt.model.robot import load_robot
+    def _robot(self, gait: Gait) -> Robot:
+        """The gait's own robot (its copy, or a shipped one by name for older gaits)."""
+        from gaitopt.results.gait_robot import gait_robot
 
-        key = _canonical_json([spec.robot, spec.robot_parameters])
+        record = gait.robot_record or {}
+        spec = gait.spec
+        key = _canonical_json([spec.robot, spec.robot_parameters, record.get("urdf_sha256")])
         if key not in self._robots:
-            self._robots[key] = load_robot(spec.robot, **spec.robot_parameters)
+            self._robots[key] = gait_robot(gait)
         return self._robots[key]
 
     # --- reading -----------------------------------------------------------------------------

@@ -64,6 +64,10 @@ class RobotDescription:
     #: the stance foot. Off by default: measured, it helps the core prototype (cold start 151 ->
     #: 50 IPOPT iterations) but not Bolt (61 -> 114) or the compass (about even).
     consistent_guess: bool = False
+    #: The ``robot.toml`` as parsed, and the file it came from: what a gait file carries so that
+    #: the robot can be rebuilt wherever the file is read (:attr:`gaitopt.model.robot.Robot.record`).
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
+    source: str = field(default="", compare=False, repr=False)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotDescription:
@@ -121,6 +125,8 @@ class RobotDescription:
             },
             armature=_armature(data, get.strings("actuated"), source),
             consistent_guess=get.boolean("consistent_guess", False),
+            raw=dict(data),
+            source=source,
         )
 
 

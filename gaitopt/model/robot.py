@@ -12,6 +12,7 @@ error instead of a parser crash.
 
 from __future__ import annotations
 
+import hashlib
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -31,6 +32,14 @@ from gaitopt.model.urdf import (
     validate_urdf,
 )
 
+#: How a user points a command or function to a gait's robot when its copy cannot be used.
+POINT_TO_ROBOT = "point to its robot.toml with --robot PATH (robot= in Python)"
+
+
+def urdf_checksum(xml: str) -> str:
+    """The SHA-256 of a rendered URDF (hex): how a gait file's copy of its robot is checked."""
+    return hashlib.sha256(xml.encode()).hexdigest()
+
 
 def robots_dir() -> Path:
     """Where the shipped robots live (installed package data, or the source tree's ``robots/``)."""
@@ -49,7 +58,15 @@ def shipped_robots() -> list[str]:
 class Robot:
     """A Pinocchio model with its description: coordinates, actuation, symmetry and bounds as arrays."""
 
-    def __init__(self, description: RobotDescription, parameters: dict[str, Any] | None = None):
+    def __init__(
+        self,
+        description: RobotDescription,
+        parameters: dict[str, Any] | None = None,
+        *,
+        urdf_xml: str | None = None,
+    ):
+        """``urdf_xml``: the URDF already rendered with ``parameters`` (a robot rebuilt from a gait
+        file's copy, :meth:`from_record`); by default it is rendered from ``description.urdf``."""
         unknown = sorted(set(parameters or {}) - set(description.parameters))
         if unknown:
             known = ", ".join(description.parameters) or "none"
@@ -59,8 +76,9 @@ class Robot:
             )
         self.description = description
         self.parameters = {**description.parameters, **(parameters or {})}
-        overrides = {k: v for k, v in self.parameters.items()}
-        self.urdf_xml = render_urdf(description.urdf, overrides if overrides else None)
+        if urdf_xml is None:
+            urdf_xml = render_urdf(description.urdf, self.parameters or None)
+        self.urdf_xml = urdf_xml
         validate_urdf(self.urdf_xml, str(description.urdf))
         self.model = model_from_xml(self.urdf_xml, description.root_joint)
         self._check()
@@ -123,6 +141,58 @@ class Robot:
     @property
     def name(self) -> str:
         return self.description.name
+
+    # --- the copy a gait file carries ----------------------------------------------------------
+    @cached_property
+    def record(self) -> dict[str, Any]:
+        """What a gait file carries of this robot, so that it can be drawn and measured wherever
+        the file is read: the description as parsed (its URDF path made absolute), the rendered
+        URDF and its SHA-256, the parameters and the description's path.
+
+        Why the rendered URDF and not a path: a path breaks when the file moves to another
+        machine or directory, and a xacro renders differently with other arguments. Meshes stay
+        references (by path or ``package://`` URI, as the URDF gives them). A description that
+        no longer matches what its ``robot.toml`` says (changed in memory with
+        ``dataclasses.replace``) is left out: a copy must be the robot that was solved."""
+        d = self.description
+        record: dict[str, Any] = {
+            "name": d.name,
+            "source": d.source,
+            "parameters": dict(self.parameters),
+            "urdf": self.urdf_xml,
+            "urdf_sha256": urdf_checksum(self.urdf_xml),
+        }
+        data = {**d.raw, "urdf": str(d.urdf)}
+        try:
+            faithful = bool(d.raw) and RobotDescription.from_dict(data, d.urdf.parent) == d
+        except RobotError:
+            faithful = False
+        if faithful:
+            record["description"] = data
+        return record
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any], where: str = "gait file") -> Robot:
+        """The robot a :attr:`record` describes, with no file read (meshes aside); a
+        :class:`RobotError` naming ``where`` if the copy is incomplete or damaged."""
+        how = POINT_TO_ROBOT
+        if not isinstance(record, dict) or not isinstance(record.get("description"), dict):
+            raise RobotError(f"{where} carries no complete copy of its robot; {how}")
+        xml = record.get("urdf")
+        if not isinstance(xml, str) or urdf_checksum(xml) != record.get("urdf_sha256"):
+            raise RobotError(
+                f"{where}: the copy of robot {record.get('name')!r} it carries is damaged "
+                f"(its URDF checksum differs); {how}"
+            )
+        try:
+            data = record["description"]
+            source = str(record.get("source") or data.get("name"))
+            description = RobotDescription.from_dict(data, Path(str(data["urdf"])).parent, source)
+            return cls(description, record.get("parameters") or {}, urdf_xml=xml)
+        except (RobotError, KeyError, TypeError) as exc:
+            raise RobotError(
+                f"{where}: cannot rebuild the robot it carries ({exc}); {how}"
+            ) from None
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.model.nq}, nv={self.model.nv}, nu={self.nu})"

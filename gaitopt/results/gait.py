@@ -6,8 +6,11 @@ the verification report, and the :class:`GaitSpec` that produced it, so that any
 re-solved, compared or shown without the problem object in memory.
 
 File format (``.gait.npz``, readable with plain numpy): arrays ``times, q, v, a, u, lam, v_plus,
-impulse`` plus ``meta``, a JSON string with the spec, the scalar results, the verification report and
-the robot's coordinate names. ``FORMAT`` names the version; loading checks it.
+impulse`` plus ``meta``, a JSON string with the spec, the scalar results, the verification report,
+the robot's coordinate names and, since gaitopt embeds them, ``robot``: the robot it was solved
+with (:attr:`gaitopt.model.robot.Robot.record`: its ``robot.toml`` as parsed and its rendered URDF
+with a SHA-256), so the file can be drawn and measured anywhere (:mod:`gaitopt.results.gait_robot`).
+``FORMAT`` names the version; loading checks it. Files without ``robot`` (older ones) still load.
 """
 
 from __future__ import annotations
@@ -98,6 +101,9 @@ class Gait:
     coordinate_names: list[str]
     verification: dict[str, Any] = field(default_factory=dict)
     solver_stats: dict[str, Any] = field(default_factory=dict)
+    #: The robot it was solved with, as data (:attr:`gaitopt.model.robot.Robot.record`); None in
+    #: files written before gaitopt embedded it.
+    robot_record: dict[str, Any] | None = field(default=None, repr=False, compare=False)
     #: The solver's raw primal/dual vectors, for warm-starting a neighbour (not saved to files).
     warm: dict[str, np.ndarray] | None = field(default=None, repr=False, compare=False)
 
@@ -198,6 +204,8 @@ class Gait:
             "verification": jsonable(self.verification),
             "solver_stats": jsonable(self.solver_stats),
         }
+        if self.robot_record is not None:
+            meta["robot"] = self.robot_record
         arrays = {name: np.asarray(getattr(self, name)) for name in ARRAYS}
         tmp = path.with_name(path.name + ".tmp")
         with open(tmp, "wb") as fh:
@@ -234,6 +242,7 @@ class Gait:
             coordinate_names=meta["coordinate_names"],
             verification=meta.get("verification", {}),
             solver_stats=meta.get("solver_stats", {}),
+            robot_record=meta.get("robot"),
             **arrays,
         )
 
@@ -273,6 +282,7 @@ _META_TYPES: dict[str, Callable[[Any], bool]] = {
     "coordinate_names": lambda x: isinstance(x, list) and all(isinstance(n, str) for n in x),
     "verification": lambda x: isinstance(x, dict),
     "solver_stats": lambda x: isinstance(x, dict),
+    "robot": lambda x: isinstance(x, dict),
 }
 _SPEC_TYPES: dict[str, Callable[[Any], bool]] = {
     "robot": lambda x: isinstance(x, str) and bool(x),

@@ -501,6 +501,7 @@ class GaitSolver:
             iterations=int(stats.get("iter_count", -1)),
             solve_seconds=seconds,
             coordinate_names=list(self.problem.robot.coordinate_names),
+            robot_record=self.problem.robot.record,  # the file draws anywhere
             solver_stats={
                 "t_wall_total": stats.get("t_wall_total"),
                 # of it, evaluating the NLP's functions and derivatives (the rest is IPOPT's,

@@ -170,21 +170,21 @@ def _copy_pages(www: Path) -> None:
 def _robot_figure(entry, path: Path) -> None:
     """The tutorial's picture of the robot: one step of the first gait as a stick figure."""
     import viz
-    from gaitopt.model.robot import load_robot
+    from gaitopt.results.gait_robot import gait_robot
 
-    robot = load_robot(entry.spec.robot, **entry.spec.robot_parameters)
-    viz.snapshot_figure(entry.gait(), robot, n=6, path=path, dpi=80)
+    gait = entry.gait()
+    viz.snapshot_figure(gait, gait_robot(gait), n=6, path=path, dpi=80)
 
 
 def _render(g: StudyGait, entry, media: Path, video: bool, log) -> dict:
     """One gait's animation (and videos), and its config record."""
     import viz
-    from gaitopt.model.robot import load_robot
+    from gaitopt.results.gait_robot import gait_robot
 
     lab = catalogue_label(g.label)
     key = f"g{g.id}"
     gait = entry.gait()
-    robot = load_robot(entry.spec.robot, **entry.spec.robot_parameters)
+    robot = gait_robot(gait, where=f"gait {g.id}")
     media.mkdir(parents=True, exist_ok=True)
     viz.export_html(gait, robot, media / f"{key}.html")
     record = {

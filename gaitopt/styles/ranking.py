@@ -50,13 +50,14 @@ def features(entry, robots: dict | None = None) -> dict[str, float]:
 
 def entry_robot(entry, robots: dict | None = None):
     """The robot of an entry (cached in ``robots``); a clear error if it cannot be loaded."""
-    from gaitopt.model.robot import RobotError, load_robot
+    from gaitopt.model.robot import RobotError
+    from gaitopt.results.gait_robot import gait_robot
 
     robots = {} if robots is None else robots
     key = (entry.spec.robot, tuple(sorted(entry.spec.robot_parameters.items())))
     if key not in robots:
         try:
-            robots[key] = load_robot(entry.spec.robot, **entry.spec.robot_parameters)
+            robots[key] = gait_robot(entry.gait(), where=f"gait {entry.id}")
         except RobotError as exc:
             raise DescriptorError(
                 f"gait {entry.id} is of robot {entry.spec.robot!r}, which cannot be loaded "

@@ -41,6 +41,7 @@ from gaitopt.problem.formulation import DEFAULT_INTERVALS
 from gaitopt.problem.transcription import SCHEMES
 from gaitopt.results.gait import Gait
 from gaitopt.results.gait import jsonable as gait_jsonable
+from gaitopt.results.gait_robot import gait_robot
 
 #: The step-length slider of the study's parameters tab (metres).
 STEP_LENGTH_SLIDER = {"min": 0.10, "max": 0.90, "step": 0.01, "value": 0.50}
@@ -540,7 +541,10 @@ class Studio:
                 raise ApiError(404, f"no gait with id {gait_id} in {path}") from None
             except ValueError as exc:  # LibraryError: unreadable trajectories
                 raise ApiError(400, str(exc)) from None
-        robot = load_robot(gait.spec.robot, **gait.spec.robot_parameters)
+        try:
+            robot = gait_robot(gait, where=f"gait {gait_id} of {path}")
+        except ValueError as exc:  # RobotError: no usable copy of a robot that is not shipped
+            raise ApiError(400, _short_message(str(exc))) from None
         source = {"kind": "library", "path": path, "library_id": gait_id, "metrics": entry.metrics}
         stored = self._store(gait, robot, source)
         with self._lock:
