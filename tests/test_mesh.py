@@ -413,6 +413,21 @@ def test_a_gait_that_misses_its_budget_says_why(solver):
     assert gait.success and gait.verified is False
     assert gait.verification["refinement"]["stopped"] == "1 refinement rounds"
     assert any("state error" in r for r in gait.verification["verified_reasons"])
+    summary = gait.summary()
+    assert summary["refinement_stopped"] == "1 refinement rounds"
+    assert summary["refinement_rounds"] == 1
+    # the whole solve's wall time holds every IPOPT second, and then some (builds, verification)
+    assert summary["wall_seconds"] > summary["total_solve_seconds"] > summary["solve_seconds"]
+
+
+def test_refinement_has_no_clock_unless_asked(solver):
+    """By default a budget is rounds and mesh sizes (the same gait on a loaded machine); a
+    wall-clock cap is an option, and when it ends refinement the report says so."""
+    assert Budget().seconds is None and not Budget().out_of_time(1e9)
+    assert Budget(seconds=5.0).out_of_time(5.5) and not Budget(seconds=5.0).out_of_time(4.5)
+    gait = solver.solve(0.5, "swing-velocity", tolerance=1e-6, budget=Budget(seconds=1e-9))
+    assert gait.verification["refinement"]["stopped"] == "time budget of 1e-09 s"
+    assert gait.verification["refinement"]["rounds"] == 0 and gait.verified is False
 
 
 def test_velocity_bounds_have_a_margin_relative_to_their_limit(solver, compass):
@@ -435,7 +450,9 @@ def test_a_bad_tolerance_is_refused_before_any_solve(bad):
         as_tolerance(bad)
 
 
-@pytest.mark.parametrize("budget", [{"rounds": 0}, {"max_intervals": 0}, {"seconds": -1}])
+@pytest.mark.parametrize(
+    "budget", [{"rounds": 0}, {"max_intervals": 0}, {"seconds": -1}, {"seconds": 0}]
+)
 def test_a_bad_budget_is_refused(budget):
     with pytest.raises(ValueError, match="budget"):
         Budget(**budget)
@@ -501,3 +518,17 @@ def test_the_plain_problem_has_no_smoothing_term_and_solves_the_same_gait(compas
     assert plain.problem.with_mesh(16).smoothing_term is False
     with pytest.raises(GaitError, match="smoothing_term=True"):
         plain.solve_spec(spec, smoothing=1e-7, verify=False)
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "abc", "nan"])
+def test_a_bad_budget_option_is_one_line_before_any_solve(value, capsys, tmp_path, monkeypatch):
+    from gaitopt.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    for command in (["solve"], ["sweep", "--library", "x.sqlite"]):
+        with pytest.raises(SystemExit) as stop:
+            main([*command, "--budget", value])
+        assert stop.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "--budget" in err
+    assert not list(tmp_path.iterdir())

@@ -77,7 +77,7 @@ def add_position_bound_argument(p: argparse.ArgumentParser) -> None:
 
 
 def add_verification_arguments(p: argparse.ArgumentParser) -> None:
-    """--tolerance and --no-refine, the same for every command that solves."""
+    """--tolerance, --no-refine and --budget, the same for every command that solves."""
     p.add_argument(
         "--tolerance",
         type=arg(inputs.tolerance, "--tolerance"),
@@ -91,6 +91,14 @@ def add_verification_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="solve on the given mesh only (fast); the gait is still verified, and is stored "
         "as not verified unless that mesh happens to meet the tolerance",
+    )
+    p.add_argument(
+        "--budget",
+        type=arg(inputs.positive, "--budget"),
+        default=None,
+        metavar="SECONDS",
+        help="also stop refining a gait after this wall time (by default refinement is bounded "
+        "by its rounds and mesh sizes only, so a result does not depend on the machine's load)",
     )
 
 
@@ -115,8 +123,17 @@ def print_summary(gait: Gait) -> None:
     if s.get("total_iterations") not in (None, s["iterations"]):
         iterations += f" on the final mesh, {s['total_iterations']} in all"
     print(f"  success           {s['success']}  ({s['status']}, {iterations})")
-    for key in ("cost", "step_time", "speed", "solve_seconds"):
+    for key in ("cost", "step_time", "speed"):
         print(f"  {key:<17} {_fmt(s[key])}")
+    seconds = f"{_fmt(s['solve_seconds'])} (IPOPT on the final mesh"
+    if s.get("total_solve_seconds") not in (None, s["solve_seconds"]):
+        seconds += f", {_fmt(s['total_solve_seconds'])} in all solves"
+    print(f"  solve_seconds     {seconds})")
+    if s.get("wall_seconds") is not None:
+        print(f"  wall_seconds      {_fmt(s['wall_seconds'])} (builds, solves and verification)")
+    if s.get("refinement_stopped"):
+        rounds = s.get("refinement_rounds")
+        print(f"  refinement        {rounds} rounds, stopped: {s['refinement_stopped']}")
     print(f"  verified          {verdict(gait)}")
     print(f"  mesh              {s['intervals']} intervals of degree {s['degree']}{_smoothed(s)}")
     for key in (

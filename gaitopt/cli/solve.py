@@ -77,6 +77,7 @@ def register(sub) -> None:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.problem.formulation import GaitProblem
+    from gaitopt.solving.mesh import Budget
     from gaitopt.solving.solver import GaitSolver, as_tolerance
 
     tolerance = as_tolerance(args.tolerance)
@@ -111,8 +112,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     gait = solver.solve_spec(
         spec, step_time_guess=args.step_time_guess, tolerance=tolerance, coarse=True
     )
-    if gait.success and not args.no_refine:
-        gait = solver.refine(gait, tolerance)  # finer meshes keep the problem's style terms
+    if gait.success and not args.no_refine:  # finer meshes keep the problem's style terms
+        gait = solver.refine(gait, tolerance, Budget(seconds=args.budget))
     if out:
         out = gait.save(out)
     write_views(gait, robot, args.html, args.png)
@@ -133,11 +134,16 @@ def solve_stride(solver, spec, args, tolerance: Tolerance, out) -> int:
     """``gaitopt solve --turning PSI``: solve and verify a stride, save its steps as
     ``OUT.A.npz`` and ``OUT.B.npz`` (each an ordinary gait file), print them; exit status 0 if
     verified (or solved, with ``--no-refine``), else 1."""
+    from gaitopt.solving.mesh import Budget
     from gaitopt.solving.stride import StrideSolver, _turning
 
     _turning(solver.problem.robot, args.turning)  # refused before any solve
     stride = StrideSolver(solver).solve_spec(
-        spec, args.turning, refine=not args.no_refine, tolerance=tolerance
+        spec,
+        args.turning,
+        refine=not args.no_refine,
+        tolerance=tolerance,
+        budget=Budget(seconds=args.budget),
     )
     saved = []
     if out:

@@ -77,6 +77,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             tolerance=args.tolerance,
             refine=not args.no_refine,
             progress=not args.json,
+            budget=args.budget,
         )
     except SweepInterrupted as stop:
         r = stop.report

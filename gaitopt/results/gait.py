@@ -148,6 +148,7 @@ class Gait:
         """The scalar results, as plain JSON-able values (a stride's step adds ``turning`` and
         ``stride``: its label, partner and the stride's own verification)."""
         ver = self.verification
+        refinement = ver.get("refinement") or {}
         out = {
             "robot": self.spec.robot,
             "scheme": self.spec.scheme,
@@ -170,12 +171,17 @@ class Gait:
             "verified_reasons": ver.get("verified_reasons"),
             "intervals": int(self.spec.intervals),
             "degree": int(self.spec.degree),
-            "smoothing": (ver.get("refinement") or {}).get("smoothing"),
+            "smoothing": refinement.get("smoothing"),
             # every solve of this gait, its mesh refinement included
-            "total_iterations": (ver.get("refinement") or {}).get("iterations", self.iterations),
-            "total_solve_seconds": (ver.get("refinement") or {}).get(
-                "solve_seconds", self.solve_seconds
-            ),
+            "total_iterations": refinement.get("iterations", self.iterations),
+            "total_solve_seconds": refinement.get("solve_seconds", self.solve_seconds),
+            # the whole solve's wall time: builds, every solve and verification (None in older
+            # files); solve_seconds and total_solve_seconds are IPOPT's alone
+            "wall_seconds": refinement.get("wall_seconds", self.solver_stats.get("wall_seconds")),
+            "refinement_rounds": refinement.get("rounds"),
+            # why refinement stopped: "verified", "16 refinement rounds", "time budget of 60 s",
+            # a mesh too large, a failed solve; None for a gait that was not refined
+            "refinement_stopped": refinement.get("stopped"),
             "dropped_branches": ver.get("dropped_branches"),
         }
         if self.spec.turning or ver.get("stride"):

@@ -61,23 +61,32 @@ class Mesh:
 
 @dataclass(frozen=True)
 class Budget:
-    """How far refinement may go for one gait before it is stored as not verified."""
+    """How far refinement may go for one gait before it is stored as not verified.
+
+    Why rounds and intervals, not seconds, by default: whether a gait verifies must not depend on
+    how loaded the machine is. A 120 s cap (the default until issue 23) left a cold ``constant``
+    gait of a 3D robot unverified on a loaded machine that verified on an idle one; rounds and
+    mesh sizes give the same gait on any machine. ``seconds`` is an option (``--budget``)."""
 
     #: Why 16: a cold start (10 intervals, state error ~2) of the singular swing-angle gait takes
     #: 8-9 rounds to reach the 64-96 intervals it needs (8 left two study-grid points unverified),
     #: and relaxing its smoothing takes up to RELAX_ROUNDS more.
     rounds: int = 16
     max_intervals: int = LADDER[-1]
-    #: A safety net behind ``rounds``: on a loaded machine 60 s cut a cold swing-angle gait off
-    #: at its 8th round, two rounds before it verified (measured).
-    seconds: float = 120.0
+    #: An optional wall-clock cap (s) on one gait's refinement; None: no cap.
+    seconds: float | None = None
 
     def __post_init__(self) -> None:
-        if not (int(self.rounds) >= 1 and int(self.max_intervals) >= 1 and self.seconds > 0):
+        timed = self.seconds is None or (isinstance(self.seconds, int | float) and self.seconds > 0)
+        if not (int(self.rounds) >= 1 and int(self.max_intervals) >= 1 and timed):
             raise ValueError(
-                f"a refinement budget needs rounds >= 1, max_intervals >= 1 and seconds > 0, "
-                f"got {self.rounds}, {self.max_intervals}, {self.seconds}"
+                f"a refinement budget needs rounds >= 1, max_intervals >= 1 and seconds > 0 "
+                f"(or None), got {self.rounds}, {self.max_intervals}, {self.seconds}"
             )
+
+    def out_of_time(self, elapsed: float) -> bool:
+        """Whether ``elapsed`` seconds are past the wall-clock cap (never without one)."""
+        return self.seconds is not None and elapsed > self.seconds
 
 
 def interval_needs(gait, robot, tolerance: Tolerance) -> np.ndarray:
@@ -316,6 +325,7 @@ class _Run:
         self.tolerance, self.budget, self.engine = tolerance, budget, engine
         self.smoothing = verified_smoothing(gait)  # a continued gait may be smoothed already
         self.iterations, self.seconds = int(gait.iterations), float(gait.solve_seconds)
+        self.first_wall = gait.solver_stats.get("wall_seconds")
         self.start = time.perf_counter()
         self.log = Refinement()
         self.log.meshes.append(_mesh_entry(gait, self.smoothing, self._need(gait)))
@@ -365,7 +375,7 @@ class _Run:
         if self.log.rounds >= self.budget.rounds:
             self.log.stopped = self.log.stopped or f"{self.budget.rounds} refinement rounds"
             return False
-        if time.perf_counter() - self.start > self.budget.seconds:
+        if self.budget.out_of_time(time.perf_counter() - self.start):
             self.log.stopped = self.log.stopped or f"time budget of {self.budget.seconds:g} s"
             return False
         return True
@@ -496,8 +506,10 @@ class _Run:
         report = self.log.to_dict()
         report["smoothing"] = self.smoothing
         report["iterations"] = self.iterations  # IPOPT iterations of every solve, first included
-        report["solve_seconds"] = self.seconds
-        report["wall_seconds"] = time.perf_counter() - self.start  # solves and verifications
+        report["solve_seconds"] = self.seconds  # IPOPT's, every solve
+        # the whole solve: the first one (its build and verification) and every round since
+        first = float(self.first_wall or 0.0)
+        report["wall_seconds"] = first + time.perf_counter() - self.start
         self.gait.verification["refinement"] = report
         return self.gait
 

@@ -375,7 +375,11 @@ class GaitSolver:
 
         A guess from this solver on the same mesh warm-starts IPOPT with its multipliers too; any
         other gait is resampled onto the mesh as a primal guess, and, given the built problem it
-        was solved on (``guess_problem``, same scheme), its multipliers are transferred too."""
+        was solved on (``guess_problem``, same scheme), its multipliers are transferred too.
+
+        ``solver_stats["wall_seconds"]``: this call's wall time (the build on first use, the
+        guess, IPOPT and the verification), beside ``solve_seconds``, IPOPT's alone."""
+        called = time.perf_counter()
         built = self.built
         fractions = built.transcription.check_mesh(mesh)
         p, lbx, ubx, lbg, ubg = self.numbers(spec, tolerance, fractions, smoothing, coarse, backoff)
@@ -402,6 +406,7 @@ class GaitSolver:
         gait = self._gait(spec, sol, args["p"], stats, seconds, fractions, smoothing)
         if verify:
             self.verify(gait, engine, tolerance)
+        gait.solver_stats["wall_seconds"] = time.perf_counter() - called
         return gait
 
     def numbers(

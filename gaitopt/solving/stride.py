@@ -179,10 +179,13 @@ class StrideSolver:
         verify: bool = True,
         refine: bool = True,
         tolerance: Tolerance | float = DEFAULT_TOLERANCE,
+        budget: Budget | None = None,
     ) -> Stride:
         """:meth:`solve` for a validated one-step ``spec`` (see :meth:`GaitSolver.spec`; its
         ``turning``, if any, is replaced by ``turning``). The stride's steps carry ``turning`` in
-        their spec; ``verification["solves"]`` counts the iterations it took (the straight
+        their spec; ``budget`` bounds the refinement of both (the straight step's and the
+        stride's: :class:`~gaitopt.solving.mesh.Budget`); ``verification["solves"]`` counts the
+        iterations it took (the straight
         step's, when it started from none; the first stride solve's; all of them)."""
         psi = _turning(self.robot, turning)
         tolerance = as_tolerance(tolerance)
@@ -190,7 +193,7 @@ class StrideSolver:
         if guess is None:
             guess = self.step_solver.solve_spec(spec, verify=refine, tolerance=tolerance)
             if refine and guess.success:
-                guess = self.step_solver.refine(guess, tolerance)
+                guess = self.step_solver.refine(guess, tolerance, budget)
             straight = int(guess.summary()["total_iterations"])
         solver, mesh = self, None
         reference = guess.steps[0] if isinstance(guess, Stride) else guess
@@ -201,7 +204,7 @@ class StrideSolver:
         stride = solver._solve(spec, psi, guess, mesh, verify, tolerance)
         first, more = stride.iterations, 0
         if verify and refine and stride.success and not stride.verified:
-            stride = solver.refine(stride, tolerance)
+            stride = solver.refine(stride, tolerance, budget)
             more = stride.verification["refinement"]["iterations"]
         stride.verification["solves"] = {
             "start": "stride" if isinstance(guess, Stride) else "step",
@@ -302,9 +305,13 @@ class StrideSolver:
         ):
             stride = self.verify(stride, tolerance)  # refinement reads each interval's errors
         rounds, seconds, stopped, iterations = 0, 0.0, "", 0
+        start = time.perf_counter()
         while not stride.verified:
-            if rounds >= budget.rounds or seconds >= budget.seconds:
-                stopped = "refinement budget used up"
+            if rounds >= budget.rounds:
+                stopped = f"{budget.rounds} refinement rounds"
+                break
+            if budget.out_of_time(time.perf_counter() - start):
+                stopped = f"time budget of {budget.seconds:g} s"
                 break
             mesh = shared_mesh(stride, self.robot, tolerance, budget)
             if mesh is None:
@@ -321,7 +328,7 @@ class StrideSolver:
             stride = finer
         stride.verification["refinement"] = {
             "rounds": rounds,
-            "stopped": stopped,
+            "stopped": stopped or ("verified" if stride.verified else ""),
             "iterations": iterations,
             "solve_seconds": seconds,
         }

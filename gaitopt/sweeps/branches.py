@@ -16,7 +16,14 @@ from gaitopt.results.gait import Gait
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.solver import as_tolerance
 from gaitopt.sweeps.grid import Line
-from gaitopt.sweeps.tasks import retry_point, solver_for, spec_of, strip, verify_many
+from gaitopt.sweeps.tasks import (
+    budget_of,
+    retry_point,
+    solver_for,
+    spec_of,
+    strip,
+    verify_many,
+)
 
 
 @dataclass
@@ -137,7 +144,7 @@ def extend_back(
         if back is not None and not _dropped(back, here.cost, earlier):
             continue
         spec = spec_of(line, steps[k - 1])
-        gait = solver.continue_from(spec, here, tolerance, engine="casadi")
+        gait = solver.continue_from(spec, here, tolerance, budget_of(line), engine="casadi")
         if gait is None or not gait.verified or (back is not None and not _lower(gait.cost, back)):
             continue
         gait.verification["continued_back_from"] = steps[k]

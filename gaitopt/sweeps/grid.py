@@ -117,6 +117,9 @@ class Line:
     plain: bool = False
     #: Heading change per step (rad); non-zero: a line of strides (:mod:`gaitopt.sweeps.strides`).
     turning: float = 0.0
+    #: An optional wall-clock cap (s) on each gait's refinement (``--budget``); None: its
+    #: rounds and mesh sizes only (see :class:`gaitopt.solving.mesh.Budget`).
+    budget: float | None = None
 
     @property
     def group(self) -> tuple:

@@ -64,6 +64,7 @@ def sweep(
     tolerance: Tolerance | float | None = None,
     refine: bool = True,
     progress: bool = False,
+    budget: float | None = None,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
 
@@ -75,14 +76,17 @@ def sweep(
     gait is verified against ``tolerance`` (default :data:`gaitopt.results.verify.DEFAULT_TOLERANCE`, or
     a state tolerance) and, unless ``refine=False``, its mesh refined until it meets it; branches
     are compared after refinement and those that do not survive it are dropped (see
-    :func:`finish_segment`)."""
+    :func:`finish_segment`). ``budget``: an optional wall-clock cap (s) on each gait's
+    refinement, on top of its rounds and mesh sizes (:class:`gaitopt.solving.mesh.Budget`)."""
     start = time.perf_counter()
     validate_grid(grid)
     tolerance = DEFAULT_TOLERANCE if tolerance is None else as_tolerance(tolerance)
     executor = inputs.choice(executor, "executor", ("local", "serial", "dask"))
     if workers is not None:
         workers = inputs.integer(workers, "workers", inputs.WORKERS)
-    lines = [replace(line, plain=not refine) for line in grid.lines()]
+    if budget is not None:
+        budget = inputs.positive(budget, "budget")
+    lines = [replace(line, plain=not refine, budget=budget) for line in grid.lines()]
     for line in lines:  # every request is checked before a file is touched or a solve is run
         for step_length in line.step_lengths:
             spec_of(line, step_length)

@@ -26,7 +26,7 @@ from dataclasses import replace
 from gaitopt.results.stride import Stride
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.stride import StrideSolver
-from gaitopt.sweeps.tasks import solver_for, spec_of
+from gaitopt.sweeps.tasks import budget_of, solver_for, spec_of
 
 #: This process's stride solvers, one per sweep solver (i.e. per group of lines).
 _STRIDE_SOLVERS: dict[int, StrideSolver] = {}
@@ -49,6 +49,7 @@ def solve_line(
     how it started: ``"stride"`` (warm from its neighbour) or ``"step"`` (cold)."""
     tolerance = tolerance or DEFAULT_TOLERANCE
     strides = stride_solver(solver_for(line))
+    budget = budget_of(line)
     out: dict[float, list[Stride]] = {}
     previous: Stride | None = None
     for step_length in line.step_lengths:
@@ -56,10 +57,17 @@ def solve_line(
         stride = None
         if previous is not None and previous.success:
             stride = strides.solve_spec(
-                spec, line.turning, guess=previous, refine=refine, tolerance=tolerance
+                spec,
+                line.turning,
+                guess=previous,
+                refine=refine,
+                tolerance=tolerance,
+                budget=budget,
             )
         if stride is None or not stride.success:
-            stride = strides.solve_spec(spec, line.turning, refine=refine, tolerance=tolerance)
+            stride = strides.solve_spec(
+                spec, line.turning, refine=refine, tolerance=tolerance, budget=budget
+            )
         previous = stride
         out[step_length] = [_strip(stride)]
     return out

@@ -15,6 +15,7 @@ from gaitopt.model.robot import load_robot, pendulum_step_time
 from gaitopt.problem.formulation import GaitProblem
 from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
+from gaitopt.solving.mesh import Budget
 from gaitopt.solving.solver import GaitSolver
 from gaitopt.solving.stride import _turning
 from gaitopt.styles.synthesis import add_terms, uses_terms
@@ -51,6 +52,11 @@ def spec_of(line: Line, step_length: float) -> GaitSpec:
     if line.turning:  # a line of strides; GaitError (one line) where the robot cannot turn
         spec = replace(spec, turning=_turning(solver.problem.robot, line.turning))
     return spec
+
+
+def budget_of(line: Line) -> Budget:
+    """The refinement budget of the line's gaits (its rounds and sizes, and ``--budget``)."""
+    return Budget(seconds=line.budget)
 
 
 def solve_kwargs(line: Line) -> dict[str, Any]:
@@ -126,10 +132,10 @@ def verify_many(
             if guide is not None and continued.get(id(guide)) is not None:
                 out.append(continued[id(guide)])  # the very solve an earlier candidate made
                 continue
-            refined = None if id(guide) in continued else _continue(solver, gait, guide, tolerance)
+            refined = None if id(guide) in continued else _continue(line, gait, guide, tolerance)
             if guide is not None:
                 continued[id(guide)] = refined  # None: that continuation failed; refine instead
-            gait = refined or solver.refine(gait, tolerance, engine="casadi")
+            gait = refined or solver.refine(gait, tolerance, budget_of(line), engine="casadi")
         gait.verification["first_mesh_error"] = before  # the sweep's first solve, on its mesh
         out.append(gait)
     return out
@@ -153,9 +159,10 @@ def _guide(coarse: Gait, neighbours) -> Gait | None:
     return min(near, key=lambda g: abs(g.step_time - coarse.step_time)) if near else None
 
 
-def _continue(solver, coarse: Gait, guide: Gait | None, tolerance) -> Gait | None:
+def _continue(line: Line, coarse: Gait, guide: Gait | None, tolerance) -> Gait | None:
     """``coarse``'s point re-solved on the mesh of ``guide`` (see :func:`_guide`), then refined
     from there (:meth:`GaitSolver.continue_from`); None without a guide or if that solve fails."""
     if guide is None:
         return None
-    return solver.continue_from(coarse.spec, guide, tolerance, engine="casadi")
+    solver = solver_for(line)
+    return solver.continue_from(coarse.spec, guide, tolerance, budget_of(line), engine="casadi")
