@@ -56,15 +56,16 @@ def result_plots(
     ax = ax_of["torque"]
     for k, name in enumerate(robot.description.actuated[: gait.u.shape[1]]):
         ax.plot(t, gait.u[:, k], color=colours[k % 10], label=name)
-    for sign in (1, -1):
-        ax.axhline(
-            sign * spec.torque_limit,
-            color="r",
-            linestyle="--",
-            linewidth=1,
-            gid="torque_limit",
-            label=f"±{spec.torque_limit:g} N m limit" if sign > 0 else None,
-        )
+    for limit in sorted(set(spec.torque_limits_of(robot.description.actuated))):  # per joint
+        for sign in (1, -1):
+            ax.axhline(
+                sign * limit,
+                color="r",
+                linestyle="--",
+                linewidth=1,
+                gid="torque_limit",
+                label=f"±{limit:g} N m limit" if sign > 0 else None,
+            )
     ax.set_ylabel("torque [N m]")
 
     # Joint q index: a quaternion base has one q more than v coordinates before the joints.

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sqlite3
 import sys
+import warnings
 
 from gaitopt import inputs
 from gaitopt.cli import library, robots, show, solve, studio, study, styles, sweep
@@ -24,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; bad input is one line on stderr and exit status 2 (see the docstring)."""
+    warnings.formatwarning = _warning_line
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
@@ -34,6 +36,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"\ngaitopt {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def _warning_line(message, category, filename, lineno, line=None) -> str:
+    """A warning as one line (e.g. placeholder URDF limits), not Python's file, line and source."""
+    return f"gaitopt: warning: {message}\n"
 
 
 if __name__ == "__main__":

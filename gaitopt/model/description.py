@@ -23,7 +23,12 @@ CONTACTS = {"planar": (0, 2), "point": (0, 1, 2)}  # world axes of the foot's re
 
 @dataclass(frozen=True)
 class Bounds:
-    """Default limits of a gait problem; every one can be overridden per problem."""
+    """Default limits of a gait problem; every one can be overridden per problem.
+
+    The URDF's joint limits come first (see :mod:`gaitopt.model.limits`): ``torque`` and
+    ``joint_velocity`` replace them for every joint only where ``robot.toml`` sets them (``given``
+    names the keys it sets), ``position`` per joint; the values here are the defaults for joints
+    the URDF gives no limit."""
 
     torque: float = 50.0
     joint_velocity: float = 10.0
@@ -31,6 +36,8 @@ class Bounds:
     step_time: tuple[float, float] = (0.2, 3.0)
     friction: float = 0.7
     position: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: The ``[bounds]`` keys the robot.toml sets (the others are defaults).
+    given: frozenset[str] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -226,4 +233,5 @@ def _bounds(b: dict, source: str) -> Bounds:
         step_time=step_time,
         friction=key("friction", Bounds.friction),
         position=position,
+        given=frozenset(b),
     )

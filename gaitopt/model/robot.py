@@ -22,6 +22,7 @@ import pinocchio as pin
 
 from gaitopt.model.description import CONTACTS, RobotDescription
 from gaitopt.model.errors import RobotError
+from gaitopt.model.limits import placeholders, urdf_limits, warn_limits
 from gaitopt.model.symmetry import check_mirror, q_index_of_v
 from gaitopt.model.urdf import (
     ROOT_JOINTS,
@@ -90,6 +91,9 @@ class Robot:
             raise RobotError(f"{exc}{f' (given {given})' if given else ''}") from None
         self._check_legs()
         self._check_mass_matrix()
+        #: The URDF's joint limits, the defaults that robot.toml's [bounds] override.
+        self.urdf_limits = urdf_limits(self.urdf_xml)
+        self._warn_placeholder_limits()
 
     def _set_armature(self) -> None:
         """The description's rotor inertias into ``model.armature`` (so every algorithm, numeric
@@ -272,15 +276,44 @@ class Robot:
         return np.diag(sign)[perm]
 
     # --- bounds ------------------------------------------------------------------------------
+    def _in_effect(self) -> dict[str, set[str]]:
+        """Per kind, the joints whose URDF limit is used (robot.toml sets none for them)."""
+        given, joints = self.description.bounds.given, set(self.coordinate_names)
+        return {
+            "effort": set() if "torque" in given else set(self.description.actuated),
+            "velocity": set() if "joint_velocity" in given else joints,
+            "position": joints - set(self.description.bounds.position),
+        }
+
+    def _warn_placeholder_limits(self) -> None:
+        g = float(np.linalg.norm(self.model.gravity.linear))
+        holding = self.total_mass * g * leg_length(self)
+        found = placeholders(self.urdf_limits, self._in_effect(), holding)
+        warn_limits(self.name, self.description.source or str(self.description.urdf), found)
+
     def position_bounds(
         self, overrides: dict[str, tuple[float, float]] | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper position bounds: the description's, with ``overrides`` by name."""
+        """Lower and upper position bounds: the URDF's, replaced by the description's and then
+        by ``overrides``, by name."""
         lo, hi = np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
-        for name, (a, b) in {**self.description.bounds.position, **(overrides or {})}.items():
+        urdf = {k: v for k, v in self.urdf_limits.position.items() if k in self.coordinate_names}
+        for name, (a, b) in {
+            **urdf,
+            **self.description.bounds.position,
+            **(overrides or {}),
+        }.items():
             i = self.config_index(name)
             lo[i], hi[i] = a, b
         return lo, hi
+
+    @cached_property
+    def torque_limits(self) -> np.ndarray:
+        """Each actuator's torque limit (nu,): robot.toml's ``bounds.torque`` if it sets one,
+        else the URDF's effort limit, else the default."""
+        b = self.description.bounds
+        effort = {} if "torque" in b.given else self.urdf_limits.effort
+        return np.array([effort.get(name, b.torque) for name in self.description.actuated])
 
     def config_index(self, coordinate: str) -> int:
         """Configuration index of a named coordinate (differs from :meth:`index` after a
@@ -293,13 +326,20 @@ class Robot:
         return q_index_of_v(self.model)[i]
 
     def velocity_bounds(self, joint_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Symmetric velocity bounds; ``joint_limit`` replaces the joints' default limit."""
+        """Symmetric velocity bounds; ``joint_limit`` replaces every joint's limit, which is
+        otherwise robot.toml's ``bounds.joint_velocity`` if it sets one, else the URDF's."""
         b = self.description.bounds
-        joint = b.joint_velocity if joint_limit is None else joint_limit
+        urdf = {} if "joint_velocity" in b.given else self.urdf_limits.velocity
         root_nv = 0 if self.description.root_joint == "fixed" else self.model.joints[1].nv
         base = set(self.coordinate_names[:root_nv])
-        limit = np.array([b.base_velocity if n in base else joint for n in self.coordinate_names])
-        return -limit, limit
+
+        def limit(name: str) -> float:
+            if name in base:
+                return b.base_velocity
+            return joint_limit if joint_limit is not None else urdf.get(name, b.joint_velocity)
+
+        limits = np.array([limit(n) for n in self.coordinate_names])
+        return -limits, limits
 
     # --- checks ------------------------------------------------------------------------------
     def _check(self) -> None:

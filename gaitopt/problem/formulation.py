@@ -279,7 +279,8 @@ class BuiltProblem:
         p = self.p = Layout()
         step_length, friction = p.add("step_length", (1,)), p.add("friction", (1,))
         weights = p.add("weights", (len(problem.costs),))
-        mesh, torque_limit = p.add("mesh", (tr.intervals,)), p.add("torque_limit", (1,))
+        # one torque limit per actuator (a URDF's effort limits differ by joint)
+        mesh, torque_limit = p.add("mesh", (tr.intervals,)), p.add("torque_limit", (nu,))
         # Contact forces are held this far (N) inside their constraints, so that between the
         # points, where only verification sees them, they stay within its margins.
         self.backoff = p.add("force_backoff", (1,))
@@ -442,11 +443,12 @@ class BuiltProblem:
         if weights.shape[0] == 0:
             return
         W = ca.DM(weights.T)
+        limit = ca.repmat(torque_limit, 1, weights.shape[0])  # (nu, S)
         for k in range(tr.intervals):
             between = U[:, tr.nodes_of(k, control=True)] @ W  # (nu, S)
             g.positive(
                 f"control_bound[{k}]",
-                ca.vertcat(ca.vec(torque_limit - between), ca.vec(torque_limit + between)),
+                ca.vertcat(ca.vec(limit - between), ca.vec(limit + between)),
             )
 
     def _swing_phase(self, g: Constraints, pt: Point, B, friction, tau, j: int) -> None:

@@ -54,6 +54,13 @@ class GaitSpec:
     velocity_limit: float | None = None
     #: Position bounds by coordinate name, replacing the robot's defaults for those coordinates.
     position_bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: Per-actuator torque limits by joint name where they differ (a URDF's effort limits);
+    #: ``torque_limit`` holds for the actuators not named (and is their largest).
+    torque_limits: dict[str, float] = field(default_factory=dict)
+
+    def torque_limits_of(self, actuated) -> np.ndarray:
+        """The torque limit of each actuator named in ``actuated``, in that order."""
+        return np.array([float(self.torque_limits.get(n, self.torque_limit)) for n in actuated])
 
     @property
     def cost_name(self) -> str:
@@ -67,7 +74,8 @@ class GaitSpec:
         d = asdict(self)
         d["step_time"] = list(self.step_time)
         d["position_bounds"] = {k: list(v) for k, v in sorted(self.position_bounds.items())}
-        for name in ("step_width", "turning"):  # older gaits keep their files and library keys
+        d["torque_limits"] = dict(sorted(self.torque_limits.items()))
+        for name in ("step_width", "turning", "torque_limits"):  # older gaits keep their keys
             if not d[name]:
                 del d[name]
         return d
@@ -307,6 +315,7 @@ _SPEC_TYPES: dict[str, Callable[[Any], bool]] = {
     "swing_clearance": lambda x: isinstance(x, bool),
     "velocity_limit": lambda x: x is None or _is_number(x),
     "position_bounds": _is_names_to(_is_pair),
+    "torque_limits": _is_names_to(_is_number),
 }
 
 

@@ -112,7 +112,8 @@ def propose(
     need = interval_needs(gait, robot, tolerance)
     if np.all(need <= 1.0):
         return None
-    saturated = np.any(np.abs(gait.u) >= SATURATED * spec.torque_limit, axis=1)
+    limits = spec.torque_limits_of(robot.description.actuated)
+    saturated = np.any(np.abs(gait.u) >= SATURATED * limits, axis=1)
     switching = [
         _switch_split(gait, tr, k, saturated) if need[k] > 1.0 else None for k in range(len(need))
     ]

@@ -222,6 +222,10 @@ class GaitSolver:
             raise GaitError(f"velocity_limit must be positive, got {velocity_limit}")
         inputs.limits(friction=friction, torque_limit=torque_limit, step_length=step_length)
         tr = prob.transcription
+        torque = robot.torque_limits  # the URDF's effort limits, unless robot.toml sets one
+        per_joint = {}
+        if torque_limit is None and torque.size and np.ptp(torque) > 0:
+            per_joint = dict(zip(robot.description.actuated, map(float, torque), strict=True))
         return GaitSpec(
             robot=robot.name,
             robot_parameters=dict(robot.parameters),
@@ -232,12 +236,17 @@ class GaitSolver:
             step_width=float(step_width),
             cost={k: w for k, w in weights.items() if w},
             friction=float(bounds.friction if friction is None else friction),
-            torque_limit=float(bounds.torque if torque_limit is None else torque_limit),
+            torque_limit=float(
+                torque_limit
+                if torque_limit is not None
+                else (torque.max() if torque.size else bounds.torque)
+            ),
             step_time=step_time,
             impact_validity=prob.impact_validity,
             swing_clearance=prob.swing_clearance,
             velocity_limit=None if velocity_limit is None else float(velocity_limit),
             position_bounds=position_bounds,
+            torque_limits=per_joint,
         )
 
     def solve(
@@ -445,7 +454,7 @@ class GaitSolver:
         built.p.put(p, "step_width", spec.step_width)
         built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
         built.p.put(p, "mesh", fractions)
-        built.p.put(p, "torque_limit", spec.torque_limit)
+        built.p.put(p, "torque_limit", self.torque_limits(spec))
         built.p.put(p, "force_backoff", force_backoff(robot, tolerance) if backoff else 0.0)
         built.p.put(p, "smoothing", smoothing)
         lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse)
@@ -461,6 +470,10 @@ class GaitSolver:
         mark(report, gait.spec, robot, tolerance, gait.success)
         gait.verification = report
         return gait
+
+    def torque_limits(self, spec: GaitSpec) -> np.ndarray:
+        """Each actuator's torque limit in ``spec`` (nu,)."""
+        return spec.torque_limits_of(self.problem.robot.description.actuated)
 
     def default_step_time(self) -> float:
         """The step-time guess when none is given: :func:`pendulum_step_time`."""
@@ -479,8 +492,9 @@ class GaitSolver:
         x.put(ubx, "q", np.repeat(q_hi[:, None], P, axis=1))
         x.put(lbx, "v", np.repeat(v_lo[:, None], P, axis=1))
         x.put(ubx, "v", np.repeat(v_hi[:, None], P, axis=1))
-        x.put(lbx, "u", -spec.torque_limit)
-        x.put(ubx, "u", spec.torque_limit)
+        limits = self.torque_limits(spec)[:, None]
+        x.put(lbx, "u", -limits)
+        x.put(ubx, "u", limits)
         return lbx, ubx
 
     def _gait(

@@ -223,7 +223,7 @@ class Studio:
                     "name": name,
                     "summary": robot.description.summary,
                     "reach": self.reach(name),
-                    "torque_limit": bounds.torque,
+                    "torque_limit": float(robot.torque_limits.max()),
                     "friction": bounds.friction,
                     "actuated": list(robot.description.actuated),
                 }
