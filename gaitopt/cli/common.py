@@ -146,6 +146,20 @@ def print_summary(gait: Gait) -> None:
         print(f"    {key:<18} {_fmt(s[key])}")
     for reason in s.get("verified_reasons") or []:
         print(f"    not met: {reason}")
+    print_plausibility(s)
+
+
+def print_plausibility(s: dict) -> None:
+    """The summary's plausibility facts (gaitopt.results.plausibility), if it has them."""
+    if s.get("stance_slip") is None:
+        return  # a gait file from before they were reported
+    tilt = "" if s.get("max_tilt_deg") is None else f"base tilt {s['max_tilt_deg']:.3g} deg, "
+    print(
+        f"  plausibility      {tilt}swing foot peak {s['swing_peak_height']:.3g} m "
+        f"(leg {s['leg_length']:.3g} m), stance slip {s['stance_slip']:.2g} m"
+    )
+    for bound in s.get("active_bounds") or ["no bound active"]:
+        print(f"    {bound}")
 
 
 def verdict(gait: Gait) -> str:

@@ -27,6 +27,8 @@ import numpy as np
 
 FORMAT = "gaitopt.results.gait/1"
 ARRAYS = ("times", "q", "v", "a", "u", "lam", "v_plus", "impulse")
+#: The plausibility facts a summary repeats (see :mod:`gaitopt.results.plausibility`).
+PLAUSIBILITY = ("active_bounds", "max_tilt_deg", "swing_peak_height", "leg_length", "stance_slip")
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,7 @@ class Gait:
         ``stride``: its label, partner and the stride's own verification)."""
         ver = self.verification
         refinement = ver.get("refinement") or {}
+        plausible = ver.get("plausibility") or {}
         out = {
             "robot": self.spec.robot,
             "scheme": self.spec.scheme,
@@ -191,6 +194,8 @@ class Gait:
             # a mesh too large, a failed solve; None for a gait that was not refined
             "refinement_stopped": refinement.get("stopped"),
             "dropped_branches": ver.get("dropped_branches"),
+            # is it a plausible walk (gaitopt.results.plausibility)? None in older files
+            **{key: plausible.get(key) for key in PLAUSIBILITY},
         }
         if self.spec.turning or ver.get("stride"):
             out.update(turning=self.spec.turning, stride=ver.get("stride"))

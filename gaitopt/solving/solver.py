@@ -462,12 +462,17 @@ class GaitSolver:
 
     def verify(self, gait: Gait, engine: str = "pinocchio", tolerance=DEFAULT_TOLERANCE) -> Gait:
         """Verify ``gait`` (see :func:`gaitopt.results.verify.verify_gait`) and mark it against
-        ``tolerance``; returns the gait, its ``verification`` replaced."""
+        ``tolerance``; returns the gait, its ``verification`` replaced. The report also holds the
+        gait's plausibility (:mod:`gaitopt.results.plausibility`: active bounds, base tilt,
+        swing-foot peak, stance slip), so that a degenerate gait that verifies shows as one."""
+        from gaitopt.results.plausibility import plausibility
         from gaitopt.results.verify import mark, verify_gait
 
         robot = self.problem.robot
         report = verify_gait(gait, robot, self.problem.clearance_height, engine=engine)
         mark(report, gait.spec, robot, tolerance, gait.success)
+        if np.all(np.isfinite(gait.q)) and np.all(np.isfinite(gait.v)):
+            report["plausibility"] = plausibility(gait, robot)
         gait.verification = report
         return gait
 
