@@ -95,6 +95,14 @@ def test_a_library_measures_a_gait_by_its_own_robot(own, tmp_path):
         entry = library.get(gait_id)
         assert entry.metrics == pytest.approx(gait_metrics(gait, robot), nan_ok=True)
         assert entry.gait().robot_record["urdf_sha256"] == robot.record["urdf_sha256"]
+        # what palettes, style rankings and viewer studies draw with: the entry's own robot
+        from gaitopt.styles.ranking import entry_robot
+        from viz.video import export_video
+
+        drawn = entry_robot(entry)
+        assert drawn.name == "my_compass" and drawn.urdf_xml == robot.urdf_xml
+        video = export_video(entry.gait(), drawn, tmp_path / "walk.gif", size=(96, 64), fps=5)
+        assert video.stat().st_size > 0
 
 
 def _without_copy(path: Path) -> Path:
