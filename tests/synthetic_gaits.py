@@ -9,6 +9,8 @@ the exact derivatives; the stance foot carries the weight of both legs (λ = [0,
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from gaitopt.model.robot import load_robot
@@ -63,16 +65,30 @@ def compass_gait(points: int = 31, leg_length: float = 1.0, leg_mass: float = 5.
         friction=0.7,
         step_time=(0.2, 3.0),
     )
-    return Gait(
-        spec=spec,
-        times=t,
-        q=q,
+    return dataclasses.replace(
+        posed_gait(robot, spec, t, q),
         v=v,
         a=a,
-        u=np.zeros((points, robot.nu)),
         lam=lam,
         v_plus=0.8 * (robot.symmetry.T @ v[-1]),
         impulse=np.array([0.0, 2 * leg_mass * 0.3]),
+    )
+
+
+def posed_gait(robot, spec: GaitSpec, times: np.ndarray, q: np.ndarray) -> Gait:
+    """A gait that only takes the poses ``q`` at ``times``: zero velocities, torques and forces
+    (for facts read off configurations alone: tilt, file round trips)."""
+    points, nv = len(times), robot.nv
+    return Gait(
+        spec=spec,
+        times=np.asarray(times, dtype=float),
+        q=np.asarray(q, dtype=float),
+        v=np.zeros((points, nv)),
+        a=np.zeros((points, nv)),
+        u=np.zeros((points, robot.nu)),
+        lam=np.zeros((points, robot.ncontact)),
+        v_plus=np.zeros(nv),
+        impulse=np.zeros(robot.ncontact),
         success=True,
         status="synthetic",
         cost=0.0,

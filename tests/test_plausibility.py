@@ -21,7 +21,7 @@ from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.plausibility import STATE_MARGIN, plausibility
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synthetic_gaits import STEP_TIME, THETA_MAX, compass_gait  # noqa: E402
+from synthetic_gaits import STEP_TIME, THETA_MAX, compass_gait, posed_gait  # noqa: E402
 
 R = 1.0
 BETA = 0.4  # how far the swing leg is lifted beyond the mirror of the stance leg (rad)
@@ -101,25 +101,8 @@ def _tilted(robot, roll_max: float, yaw_rate: float, points: int = 21) -> Gait:
             roll_max * np.sin(np.pi * tk / STEP_TIME), 0.0, 0.0
         )
         q[k, 3:7] = pin.Quaternion(rotation).coeffs()
-    nv, nu = robot.nv, robot.nu
     spec = GaitSpec(robot=robot.name, robot_parameters=dict(robot.parameters), step_length=0.3)
-    return Gait(
-        spec=spec,
-        times=t,
-        q=q,
-        v=np.zeros((points, nv)),
-        a=np.zeros((points, nv)),
-        u=np.zeros((points, nu)),
-        lam=np.zeros((points, 3)),
-        v_plus=np.zeros(nv),
-        impulse=np.zeros(3),
-        success=True,
-        status="synthetic",
-        cost=0.0,
-        iterations=0,
-        solve_seconds=0.0,
-        coordinate_names=list(robot.coordinate_names),
-    )
+    return posed_gait(robot, spec, t, q)
 
 
 @pytest.mark.parametrize("yaw_rate", [0.0, 1.5])

@@ -24,6 +24,7 @@ from gaitopt.solving.solver import GaitSolver
 
 sys.path.insert(0, str(Path(__file__).parent))
 from new_biped import LIMITS, URDF, write_biped  # noqa: E402
+from synthetic_gaits import posed_gait  # noqa: E402
 
 KINDS = ("hip_roll", "hip_pitch", "knee")
 JOINTS = [f"{kind}_{side}" for side in "lr" for kind in KINDS]
@@ -173,23 +174,7 @@ def test_the_command_line_shows_the_warning_as_one_line(tmp_path):
 def test_a_gait_file_with_per_joint_limits_round_trips(strider, tmp_path):
     spec = GaitSolver(GaitProblem(strider)).spec(0.2, step_width=0.2)
     points = 3
-    gait = Gait(
-        spec=spec,
-        times=np.linspace(0, 0.5, points),
-        q=np.zeros((points, strider.nq)),
-        v=np.zeros((points, strider.nv)),
-        a=np.zeros((points, strider.nv)),
-        u=np.zeros((points, strider.nu)),
-        lam=np.zeros((points, 3)),
-        v_plus=np.zeros(strider.nv),
-        impulse=np.zeros(3),
-        success=True,
-        status="synthetic",
-        cost=0.0,
-        iterations=0,
-        solve_seconds=0.0,
-        coordinate_names=list(strider.coordinate_names),
-    )
+    gait = posed_gait(strider, spec, np.linspace(0, 0.5, points), np.zeros((points, strider.nq)))
     loaded = Gait.load(gait.save(tmp_path / "g.npz"))
     assert loaded.spec == spec and loaded.spec.torque_limits["knee_r"] == 60.0
     assert dataclasses.asdict(loaded.spec) == dataclasses.asdict(spec)
