@@ -96,3 +96,20 @@ def posed_gait(robot, spec: GaitSpec, times: np.ndarray, q: np.ndarray) -> Gait:
         solve_seconds=0.0,
         coordinate_names=list(robot.coordinate_names),
     )
+
+
+def tilted_gait(robot, roll_max: float, yaw_rate: float, points: int = 21) -> Gait:
+    """A free-flyer standing still on its neutral joints, its base 1 m up and rolled by
+    roll_max sin(πt/T) about its x axis after a yaw of yaw_rate t: its tilt from upright is the
+    roll, whatever the yaw (largest at t = T/2, a point)."""
+    import pinocchio as pin
+
+    t = np.linspace(0.0, STEP_TIME, points)
+    q = np.tile(pin.neutral(robot.model), (points, 1))
+    q[:, 2] = 1.0
+    for k, tk in enumerate(t):
+        yaw = pin.rpy.rpyToMatrix(0.0, 0.0, yaw_rate * tk)
+        roll = pin.rpy.rpyToMatrix(roll_max * np.sin(np.pi * tk / STEP_TIME), 0.0, 0.0)
+        q[k, 3:7] = pin.Quaternion(yaw @ roll).coeffs()
+    spec = GaitSpec(robot=robot.name, robot_parameters=dict(robot.parameters), step_length=0.3)
+    return posed_gait(robot, spec, t, q)

@@ -1,5 +1,5 @@
-"""A new user's 3D biped, end to end: written into a temporary directory, solved with the default
-options from another directory, then shown from a third after its files have moved away.
+"""A new user's 3D biped, end to end: written into a temporary directory, solved from another
+directory (on the default mesh), then shown from a third after its files have moved away.
 
 What is asserted is what a user relies on: the gait file is written (verified or, if not, saying
 why), it carries its robot, ``show --html --png`` work with no access to the robot's files, the
@@ -39,14 +39,16 @@ def test_a_new_3d_biped_solves_and_shows_from_any_directory(tmp_path):
     elsewhere.mkdir()
     solved = _gaitopt(
         "solve", "--robot", str(toml), "--step-length", "0.3", "--step-width", "0.2",
-        "--out", "gait.npz", "--json", cwd=work,
+        "--no-refine", "--out", "gait.npz", "--html", "s.html", "--png", "s.png", "--json",
+        cwd=work,
     )  # fmt: skip
-    assert solved.returncode in (0, 1), solved.stderr  # 1: kept, but not verified (said why)
+    # --no-refine keeps this test to one solve (refined, this robot takes many minutes: its
+    # verification is another part of issue 23); the gait is still verified and marked
+    assert solved.returncode == 0, solved.stderr
     summary = json.loads(solved.stdout)
     assert summary["robot"] == "strider" and summary["success"] is True
-    assert summary["verified"] is (solved.returncode == 0)
-    assert summary["verified"] or summary["verified_reasons"]
-    assert summary["refinement_stopped"]  # why refinement ended, either way
+    assert summary["verified"] or summary["verified_reasons"]  # verified, or it says why not
+    assert (work / "s.png").stat().st_size > 0 and (work / "s.html").stat().st_size > 0
     gait = Gait.load(work / "gait.npz")
     # the per-joint URDF limits held at the points (each actuator by its own)
     limits = np.array(

@@ -13,15 +13,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from gaitopt.model.robot import load_robot
-from gaitopt.results.gait import Gait, GaitSpec
+from gaitopt.results.gait import Gait
 from gaitopt.results.plausibility import STATE_MARGIN, plausibility
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synthetic_gaits import STEP_TIME, THETA_MAX, compass_gait, posed_gait  # noqa: E402
+from synthetic_gaits import STEP_TIME, THETA_MAX, compass_gait, tilted_gait  # noqa: E402
 
 R = 1.0
 BETA = 0.4  # how far the swing leg is lifted beyond the mirror of the stance leg (rad)
@@ -90,29 +89,14 @@ def test_bounds_the_gait_sits_on(compass):
     ]
 
 
-def _tilted(robot, roll_max: float, yaw_rate: float, points: int = 21) -> Gait:
-    """A free-flyer standing still on its nominal joints, its base rolled by
-    roll_max sin(πt/T) about its x axis after a yaw of yaw_rate t."""
-    t = np.linspace(0.0, STEP_TIME, points)
-    q = np.tile(pin.neutral(robot.model), (points, 1))
-    q[:, 2] = 1.0
-    for k, tk in enumerate(t):
-        rotation = pin.rpy.rpyToMatrix(0.0, 0.0, yaw_rate * tk) @ pin.rpy.rpyToMatrix(
-            roll_max * np.sin(np.pi * tk / STEP_TIME), 0.0, 0.0
-        )
-        q[k, 3:7] = pin.Quaternion(rotation).coeffs()
-    spec = GaitSpec(robot=robot.name, robot_parameters=dict(robot.parameters), step_length=0.3)
-    return posed_gait(robot, spec, t, q)
-
-
 @pytest.mark.parametrize("yaw_rate", [0.0, 1.5])
 def test_the_base_tilt_is_its_angle_from_upright_whatever_its_heading(yaw_rate):
     robot = load_robot("core_biped")
     roll = math.radians(30.0)
-    facts = plausibility(_tilted(robot, roll, yaw_rate), robot)
+    facts = plausibility(tilted_gait(robot, roll, yaw_rate), robot)
     # at t = T/2 (a point) the roll is 30°; between points the geodesic stays within a hair of it
     assert facts["max_tilt_deg"] == pytest.approx(30.0, abs=0.05)
-    upright = plausibility(_tilted(robot, 0.0, yaw_rate), robot)
+    upright = plausibility(tilted_gait(robot, 0.0, yaw_rate), robot)
     assert upright["max_tilt_deg"] == pytest.approx(0.0, abs=1e-6)  # yaw alone is no tilt
 
 

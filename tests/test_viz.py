@@ -277,6 +277,31 @@ def test_snapshot_svg_and_projections(gait, robot, tmp_path):
         viz.snapshot_figure(gait, robot, path=tmp_path / "s.jpg")
 
 
+def test_a_3d_snapshot_has_side_front_and_top_views_that_show_a_tilted_base():
+    """A free-flyer rolled 30 degrees about x mid-step: its up-line leans 30 degrees in the front
+    view (y-z) and stands upright in the side view (x-z); a planar robot keeps one panel."""
+    from synthetic_gaits import tilted_gait
+
+    core = load_robot("core_biped")
+    fig = viz.snapshot_figure(tilted_gait(core, np.radians(30.0), 0.0), core, n=3)
+    side, front, top = fig.axes
+    assert [ax.get_title() for ax in fig.axes] == ["side (x-z)", "front (y-z)", "top (x-y)"]
+
+    def up(ax) -> np.ndarray:
+        (line,) = [line for line in ax.lines if line.get_gid() == "base_up:1"]  # t = T/2
+        xy = np.asarray(line.get_xydata())
+        return xy[1] - xy[0]
+
+    dy, dz = up(front)
+    assert np.degrees(np.arctan2(-dy, dz)) == pytest.approx(
+        30.0, abs=1e-9
+    )  # R_x(a) z = (0, -sin a, cos a)
+    dx, dz = up(side)
+    assert dx == pytest.approx(0.0, abs=1e-12) and dz > 0
+    assert {"ground"} <= {line.get_gid() for line in front.lines}
+    assert "ground" not in {line.get_gid() for line in top.lines}  # no vertical axis there
+
+
 # --- the result plots --------------------------------------------------------------------------
 def test_result_plots_show_limits_and_impact(gait, robot, tmp_path):
     fig = viz.result_plots(gait, robot, path=tmp_path / "p.png")

@@ -5,8 +5,13 @@ in one printable image (later instants darker), which an animation cannot do on 
 is a URDF link (yourdfpy) placed by numeric Pinocchio forward kinematics, so the figure shows the
 model that was optimized, not a hand-drawn approximation.
 
-Each drawn artist has a ``gid`` (``link:<name>:<instant>``, ``swing_path``, ``stance_foot``,
-``ground``) so that tests and scripts can find it; SVG output keeps them as element ids.
+Each drawn artist has a ``gid`` (``link:<name>:<instant>``, ``base_up:<instant>``, ``swing_path``,
+``stance_foot``, ``ground``) so that tests and scripts can find it; SVG output keeps them as
+element ids.
+
+A 3D base (free-flyer or Euler root) also gets a short dotted line along its own z axis
+(``base_up``): a pelvis is drawn as its hip-to-hip bones, which a pitch about that line leaves
+where they are, so without it a base tipped on its side would look upright.
 """
 
 from __future__ import annotations
@@ -125,6 +130,7 @@ class _Drawing:
         self.rgba_of = {link.name: link.rgba for link, _ in self.links}
         self.n_instants = n * len(cycle)
         self.segments = []  # (instant, link, start, end)
+        self.ups = []  # (instant, start, end): the base's z axis (3D bases only)
         self.swing_paths, self.stance_points = [], []
         d = robot.description
         first = cycle[0].spec
@@ -136,6 +142,8 @@ class _Drawing:
 
             configs = moved(q_of(snapshot_times(gait, n)))
             poses = frame_poses(robot, configs, [link.frame_id for link, _ in self.links])
+            if d.root_joint in ("free-flyer", "floating-euler"):
+                self.ups += [(k * n + i, *ends) for i, ends in enumerate(_base_up(robot, configs))]
             for i in range(n):
                 for j, (link, segments) in enumerate(self.links):
                     for a, b in segments:
@@ -166,6 +174,16 @@ class _Drawing:
                 solid_capstyle="round",
                 gid=f"link:{link.name}:{i}",
             )
+        for i, start, end in self.ups:
+            ax.plot(
+                [start[h], end[h]],
+                [start[v], end[v]],
+                ":",
+                color="0.25",
+                alpha=1.0 if self.n_instants == 1 else 0.15 + 0.85 * i / last,
+                linewidth=1.5,
+                gid=f"base_up:{i}",
+            )
         for k, (swing, stance) in enumerate(zip(self.swing_paths, self.stance_points, strict=True)):
             suffix = "" if k == 0 else f":{k}"
             ax.plot(
@@ -187,6 +205,27 @@ class _Drawing:
             y0, y1 = ax.get_ylim()
             ax.set_ylim(min(y0, -0.05 * (y1 - y0)), y1)
             ax.axhspan(ax.get_ylim()[0], 0.0, color="0.92", zorder=0)
+
+
+def _base_up(robot: Robot, configs: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The base's z axis at each configuration, from its origin, a third of a leg long."""
+    import pinocchio as pin
+
+    from gaitopt.model.robot import leg_length
+
+    length = leg_length(robot) / 3.0
+    data = robot.model.createData()
+    out = []
+    for q in configs:
+        pin.forwardKinematics(robot.model, data, q)
+        placement = data.oMi[1]
+        out.append(
+            (
+                placement.translation.copy(),
+                placement.translation + length * placement.rotation[:, 2],
+            )
+        )
+    return out
 
 
 def _panels(drawing: _Drawing, views: tuple[str, ...], figsize, dpi) -> tuple[Figure, list]:
