@@ -179,14 +179,13 @@ class Robot:
     def from_record(cls, record: dict[str, Any], where: str = "gait file") -> Robot:
         """The robot a :attr:`record` describes, with no file read (meshes aside); a
         :class:`RobotError` naming ``where`` if the copy is incomplete or damaged."""
-        how = POINT_TO_ROBOT
         if not isinstance(record, dict) or not isinstance(record.get("description"), dict):
-            raise RobotError(f"{where} carries no complete copy of its robot; {how}")
+            raise RobotError(f"{where} carries no complete copy of its robot; {POINT_TO_ROBOT}")
         xml = record.get("urdf")
         if not isinstance(xml, str) or urdf_checksum(xml) != record.get("urdf_sha256"):
             raise RobotError(
                 f"{where}: the copy of robot {record.get('name')!r} it carries is damaged "
-                f"(its URDF checksum differs); {how}"
+                f"(its URDF checksum differs); {POINT_TO_ROBOT}"
             )
         try:
             data = record["description"]
@@ -195,7 +194,7 @@ class Robot:
             return cls(description, record.get("parameters") or {}, urdf_xml=xml)
         except (RobotError, KeyError, TypeError) as exc:
             raise RobotError(
-                f"{where}: cannot rebuild the robot it carries ({exc}); {how}"
+                f"{where}: cannot rebuild the robot it carries ({exc}); {POINT_TO_ROBOT}"
             ) from None
 
     def __repr__(self) -> str:
@@ -286,6 +285,8 @@ class Robot:
         }
 
     def _warn_placeholder_limits(self) -> None:
+        """One warning line for URDF limits in effect that look like placeholders (see
+        :mod:`gaitopt.model.limits`): a bound that binds nothing should not pass unseen."""
         g = float(np.linalg.norm(self.model.gravity.linear))
         holding = self.total_mass * g * leg_length(self)
         found = placeholders(self.urdf_limits, self._in_effect(), holding)
