@@ -7,7 +7,8 @@ pelvis, ROS transmissions without rotor inertia), each cost (swing-angle, swing-
 constant, effort) and each step length (0.1, 0.2, 0.3 m; 3D robots at a hip-width step, the
 distance between their hip joints), one ``GaitSolver.solve`` from the default guess, refined until
 verified at the default tolerance (state error 1e-3). Each gait is then measured with numeric
-Pinocchio on a dense resampling of its motion (:func:`plausibility`):
+Pinocchio on a dense resampling of its motion (its own plausibility report,
+:mod:`gaitopt.results.plausibility`):
 
 - ``tilt``: the base's largest angle from upright (degrees; 3D robots), target <= 20;
 - ``peak``: the swing foot's highest point (m), target <= a third of the leg length;
@@ -29,14 +30,12 @@ import statistics
 import time
 from pathlib import Path
 
-import numpy as np
 import pinocchio as pin
 
 import gaitopt
-from gaitopt.model import posture
 from gaitopt.model.robot import leg_length, leg_root
 from gaitopt.problem.formulation import GaitProblem
-from gaitopt.results.metrics import dense_times, resample_q
+from gaitopt.results.plausibility import plausibility as gait_plausibility
 from gaitopt.solving.solver import GaitSolver
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "knee_biped" / "robot.toml"
@@ -57,24 +56,16 @@ def hip_width(robot) -> float:
     return float(abs(hips[0] - hips[1]))
 
 
-def plausibility(gait, robot, samples: int = 24) -> dict[str, float]:
-    """Largest base tilt (deg), swing-foot peak (m) and stance-foot slip (m), measured with
-    numeric Pinocchio on ``samples`` points per interval of the gait's motion."""
-    t = dense_times(gait.times, samples)
-    qs = resample_q(robot, gait.times, gait.q, t, gait.v)
-    model, data = robot.model, robot.model.createData()
-    stance, swing = (model.getFrameId(f) for f in robot.description.feet)
-    heights, stance_at = [], []
-    for q in qs:
-        pin.framesForwardKinematics(model, data, q)
-        heights.append(data.oMf[swing].translation[2])
-        stance_at.append(data.oMf[stance].translation.copy())
-    stance_at = np.array(stance_at)
-    tilt, _ = posture.angles(robot, qs)
+def plausibility(gait, robot) -> dict[str, float]:
+    """Largest base tilt (deg), swing-foot peak (m) and stance-foot slip (m): the gait's own
+    plausibility report (:mod:`gaitopt.results.plausibility`, numeric Pinocchio on a dense
+    resampling), which every verification stores; measured anew for a gait without it."""
+    found = gait.verification.get("plausibility") or gait_plausibility(gait, robot)
     return {
-        "tilt": float(np.degrees(tilt.max())),
-        "peak": float(max(heights)),
-        "slip": float(np.linalg.norm(stance_at - stance_at[0], axis=1).max()),
+        "tilt": found["max_tilt_deg"] or 0.0,  # None: a base that cannot rotate
+        "peak": found["swing_peak_height"],
+        "slip": found["stance_slip"],
+        "active_bounds": found["active_bounds"],
     }
 
 
@@ -123,6 +114,7 @@ def _line(r: dict) -> str:
         f"{'yes' if r['verified'] else 'no':<9}{r['cost']:>11.4g}{r['step_time']:>8.3f}"
         f"{r['tilt']:>7.1f}{r['peak']:>8.3f}/{r['peak_bound']:<6.3f}{1e3 * r['slip']:>8.3f}"
         f"{r['seconds']:>9.1f}{r['intervals']:>5}"
+        + "".join(f"  {b}" for b in r["active_bounds"] if b.startswith("step time"))
         + ("" if r["verified"] else f"  {'; '.join(r['reasons'] or [])}")
     )
 
@@ -142,7 +134,11 @@ def main() -> None:
     args = parser.parse_args()
     steps = tuple(float(s) for s in args.step_lengths.split(","))
     print(HEADER, flush=True)
-    rows = [row for name in args.robots for row in measure(name, args.costs, steps)]
+    rows = []
+    for name in args.robots:  # the JSON grows robot by robot: a long run keeps what it measured
+        rows += measure(name, args.costs, steps)
+        if args.json:
+            args.json.write_text(json.dumps(rows, indent=1))
     passed = sum(r["verified"] and r["plausible"] for r in rows)
     print(f"{passed}/{len(rows)} rows verified at the default tolerance and plausible")
     solid = [r["seconds"] for r in rows if r["3d"]]
@@ -152,8 +148,6 @@ def main() -> None:
             f"3D solves from the default guess: median {median:.1f} s (target <= "
             f"{SECONDS_MEDIAN:g}), max {worst:.1f} s (target <= {SECONDS_MAX:g}), {len(solid)} solves"
         )
-    if args.json:
-        args.json.write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

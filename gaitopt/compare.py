@@ -52,12 +52,11 @@ def design_comparison(
 ) -> list[DesignRange]:
     """One :class:`DesignRange` per (robot, cost) in ``library`` (all its robots by default)."""
     from gaitopt.library.store import Library
-    from gaitopt.model.robot import load_robot
+    from gaitopt.results.gait_robot import gait_robot
     from gaitopt.results.metrics import lateral_sway
 
     rows: dict[tuple[str, str], DesignRange] = {}
     values: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
-    loaded = {}
     with Library(library, create=False) as lib:
         for entry in lib.query():
             spec = entry.spec
@@ -80,9 +79,8 @@ def design_comparison(
                 if value is not None and math.isfinite(value):
                     values[key][name].append(float(value))
             if sway:
-                if spec.robot not in loaded:
-                    loaded[spec.robot] = load_robot(spec.robot, **spec.robot_parameters)
-                values[key]["lateral_sway"].append(lateral_sway(entry.gait(), loaded[spec.robot]))
+                gait = entry.gait()  # its own robot (cached by its copy), shipped or not
+                values[key]["lateral_sway"].append(lateral_sway(gait, gait_robot(gait)))
     for key, row in rows.items():
         row.points.sort()
         row.solved.sort()
@@ -160,7 +158,8 @@ def design_styles(
     designs' gaits together (so a spread means the same for every design), projected on their
     first ``components`` principal components. A design's *volume* is the convex hull of its gaits
     there (scipy's Qhull; 0 with too few or flat points); its *variance* the trace of their
-    covariance in the standardized space."""
+    covariance in the standardized space. A descriptor that some gait has no value of (a planar
+    robot's sway) or that no gait changes is left out of that space."""
     from gaitopt.library.store import Library
     from gaitopt.styles.descriptors import DESCRIPTORS as STYLE
 
@@ -179,19 +178,19 @@ def design_styles(
             if not (entry.success and entry.verified):
                 continue
             _add(row.walks[knob], spec.step_length)
-            found = [entry.descriptors.get(n, math.nan) for n in names]
-            if all(math.isfinite(v) for v in found):
-                values[spec.robot].append(found)
+            # NaN stays: a planar robot's sway is a value ("no sideways motion to measure")
+            values[spec.robot].append([entry.descriptors.get(n, math.nan) for n in names])
     for robot, row in rows.items():
         row.gaits = len(values[robot])
         for knob in row.tried:
             row.tried[knob].sort()
             row.walks[knob].sort()
         if values[robot]:
-            block = np.array(values[robot])
+            block = np.array(values[robot], dtype=float)
             row.spread = {
-                n: (float(lo), float(hi))
-                for n, lo, hi in zip(names, block.min(0), block.max(0), strict=True)
+                n: (float(np.min(column[ok])), float(np.max(column[ok])))
+                for n, column in zip(names, block.T, strict=True)
+                if (ok := np.isfinite(column)).any()
             }
     _style_space(rows, values, components)
     return sorted(rows.values(), key=lambda r: r.robot)
@@ -209,9 +208,11 @@ def _style_space(rows: dict[str, DesignStyles], values: dict, components: int) -
     everything = [v for robot in rows for v in values[robot]]
     if len(everything) < 2:
         return
-    block = np.array(everything)
+    block = np.array(everything, dtype=float)
     scale, mean = block.std(axis=0), block.mean(axis=0)
-    keep = scale > 1e-9 * (1.0 + np.abs(mean))  # a constant (to rounding) says nothing of style
+    # a descriptor some gait has no value of (a planar robot's sway) cannot place every gait in
+    # one shared space, and a constant (to rounding) says nothing of style: both are left out
+    keep = np.isfinite(scale) & (scale > 1e-9 * (1.0 + np.abs(mean)))
     z = (block[:, keep] - mean[keep]) / scale[keep]
     _, _, vt = np.linalg.svd(z - z.mean(axis=0), full_matrices=False)
     axes = vt[: min(components, vt.shape[0])].T

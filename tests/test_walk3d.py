@@ -56,9 +56,15 @@ def _check_walk(gait, robot, tilt_deg: float = 20.0, yaw_deg: float = 20.0) -> N
     assert tilt.max() <= tilt_deg + margin, tilt.max()
     assert np.abs(heading).max() <= yaw_deg + margin, heading
     stance, swing = _feet(robot, qs)
-    assert np.linalg.norm(stance - stance[0], axis=1).max() <= 1e-3  # no slip (m)
+    slip = np.linalg.norm(stance - stance[0], axis=1).max()
+    assert slip <= 1e-3  # no slip (m)
     assert swing[:, 2].max() <= leg_length(robot) / 3
     assert swing[:, 2].min() >= -gait.tolerance  # clearance holds to the state tolerance
+    # the gait's own report says the same (gaitopt.results.plausibility, another resampling)
+    report = gait.summary()
+    assert report["max_tilt_deg"] == pytest.approx(tilt.max(), abs=0.1)
+    assert report["swing_peak_height"] == pytest.approx(swing[:, 2].max(), abs=1e-3)
+    assert report["stance_slip"] == pytest.approx(slip, abs=1e-4)
 
 
 @pytest.fixture(scope="module")

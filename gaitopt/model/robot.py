@@ -12,6 +12,7 @@ error instead of a parser crash.
 
 from __future__ import annotations
 
+import hashlib
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ import pinocchio as pin
 
 from gaitopt.model.description import CONTACTS, RobotDescription
 from gaitopt.model.errors import RobotError
+from gaitopt.model.limits import placeholders, urdf_limits, warn_limits
 from gaitopt.model.symmetry import check_mirror, q_index_of_v
 from gaitopt.model.urdf import (
     ROOT_JOINTS,
@@ -31,6 +33,14 @@ from gaitopt.model.urdf import (
     transmission_armature,
     validate_urdf,
 )
+
+#: How a user points a command or function to a gait's robot when its copy cannot be used.
+POINT_TO_ROBOT = "point to its robot.toml with --robot PATH (robot= in Python)"
+
+
+def urdf_checksum(xml: str) -> str:
+    """The SHA-256 of a rendered URDF (hex): how a gait file's copy of its robot is checked."""
+    return hashlib.sha256(xml.encode()).hexdigest()
 
 
 def robots_dir() -> Path:
@@ -50,7 +60,15 @@ def shipped_robots() -> list[str]:
 class Robot:
     """A Pinocchio model with its description: coordinates, actuation, symmetry and bounds as arrays."""
 
-    def __init__(self, description: RobotDescription, parameters: dict[str, Any] | None = None):
+    def __init__(
+        self,
+        description: RobotDescription,
+        parameters: dict[str, Any] | None = None,
+        *,
+        urdf_xml: str | None = None,
+    ):
+        """``urdf_xml``: the URDF already rendered with ``parameters`` (a robot rebuilt from a gait
+        file's copy, :meth:`from_record`); by default it is rendered from ``description.urdf``."""
         unknown = sorted(set(parameters or {}) - set(description.parameters))
         if unknown:
             known = ", ".join(description.parameters) or "none"
@@ -60,8 +78,9 @@ class Robot:
             )
         self.description = description
         self.parameters = {**description.parameters, **(parameters or {})}
-        overrides = {k: v for k, v in self.parameters.items()}
-        self.urdf_xml = render_urdf(description.urdf, overrides if overrides else None)
+        if urdf_xml is None:
+            urdf_xml = render_urdf(description.urdf, self.parameters or None)
+        self.urdf_xml = urdf_xml
         validate_urdf(self.urdf_xml, str(description.urdf))
         self.model = model_from_xml(self.urdf_xml, description.root_joint)
         self._check()
@@ -73,6 +92,9 @@ class Robot:
             raise RobotError(f"{exc}{f' (given {given})' if given else ''}") from None
         self._check_legs()
         self._check_mass_matrix()
+        #: The URDF's joint limits, the defaults that robot.toml's [bounds] override.
+        self.urdf_limits = urdf_limits(self.urdf_xml)
+        self._warn_placeholder_limits()
 
     def _set_armature(self) -> None:
         """Rotor inertias into ``model.armature`` (so every algorithm, numeric and symbolic, sees
@@ -133,6 +155,57 @@ class Robot:
     @property
     def name(self) -> str:
         return self.description.name
+
+    # --- the copy a gait file carries ----------------------------------------------------------
+    @cached_property
+    def record(self) -> dict[str, Any]:
+        """What a gait file carries of this robot, so that it can be drawn and measured wherever
+        the file is read: the description as parsed (its URDF path made absolute), the rendered
+        URDF and its SHA-256, the parameters and the description's path.
+
+        Why the rendered URDF and not a path: a path breaks when the file moves to another
+        machine or directory, and a xacro renders differently with other arguments. Meshes stay
+        references (by path or ``package://`` URI, as the URDF gives them). A description that
+        no longer matches what its ``robot.toml`` says (changed in memory with
+        ``dataclasses.replace``) is left out: a copy must be the robot that was solved."""
+        d = self.description
+        record: dict[str, Any] = {
+            "name": d.name,
+            "source": d.source,
+            "parameters": dict(self.parameters),
+            "urdf": self.urdf_xml,
+            "urdf_sha256": urdf_checksum(self.urdf_xml),
+        }
+        data = {**d.raw, "urdf": str(d.urdf)}
+        try:
+            faithful = bool(d.raw) and RobotDescription.from_dict(data, d.urdf.parent) == d
+        except RobotError:
+            faithful = False
+        if faithful:
+            record["description"] = data
+        return record
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any], where: str = "gait file") -> Robot:
+        """The robot a :attr:`record` describes, with no file read (meshes aside); a
+        :class:`RobotError` naming ``where`` if the copy is incomplete or damaged."""
+        if not isinstance(record, dict) or not isinstance(record.get("description"), dict):
+            raise RobotError(f"{where} carries no complete copy of its robot; {POINT_TO_ROBOT}")
+        xml = record.get("urdf")
+        if not isinstance(xml, str) or urdf_checksum(xml) != record.get("urdf_sha256"):
+            raise RobotError(
+                f"{where}: the copy of robot {record.get('name')!r} it carries is damaged "
+                f"(its URDF checksum differs); {POINT_TO_ROBOT}"
+            )
+        try:
+            data = record["description"]
+            source = str(record.get("source") or data.get("name"))
+            description = RobotDescription.from_dict(data, Path(str(data["urdf"])).parent, source)
+            return cls(description, record.get("parameters") or {}, urdf_xml=xml)
+        except (RobotError, KeyError, TypeError) as exc:
+            raise RobotError(
+                f"{where}: cannot rebuild the robot it carries ({exc}); {POINT_TO_ROBOT}"
+            ) from None
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.model.nq}, nv={self.model.nv}, nu={self.nu})"
@@ -212,18 +285,47 @@ class Robot:
         return np.diag(sign)[perm]
 
     # --- bounds ------------------------------------------------------------------------------
+    def _in_effect(self) -> dict[str, set[str]]:
+        """Per kind, the joints whose URDF limit is used (robot.toml sets none for them)."""
+        given, joints = self.description.bounds.given, set(self.coordinate_names)
+        return {
+            "effort": set() if "torque" in given else set(self.description.actuated),
+            "velocity": set() if "joint_velocity" in given else joints,
+            "position": joints - set(self.description.bounds.position),
+        }
+
+    def _warn_placeholder_limits(self) -> None:
+        """One warning line for URDF limits in effect that look like placeholders (see
+        :mod:`gaitopt.model.limits`): a bound that binds nothing should not pass unseen."""
+        g = float(np.linalg.norm(self.model.gravity.linear))
+        holding = self.total_mass * g * leg_length(self)
+        found = placeholders(self.urdf_limits, self._in_effect(), holding)
+        warn_limits(self.name, self.description.source or str(self.description.urdf), found)
+
     def position_bounds(
         self, overrides: dict[str, tuple[float, float]] | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper position bounds: the description's, with ``overrides`` by name."""
+        """Lower and upper position bounds: the URDF's, replaced by the description's and then
+        by ``overrides``, by name."""
         lo, hi = np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
-        defaults = dict(self.description.bounds.position)
+        defaults = {
+            **{k: v for k, v in self.urdf_limits.position.items() if k in self.coordinate_names},
+            **self.description.bounds.position,
+        }
         if self.description.posture.height is not None:  # [posture] height: base_z's bounds
             defaults["base_z"] = self.description.posture.height
         for name, (a, b) in {**defaults, **(overrides or {})}.items():
             i = self.config_index(name)
             lo[i], hi[i] = a, b
         return lo, hi
+
+    @cached_property
+    def torque_limits(self) -> np.ndarray:
+        """Each actuator's torque limit (nu,): robot.toml's ``bounds.torque`` if it sets one,
+        else the URDF's effort limit, else the default."""
+        b = self.description.bounds
+        effort = {} if "torque" in b.given else self.urdf_limits.effort
+        return np.array([effort.get(name, b.torque) for name in self.description.actuated])
 
     def config_index(self, coordinate: str) -> int:
         """Configuration index of a named coordinate (differs from :meth:`index` after a
@@ -236,13 +338,20 @@ class Robot:
         return q_index_of_v(self.model)[i]
 
     def velocity_bounds(self, joint_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Symmetric velocity bounds; ``joint_limit`` replaces the joints' default limit."""
+        """Symmetric velocity bounds; ``joint_limit`` replaces every joint's limit, which is
+        otherwise robot.toml's ``bounds.joint_velocity`` if it sets one, else the URDF's."""
         b = self.description.bounds
-        joint = b.joint_velocity if joint_limit is None else joint_limit
+        urdf = {} if "joint_velocity" in b.given else self.urdf_limits.velocity
         root_nv = 0 if self.description.root_joint == "fixed" else self.model.joints[1].nv
         base = set(self.coordinate_names[:root_nv])
-        limit = np.array([b.base_velocity if n in base else joint for n in self.coordinate_names])
-        return -limit, limit
+
+        def limit(name: str) -> float:
+            if name in base:
+                return b.base_velocity
+            return joint_limit if joint_limit is not None else urdf.get(name, b.joint_velocity)
+
+        limits = np.array([limit(n) for n in self.coordinate_names])
+        return -limits, limits
 
     # --- checks ------------------------------------------------------------------------------
     def _check(self) -> None:

@@ -228,6 +228,10 @@ class GaitSolver:
         inputs.limits(friction=friction, torque_limit=torque_limit, step_length=step_length)
         resolved = self._posture(posture, position_bounds, weights)
         tr = prob.transcription
+        torque = robot.torque_limits  # the URDF's effort limits, unless robot.toml sets one
+        per_joint = {}
+        if torque_limit is None and torque.size and np.ptp(torque) > 0:
+            per_joint = dict(zip(robot.description.actuated, map(float, torque), strict=True))
         return GaitSpec(
             robot=robot.name,
             robot_parameters=dict(robot.parameters),
@@ -238,13 +242,18 @@ class GaitSolver:
             step_width=float(step_width),
             cost={k: w for k, w in weights.items() if w},
             friction=float(bounds.friction if friction is None else friction),
-            torque_limit=float(bounds.torque if torque_limit is None else torque_limit),
+            torque_limit=float(
+                torque_limit
+                if torque_limit is not None
+                else (torque.max() if torque.size else bounds.torque)
+            ),
             step_time=step_time,
             impact_validity=prob.impact_validity,
             swing_clearance=prob.swing_clearance,
             velocity_limit=None if velocity_limit is None else float(velocity_limit),
             position_bounds=position_bounds,
             posture=resolved,
+            torque_limits=per_joint,
         )
 
     def _posture(self, posture: dict[str, Any] | None, position_bounds: dict, cost) -> dict:
@@ -408,7 +417,11 @@ class GaitSolver:
 
         A guess from this solver on the same mesh warm-starts IPOPT with its multipliers too; any
         other gait is resampled onto the mesh as a primal guess, and, given the built problem it
-        was solved on (``guess_problem``, same scheme), its multipliers are transferred too."""
+        was solved on (``guess_problem``, same scheme), its multipliers are transferred too.
+
+        ``solver_stats["wall_seconds"]``: this call's wall time (the build on first use, the
+        guess, IPOPT and the verification), beside ``solve_seconds``, IPOPT's alone."""
+        called = time.perf_counter()
         built = self.built
         fractions = built.transcription.check_mesh(mesh)
         p, lbx, ubx, lbg, ubg = self.numbers(spec, tolerance, fractions, smoothing, coarse, backoff)
@@ -435,6 +448,7 @@ class GaitSolver:
         gait = self._gait(spec, sol, args["p"], stats, seconds, fractions, smoothing)
         if verify:
             self.verify(gait, engine, tolerance)
+        gait.solver_stats["wall_seconds"] = time.perf_counter() - called
         return gait
 
     def numbers(
@@ -473,7 +487,7 @@ class GaitSolver:
         built.p.put(p, "step_width", spec.step_width)
         built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
         built.p.put(p, "mesh", fractions)
-        built.p.put(p, "torque_limit", spec.torque_limit)
+        built.p.put(p, "torque_limit", self.torque_limits(spec))
         built.p.put(p, "force_backoff", force_backoff(robot, tolerance) if backoff else 0.0)
         built.p.put(p, "smoothing", smoothing)
         posture = spec.posture
@@ -489,14 +503,23 @@ class GaitSolver:
 
     def verify(self, gait: Gait, engine: str = "pinocchio", tolerance=DEFAULT_TOLERANCE) -> Gait:
         """Verify ``gait`` (see :func:`gaitopt.results.verify.verify_gait`) and mark it against
-        ``tolerance``; returns the gait, its ``verification`` replaced."""
+        ``tolerance``; returns the gait, its ``verification`` replaced. The report also holds the
+        gait's plausibility (:mod:`gaitopt.results.plausibility`: active bounds, base tilt,
+        swing-foot peak, stance slip), so that a degenerate gait that verifies shows as one."""
+        from gaitopt.results.plausibility import plausibility
         from gaitopt.results.verify import mark, verify_gait
 
         robot = self.problem.robot
         report = verify_gait(gait, robot, self.problem.clearance_height, engine=engine)
         mark(report, gait.spec, robot, tolerance, gait.success)
+        if np.all(np.isfinite(gait.q)) and np.all(np.isfinite(gait.v)):
+            report["plausibility"] = plausibility(gait, robot)
         gait.verification = report
         return gait
+
+    def torque_limits(self, spec: GaitSpec) -> np.ndarray:
+        """Each actuator's torque limit in ``spec`` (nu,)."""
+        return spec.torque_limits_of(self.problem.robot.description.actuated)
 
     def default_step_time(self) -> float:
         """The step-time guess when none is given: :func:`pendulum_step_time`."""
@@ -515,8 +538,9 @@ class GaitSolver:
         x.put(ubx, "q", np.repeat(q_hi[:, None], P, axis=1))
         x.put(lbx, "v", np.repeat(v_lo[:, None], P, axis=1))
         x.put(ubx, "v", np.repeat(v_hi[:, None], P, axis=1))
-        x.put(lbx, "u", -spec.torque_limit)
-        x.put(ubx, "u", spec.torque_limit)
+        limits = self.torque_limits(spec)[:, None]
+        x.put(lbx, "u", -limits)
+        x.put(ubx, "u", limits)
         return lbx, ubx
 
     def _regularization(self, w: np.ndarray, p: np.ndarray) -> dict[str, Any]:
@@ -556,6 +580,7 @@ class GaitSolver:
             iterations=int(stats.get("iter_count", -1)),
             solve_seconds=seconds,
             coordinate_names=list(self.problem.robot.coordinate_names),
+            robot_record=self.problem.robot.record,  # the file draws anywhere
             solver_stats={
                 "t_wall_total": stats.get("t_wall_total"),
                 # of it, evaluating the NLP's functions and derivatives (the rest is IPOPT's,
