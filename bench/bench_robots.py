@@ -99,6 +99,7 @@ def measure(robot_name: str, costs, step_lengths) -> list[dict]:
                     "peak_bound": ell / 3,
                     "seconds": seconds,
                     "intervals": gait.spec.intervals,
+                    "iterations": gait.summary()["total_iterations"],  # what load does not change
                     "regularization": gait.solver_stats.get("regularization"),
                     "reasons": gait.verification.get("verified_reasons"),
                 }
@@ -113,7 +114,7 @@ def _line(r: dict) -> str:
         f"{r['robot']:<19}{r['cost_name']:<15}{r['step_length']:>4.2f}  {ok:<5}"
         f"{'yes' if r['verified'] else 'no':<9}{r['cost']:>11.4g}{r['step_time']:>8.3f}"
         f"{r['tilt']:>7.1f}{r['peak']:>8.3f}/{r['peak_bound']:<6.3f}{1e3 * r['slip']:>8.3f}"
-        f"{r['seconds']:>9.1f}{r['intervals']:>5}"
+        f"{r['seconds']:>9.1f}{r['intervals']:>5}{r['iterations']:>6}"
         + "".join(f"  {b}" for b in r["active_bounds"] if b.startswith("step time"))
         + ("" if r["verified"] else f"  {'; '.join(r['reasons'] or [])}")
     )
@@ -121,7 +122,7 @@ def _line(r: dict) -> str:
 
 HEADER = (
     f"{'robot':<19}{'cost':<15}{'TL':>4}  {'row':<5}{'verified':<9}{'cost':>11}{'T s':>8}"
-    f"{'tilt°':>7}{'peak/bound m':>15}{'slip mm':>8}{'seconds':>9}{'N':>5}"
+    f"{'tilt°':>7}{'peak/bound m':>15}{'slip mm':>8}{'seconds':>9}{'N':>5}{'iter':>6}"
 )
 
 

@@ -113,3 +113,25 @@ def test_a_solved_gait_reports_its_plausibility_in_the_summary_and_json(capsys):
     assert main(["solve", "--step-length", "0.4"]) == 0
     text = capsys.readouterr().out
     assert "plausibility      swing foot peak" in text and "no bound active" in text
+
+
+def test_a_base_on_its_posture_bounds_names_them():
+    """A base rolled 30° at mid-step, turned by a known yaw: with the posture bounds put at
+    those angles both are named, with the samples near them; with wider bounds neither is."""
+    robot = load_robot("core_biped")
+    yaw_rate = 1.0
+    gait = tilted_gait(robot, math.radians(30.0), yaw_rate)
+    yaw = math.degrees(yaw_rate * STEP_TIME)  # the heading at the last point
+
+    def active(tilt: float, yaw_bound: float) -> list[str]:
+        spec = dataclasses.replace(gait.spec, posture={"tilt": tilt, "yaw": yaw_bound})
+        found = plausibility(dataclasses.replace(gait, spec=spec), robot)["active_bounds"]
+        return [b for b in found if b.startswith("base")]
+
+    on = active(30.0, yaw)
+    assert [b.split(" (")[0] for b in on] == [
+        "base tilt at its bound 30 deg",
+        f"base yaw at its bound {yaw:.3g} deg",
+    ]
+    assert all(int(b.split("(")[1].split("/")[0]) >= 1 for b in on)
+    assert active(31.0, yaw + 1.0) == []

@@ -8,9 +8,10 @@ the trajectories, with numeric Pinocchio):
 
 ``active_bounds``
     the bounds the gait sits on, in words: the step time at its lower or upper bound (within
-    :data:`STEP_TIME_SHARE` of it), and per joint the torque (|u| within :data:`TORQUE_SHARE`
+    :data:`STEP_TIME_SHARE` of it), per joint the torque (|u| within :data:`TORQUE_SHARE`
     of its limit), position and velocity bounds (within :data:`STATE_MARGIN`, beyond the
-    back-off a solve keeps its points inside its bounds), with how many of the points do;
+    back-off a solve keeps its points inside its bounds), with how many of the points do, and a
+    free-flyer's posture bounds (tilt, yaw; within :data:`STATE_MARGIN` rad, over the samples);
 ``max_tilt_deg``
     the largest angle between the base's z axis and the vertical over the step (degrees); None
     for a base that cannot rotate (a planar translation, a fixed root). "Upright" is the base
@@ -63,17 +64,18 @@ def plausibility(gait: Gait, robot: Robot, samples: int = SAMPLES) -> dict[str, 
     model = robot.model
     data = model.createData()
     ids = [model.getFrameId(name) for name in d.feet]
-    feet, upright = np.empty((len(q), 2, 3)), np.empty(len(q))
+    feet, base = np.empty((len(q), 2, 3)), np.empty((len(q), 3, 3))
     for n, qn in enumerate(q):
         pin.framesForwardKinematics(model, data, qn)
         feet[n] = [data.oMf[i].translation for i in ids]
-        upright[n] = data.oMi[min(1, model.njoints - 1)].rotation[2, 2]  # base z on world z
+        base[n] = data.oMi[min(1, model.njoints - 1)].rotation
     axes = list(robot.contact_axes)
     slip = np.linalg.norm((feet[:, 0] - feet[0, 0])[:, axes], axis=1)
     rotates = d.root_joint not in ("fixed", "sagittal-translation")
-    tilt = float(np.degrees(np.arccos(np.clip(upright.min(), -1.0, 1.0)))) if rotates else None
+    upright = np.clip(base[:, 2, 2], -1.0, 1.0)  # base z on world z
+    tilt = float(np.degrees(np.arccos(upright.min()))) if rotates else None
     return {
-        "active_bounds": active_bounds(gait, robot),
+        "active_bounds": active_bounds(gait, robot) + _posture_bounds(gait, base),
         "max_tilt_deg": tilt,
         "swing_peak_height": float(feet[:, 1, 2].max()),
         "leg_length": float(leg_length(robot)),
@@ -102,6 +104,27 @@ def active_bounds(gait: Gait, robot: Robot) -> list[str]:
             count = int(np.sum(near)) if np.isfinite(bound) else 0
             if count:
                 out.append(f"{name} {kind} at its {side} bound {bound:g} ({count}/{points} points)")
+    return out
+
+
+def _posture_bounds(gait: Gait, base: np.ndarray) -> list[str]:
+    """The posture bounds (``GaitSpec.posture``'s tilt and yaw, degrees) that the base's
+    rotations ``base`` (one 3x3 matrix per sample) reach, within :data:`STATE_MARGIN` rad.
+
+    Why: a tilt pinned at its bound is a pelvis that would tip further if it could, which a
+    maximum tilt alone (below the bound) does not tell."""
+    posture, out = gait.spec.posture, []
+    tilt = np.arccos(np.clip(base[:, 2, 2], -1.0, 1.0))
+    heading = np.abs(np.arctan2(base[:, 1, 0], base[:, 0, 0]))
+    for name, angle, extra in (("tilt", tilt, 0.0), ("yaw", heading, abs(gait.spec.turning))):
+        if name not in posture:
+            continue
+        bound = np.radians(posture[name]) + extra
+        near = int(np.sum(angle >= bound - STATE_MARGIN))
+        if near:
+            out.append(
+                f"base {name} at its bound {np.degrees(bound):.3g} deg ({near}/{len(angle)} samples)"
+            )
     return out
 
 
