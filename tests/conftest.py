@@ -22,3 +22,12 @@ def rendered_study(tmp_path_factory):
     from study_fixtures import make_study
 
     return make_study(tmp_path_factory.mktemp("rendered"))[0]
+
+
+@pytest.fixture
+def no_solve(monkeypatch):
+    """Validation must finish before a solve: the solver and the sweep's pipeline raise
+    ``cli_runner.ReachedSolve`` (``cli_runner.run`` reports it as the status "solve")."""
+    from cli_runner import refuse_solves
+
+    refuse_solves(monkeypatch)

@@ -42,8 +42,8 @@ def test_a_new_3d_biped_solves_and_shows_from_any_directory(tmp_path):
         "--no-refine", "--out", "gait.npz", "--html", "s.html", "--png", "s.png", "--json",
         cwd=work,
     )  # fmt: skip
-    # --no-refine keeps this test to one solve (refined, this robot takes many minutes: its
-    # verification is another part of issue 23); the gait is still verified and marked
+    # --no-refine keeps this test to one solve (refined, it verified after one round, 24x4, in
+    # 97 s at load 4.5 on 2 cores: too long for CI); the gait is still verified and marked
     assert solved.returncode == 0, solved.stderr
     summary = json.loads(solved.stdout)
     assert summary["robot"] == "strider" and summary["success"] is True

@@ -1,4 +1,5 @@
-"""``gaitopt show``: animate a saved gait in the browser, or write it as HTML or a snapshot figure.
+"""``gaitopt show``: animate a saved gait in the browser, or write it as HTML, a snapshot figure
+and/or a short MP4 or GIF video (:mod:`viz.video`).
 
 The robot comes from the gait file itself (its embedded copy), so a gait of any robot shows from
 any directory; ``--robot PATH`` points to a ``robot.toml`` instead (for older files of robots that
@@ -28,6 +29,9 @@ def register(sub) -> None:
         metavar="PATH",
         help="the robot.toml the gait was solved with (default: the copy the file carries)",
     )
+    p.add_argument(
+        "--video", type=Path, help="write a side-view video instead (.mp4 or .gif)", metavar="OUT"
+    )
     p.add_argument("--no-browser", action="store_true", help="only print the URL")
     p.set_defaults(func=cmd_show)
 
@@ -39,15 +43,23 @@ def cmd_show(args: argparse.Namespace) -> int:
         inputs.output_file(args.html, "--html")
     if args.png:
         inputs.output_file(args.png, "--png", allowed=(".png", ".svg"))
+    if args.video:
+        from viz.video import SUFFIXES
+
+        inputs.output_file(args.video, "--video", allowed=SUFFIXES)
     gait = Gait.load(args.file)
     robot = gait_robot(gait, args.robot, where=str(args.file))  # one line if it cannot be found
+    gait.check_robot(robot, str(args.file))
     steps = stride_steps(gait, args.file)
     print(f"{args.file}: verified {verdict(gait)}", file=sys.stderr)
-    import viz
-
+    if args.video:
+        write_video(steps, robot, args.video)
     if args.html or args.png:
         write_views(steps, robot, args.html, args.png)
+    if args.html or args.png or args.video:
         return 0
+    import viz
+
     # Serving blocks until Ctrl-C: the meshcat server ends with this process.
     viz.show(steps, robot, open_browser=not args.no_browser, block=True)
     return 0
@@ -77,3 +89,12 @@ def write_views(gaits, robot, html: Path | None, png: Path | None) -> None:
         viz.export_html(gaits, robot, html)
     if png:
         viz.snapshot_figure(gaits, robot, path=png)
+
+
+def write_video(gaits, robot, path: Path) -> None:
+    """The walk (a gait or a stride's steps) as a short MP4 or GIF
+    (:func:`viz.video.export_video`), of ``robot``."""
+    from viz.video import export_video
+
+    out = export_video(gaits, robot, path)
+    print(f"wrote {out} ({out.stat().st_size / 1e3:.0f} kB)")

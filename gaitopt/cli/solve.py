@@ -52,8 +52,10 @@ def register(sub) -> None:
     p.add_argument(
         "--cost", default="effort", help="swing-angle, swing-velocity, constant or effort"
     )
-    p.add_argument("--friction", type=arg(inputs.positive, "--friction"), default=None)
-    p.add_argument("--torque-limit", type=arg(inputs.positive, "--torque-limit"), default=None)
+    p.add_argument("--friction", type=arg(inputs.limit, "--friction", "friction"), default=None)
+    p.add_argument(
+        "--torque-limit", type=arg(inputs.limit, "--torque-limit", "torque"), default=None
+    )
     p.add_argument(
         "--step-time",
         type=arg(inputs.step_time, "--step-time"),
@@ -62,20 +64,26 @@ def register(sub) -> None:
     )
     p.add_argument(
         "--velocity-limit",
-        type=arg(inputs.positive, "--velocity-limit"),
+        type=arg(inputs.limit, "--velocity-limit", "velocity"),
         default=None,
         help="joint velocity limit",
     )
     add_position_bound_argument(p)
     add_posture_arguments(p)
     p.add_argument(
-        "--step-time-guess", type=arg(inputs.positive, "--step-time-guess"), default=None
+        "--step-time-guess", type=arg(inputs.limit, "--step-time-guess", "step_time"), default=None
     )
     add_verification_arguments(p)
     p.add_argument("--out", type=Path, help="save the gait (.npz)")
     p.add_argument("--html", type=Path, help="write a self-contained animation (HTML)")
     p.add_argument("--png", type=Path, help="write the snapshot figure (PNG or SVG)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--verbose",
+        action="store_true",
+        default=argparse.SUPPRESS,  # the top-level --verbose (gaitopt.cli.commands) holds it
+        help="print each solve and refinement round as it ends (on stderr), and the libraries' logs",
+    )
     styles_cli.add_solve_arguments(p)
     p.set_defaults(func=cmd_solve)
 
@@ -83,7 +91,7 @@ def register(sub) -> None:
 def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.problem.formulation import GaitProblem
     from gaitopt.solving.mesh import Budget
-    from gaitopt.solving.solver import GaitSolver, as_tolerance
+    from gaitopt.solving.solver import GaitSolver, as_tolerance, solve_event
 
     tolerance = as_tolerance(args.tolerance)
     # Every output is checked before the solve: no work is done that cannot be kept.
@@ -124,8 +132,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
     gait = solver.solve_spec(
         spec, step_time_guess=args.step_time_guess, tolerance=tolerance, coarse=True
     )
+    progress = print_progress if args.verbose else None
+    if progress:
+        progress(solve_event(gait))  # solved before anyone listened
     if gait.success and not args.no_refine:  # finer meshes keep the problem's style terms
-        gait = solver.refine(gait, tolerance, Budget(seconds=args.budget))
+        gait = solver.refine(gait, tolerance, Budget(seconds=args.budget), progress=progress)
     if out:
         out = gait.save(out)
     write_views(gait, robot, args.html, args.png)
@@ -147,21 +158,51 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return 0 if ok else EXIT_FAILED
 
 
+def print_progress(event) -> None:
+    """``--verbose``: one line on stderr per finished solve and refinement round (the events of
+    :mod:`gaitopt.solving.progress`; IPOPT's iterations are not asked for)."""
+    from gaitopt.solving.progress import Finished
+
+    if isinstance(event, Finished):
+        print(progress_line(event), file=sys.stderr, flush=True)
+
+
+def progress_line(event) -> str:
+    """A solve or a refinement round in one line: mesh, IPOPT iterations, time, state error."""
+    from gaitopt.solving.progress import RefinementRound
+
+    what = "stride " if event.stride else ""
+    what += f"round {event.round}" if isinstance(event, RefinementRound) else "solve"
+    line = (
+        f"{what}: {event.intervals} intervals of degree {event.degree}, "
+        f"{event.iterations} IPOPT iterations, {event.seconds:.2f} s"
+    )
+    if not event.success:
+        return f"{line}, did not converge ({event.status})"
+    if event.max_state_error is not None:
+        line += f", state error {event.max_state_error:.3g}"
+    if getattr(event, "smoothing", 0.0):
+        line += f", smoothing {event.smoothing:g}"
+    return line + (", verified" if event.verified else "")
+
+
 def solve_stride(solver, spec, args, tolerance: Tolerance, out) -> int:
     """``gaitopt solve --turning PSI``: solve and verify a stride, save its steps as
     ``OUT.A.npz`` and ``OUT.B.npz`` (each an ordinary gait file), print them; exit status 0 if
     verified (or solved, with ``--no-refine``), else 1."""
     from gaitopt.solving.mesh import Budget
+    from gaitopt.solving.progress import listening
     from gaitopt.solving.stride import StrideSolver, _turning
 
     _turning(solver.problem.robot, args.turning)  # refused before any solve
-    stride = StrideSolver(solver).solve_spec(
-        spec,
-        args.turning,
-        refine=not args.no_refine,
-        tolerance=tolerance,
-        budget=Budget(seconds=args.budget),
-    )
+    with listening(print_progress if args.verbose else None):
+        stride = StrideSolver(solver).solve_spec(
+            spec,
+            args.turning,
+            refine=not args.no_refine,
+            tolerance=tolerance,
+            budget=Budget(seconds=args.budget),
+        )
     saved = []
     if out:
         stem = str(out)[: -len(".npz")] if str(out).endswith(".npz") else str(out)

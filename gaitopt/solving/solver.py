@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -29,6 +30,16 @@ from gaitopt.problem.guess import default_guess, resample_gait, transfer_multipl
 from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.mesh import Budget
+from gaitopt.solving.progress import (
+    Event,
+    IterationCallback,
+    Solve,
+    finished,
+    listened,
+    listening,
+    report,
+    wants_iterations,
+)
 
 #: Wall-clock seconds one IPOPT solve may take (``GAITOPT_SOLVE_SECONDS`` or the
 #: ``ipopt.max_wall_time`` option override it): past it the gait fails with status
@@ -161,8 +172,9 @@ class GaitSolver:
         self._warm = dict(warm_options or {})  # the caller's: they win over both defaults
         self.warm_options = {**WARM_START, **self._warm}
         self.refined_warm_options = {**WARM_START, **REFINED_WARM_START, **self._warm}
-        self._solvers: dict[str, ca.Function] = {}
+        self._solvers: dict[tuple[str, bool], ca.Function] = {}
         self._make_solver = None  # ipopt_solvers of the built NLP, on first use
+        self._iterations: IterationCallback | None = None  # reports IPOPT's iterations
         #: Solvers of the same problem on other mesh sizes (shared by the whole family).
         self._family: dict[tuple[int, int], GaitSolver] = {}
         self._reach = 2.0 * leg_length(problem.robot)
@@ -171,16 +183,34 @@ class GaitSolver:
     def built(self):
         return self.problem.built
 
-    def _solver(self, warm: bool, coarse: bool = True) -> ca.Function:
-        """The IPOPT solver of a cold start, a warm start, or a refined warm start (built on
-        first use: each kind is one ``nlpsol`` of this problem)."""
+    def _solver(self, warm: bool, coarse: bool = True, iterations: bool = False) -> ca.Function:
+        """The IPOPT solver of a cold start, a warm start, or a refined warm start, with the
+        callback that reports IPOPT's iterations if ``iterations`` (built on first use: each kind
+        is one ``nlpsol`` of this problem, all sharing its derivatives).
+
+        Why a solver of its own for iterations rather than the callback in every one: a Python
+        callback at every iteration is where a signal's handler runs during a solve, and CasADi
+        swallows what it raises there (a sweep worker's SIGTERM, Ctrl-C); solves no one watches
+        keep CasADi's own handling of them."""
         kind = "warm" if warm and coarse else "refined" if warm else "cold"
-        if kind not in self._solvers:
+        if (kind, iterations) not in self._solvers:
             if self._make_solver is None:
                 self._make_solver = ipopt_solvers("gait", self.built.nlp, self.options)
             extra = {"cold": {}, "warm": self.warm_options, "refined": self.refined_warm_options}
-            self._solvers[kind] = self._make_solver(extra[kind])
-        return self._solvers[kind]
+            extra = extra[kind]
+            if iterations:
+                extra = {**extra, "iteration_callback": self._iteration_callback()}
+            self._solvers[kind, iterations] = self._make_solver(extra)
+        return self._solvers[kind, iterations]
+
+    def _iteration_callback(self) -> IterationCallback:
+        """The callback that reports this problem's IPOPT iterations (made once)."""
+        if self._iterations is None:
+            built, tr = self.built, self.problem.transcription
+            degree = getattr(tr, "degree", 0)
+            sizes = (built.x.size, len(built.lbg), built.p.size)
+            self._iterations = IterationCallback(*sizes, tr.intervals, degree)
+        return self._iterations
 
     # --- one solve ---------------------------------------------------------------------------
     def spec(
@@ -223,9 +253,12 @@ class GaitSolver:
                 raise GaitError(str(exc)) from None
             if not a <= b:
                 raise GaitError(f"position bounds of {name!r} must satisfy lower <= upper")
-        if velocity_limit is not None and not velocity_limit > 0:
-            raise GaitError(f"velocity_limit must be positive, got {velocity_limit}")
-        inputs.limits(friction=friction, torque_limit=torque_limit, step_length=step_length)
+        inputs.limits(
+            friction=friction,
+            torque_limit=torque_limit,
+            velocity_limit=velocity_limit,
+            step_length=step_length,
+        )
         resolved = self._posture(posture, position_bounds, weights)
         tr = prob.transcription
         torque = robot.torque_limits  # the URDF's effort limits, unless robot.toml sets one
@@ -299,11 +332,16 @@ class GaitSolver:
         engine: str = "pinocchio",
         step_width: float = 0.0,
         posture: dict[str, Any] | None = None,
+        progress: Callable[[Event], object] | None = None,
     ) -> Gait:
         """One gait, verified and — unless ``refine=False`` — refined on adaptive meshes until it
         meets ``tolerance`` (a :class:`~gaitopt.results.verify.Tolerance`, or a state tolerance) or
         ``budget`` ends; then it is returned with ``verified = False`` and the reasons.
-        An infeasible problem is a Gait with ``success = False``, not an exception."""
+        An infeasible problem is a Gait with ``success = False``, not an exception.
+
+        ``progress(event)``, if given, hears each solve and refinement round
+        (:class:`~gaitopt.solving.progress.Solve`, :class:`~gaitopt.solving.progress.RefinementRound`;
+        :func:`gaitopt.solving.progress.listening` also hears IPOPT's iterations)."""
         spec = self.spec(
             step_length,
             cost,
@@ -316,21 +354,22 @@ class GaitSolver:
             posture=posture,
         )
         tolerance = as_tolerance(tolerance)
-        if verify and refine and _neighbour(guess, spec):
-            gait = self.continue_from(spec, guess, tolerance, budget, engine)
-            if gait is not None:
-                return gait
-        gait = self.solve_spec(
-            spec,
-            guess=guess,
-            step_time_guess=step_time_guess,
-            verify=verify,
-            tolerance=tolerance,
-            engine=engine,
-            coarse=True,  # the first solve is the plain problem; refinement restores the rest
-        )
-        if verify and refine and gait.success:
-            gait = self.refine(gait, tolerance, budget, engine)
+        with listening(progress):
+            if verify and refine and _neighbour(guess, spec):
+                gait = self.continue_from(spec, guess, tolerance, budget, engine)
+                if gait is not None:
+                    return gait
+            gait = self.solve_spec(
+                spec,
+                guess=guess,
+                step_time_guess=step_time_guess,
+                verify=verify,
+                tolerance=tolerance,
+                engine=engine,
+                coarse=True,  # the first solve is the plain problem; refinement restores the rest
+            )
+            if verify and refine and gait.success:
+                gait = self.refine(gait, tolerance, budget, engine)
         return gait
 
     def continue_from(
@@ -371,13 +410,17 @@ class GaitSolver:
         budget: Budget | None = None,
         engine: str = "pinocchio",
         relax: bool = True,
+        progress: Callable[[Event], object] | None = None,
     ) -> Gait:
         """``gait`` (verified) re-solved on adaptive meshes until it meets ``tolerance``; see
-        :func:`gaitopt.solving.mesh.refine_to`. Problems of each mesh size are built once and kept."""
+        :func:`gaitopt.solving.mesh.refine_to`. Problems of each mesh size are built once and kept.
+        ``progress(event)``, if given, hears each round (as in :meth:`solve`)."""
         from gaitopt.solving.mesh import refine_to
 
         tolerance, budget = as_tolerance(tolerance), budget or Budget()
-        return refine_to(gait, self.problem.robot, self.on_mesh, tolerance, budget, engine, relax)
+        robot = self.problem.robot
+        with listening(progress):
+            return refine_to(gait, robot, self.on_mesh, tolerance, budget, engine, relax)
 
     def on_mesh(self, intervals: int, degree: int | None = None) -> GaitSolver:
         """This solver's problem with ``intervals`` intervals of ``degree`` (built on first use,
@@ -407,6 +450,7 @@ class GaitSolver:
         tolerance: Tolerance = DEFAULT_TOLERANCE,
         coarse: bool = False,
         backoff: bool = True,
+        report_solve: bool = True,
     ) -> Gait:
         """Solve one gait posed by ``spec`` on this solver's intervals, spaced by ``mesh`` (the
         interval fractions; uniform if None); with ``verify``, verify it and mark it verified (or
@@ -420,7 +464,10 @@ class GaitSolver:
         was solved on (``guess_problem``, same scheme), its multipliers are transferred too.
 
         ``solver_stats["wall_seconds"]``: this call's wall time (the build on first use, the
-        guess, IPOPT and the verification), beside ``solve_seconds``, IPOPT's alone."""
+        guess, IPOPT and the verification), beside ``solve_seconds``, IPOPT's alone.
+
+        Progress listeners (:mod:`gaitopt.solving.progress`) hear IPOPT's iterations and, unless
+        ``report_solve`` is False (a refinement round, which reports itself), the finished solve."""
         called = time.perf_counter()
         built = self.built
         fractions = built.transcription.check_mesh(mesh)
@@ -440,15 +487,23 @@ class GaitSolver:
             T0 = float(np.clip(T0, *spec.step_time))
             args["x0"] = default_guess(built, spec.step_length, T0, spec.step_width, fractions)
         args["x0"] = np.clip(args["x0"], lbx, ubx)
-        solver = self._solver(warm, coarse)
+        # IPOPT's iterations for whoever listens for them (unless the caller gave a callback)
+        counted = wants_iterations() and "iteration_callback" not in self.options
+        solver = self._solver(warm, coarse, counted)
+        if counted:
+            self._iterations.start(lbx, ubx, lbg, ubg)
         start = time.perf_counter()
         sol = solver(**args)
         seconds = time.perf_counter() - start
+        if counted:  # a listener's exception, or an interruption CasADi swallowed, raised here
+            self._iterations.finish(solver.stats().get("return_status"))
         stats = {**solver.stats(), "coarse": coarse, "backoff": backoff}
         gait = self._gait(spec, sol, args["p"], stats, seconds, fractions, smoothing)
         if verify:
             self.verify(gait, engine, tolerance)
         gait.solver_stats["wall_seconds"] = time.perf_counter() - called
+        if report_solve and listened():
+            report(solve_event(gait))
         return gait
 
     def numbers(
@@ -476,10 +531,8 @@ class GaitSolver:
             )
         fractions = built.transcription.check_mesh(mesh)
         margin = velocity_backoff(tolerance) if backoff else 0.0
-        v_bounds = robot.velocity_bounds(spec.velocity_limit)
-        v_bounds = (v_bounds[0] + margin, v_bounds[1] - margin)
-        q_bounds = robot.position_bounds(spec.position_bounds)
-        q_bounds = (q_bounds[0] + margin, q_bounds[1] - margin)
+        v_bounds = backed_off(*robot.velocity_bounds(spec.velocity_limit), margin)
+        q_bounds = backed_off(*robot.position_bounds(spec.position_bounds), margin)
         lbx, ubx = self._bounds(spec, q_bounds, v_bounds)
         p = np.zeros(built.p.size)
         built.p.put(p, "step_length", spec.step_length)
@@ -613,9 +666,11 @@ def solve(
     refine: bool = True,
     tolerance: Tolerance | float = DEFAULT_TOLERANCE,
     budget: Budget | None = None,
+    progress: Callable[[Event], object] | None = None,
     **bounds,
 ) -> Gait:
-    """Build, solve, verify and refine one gait in a call (for many, keep a :class:`GaitSolver`)."""
+    """Build, solve, verify and refine one gait in a call (for many, keep a :class:`GaitSolver`);
+    ``progress`` as in :meth:`GaitSolver.solve`."""
     problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
     return GaitSolver(problem).solve(
         step_length,
@@ -625,6 +680,7 @@ def solve(
         refine=refine,
         tolerance=tolerance,
         budget=budget,
+        progress=progress,
         **bounds,
     )
 
@@ -658,6 +714,11 @@ def refine(
     return solver.refine(gait, tolerance, budget, engine)
 
 
+def solve_event(gait: Gait, stride: bool = False) -> Solve:
+    """The :class:`~gaitopt.solving.progress.Solve` event of a finished solve of ``gait``."""
+    return Solve(**finished(gait, stride=stride))
+
+
 def force_backoff(robot, tolerance: Tolerance) -> float:
     """How far inside (N) the contact-force constraints a solve holds its points: half the
     margin verification allows between them (see :func:`gaitopt.results.verify.margins`)."""
@@ -670,6 +731,17 @@ def velocity_backoff(tolerance: Tolerance) -> float:
     """How far inside the position and velocity bounds a solve holds its points: half the state
     tolerance (the simulated motion may differ from the optimized one by that much)."""
     return 0.5 * tolerance.state
+
+
+def backed_off(lo: np.ndarray, hi: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds moved inwards by ``margin``, but by at most a quarter of their width each.
+
+    Why the cap: a back-off is a safety margin for the verification, and bounds narrower than
+    twice it (a velocity limit of 1e-4 with the default tolerance's 5e-4) would cross, which
+    IPOPT refuses as an ill-posed problem instead of solving a tight one."""
+    width = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
+    shift = np.minimum(margin, 0.25 * width)
+    return lo + shift, hi - shift
 
 
 def as_tolerance(tolerance: Tolerance | float) -> Tolerance:

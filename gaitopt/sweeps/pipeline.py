@@ -28,11 +28,13 @@ with ``executor="serial"``. Only the main process writes the library.
 from __future__ import annotations
 
 import os
+import signal
 import time
 from collections import defaultdict
 from dataclasses import replace
 
 from gaitopt import inputs
+from gaitopt.lifetime import Interrupted
 from gaitopt.results.gait import Gait
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.solver import as_tolerance
@@ -49,7 +51,7 @@ from gaitopt.sweeps.grid import Grid, Line, segments, validate_grid
 from gaitopt.sweeps.report import SweepReport, progress_bar, sweep_report
 from gaitopt.sweeps.strides import solve_line
 from gaitopt.sweeps.tasks import default_starts, run_pass, spec_of
-from gaitopt.sweeps.writer import open_library, store_line, store_segment
+from gaitopt.sweeps.writer import open_library, store_line, store_segment, without_derived
 
 
 def sweep(
@@ -65,6 +67,7 @@ def sweep(
     refine: bool = True,
     progress: bool = False,
     budget: float | None = None,
+    verbose: bool = False,
 ) -> SweepReport:
     """Solve every point of ``grid`` into the library file ``library`` (see the module docstring).
 
@@ -77,7 +80,9 @@ def sweep(
     a state tolerance) and, unless ``refine=False``, its mesh refined until it meets it; branches
     are compared after refinement and those that do not survive it are dropped (see
     :func:`finish_segment`). ``budget``: an optional wall-clock cap (s) on each gait's
-    refinement, on top of its rounds and mesh sizes (:class:`gaitopt.solving.mesh.Budget`)."""
+    refinement, on top of its rounds and mesh sizes (:class:`gaitopt.solving.mesh.Budget`).
+    ``progress`` shows a bar that advances with every solve; ``verbose`` prints a line per stored
+    point (:mod:`gaitopt.sweeps.progress`)."""
     start = time.perf_counter()
     validate_grid(grid)
     tolerance = DEFAULT_TOLERANCE if tolerance is None else as_tolerance(tolerance)
@@ -99,21 +104,22 @@ def sweep(
         unstored: list[str] = []
         try:
             pool = make_executor(executor, workers, scheduler)
-            _run(pool, store, parts, starts, progress, (tolerance, refine), unstored)
-        except KeyboardInterrupt:
+            watching = (progress, verbose, executor)
+            _run(pool, store, parts, starts, watching, (tolerance, refine), unstored)
+        except KeyboardInterrupt as stop:
             report = sweep_report(
                 store, grid, skipped, time.perf_counter() - start, library, unstored
             )
             report.interrupted = True
-            raise SweepInterrupted(report) from None
+            raise SweepInterrupted(report, getattr(stop, "signum", signal.SIGINT)) from None
         return sweep_report(store, grid, skipped, time.perf_counter() - start, library, unstored)
 
 
-def _run(pool, store, parts, starts, progress: bool, checking: tuple, unstored: list[str]) -> None:
+def _run(pool, store, parts, starts, watching: tuple, checking: tuple, unstored: list[str]) -> None:
     """The pipeline on ``pool``; on Ctrl-C the queued work is dropped and the workers stopped."""
-    bar = progress_bar(sum(len(p.step_lengths) for p in parts), progress)
+    bar = progress_bar(sum(len(p.step_lengths) for p in parts), *watching)
     try:
-        _pipeline(pool, store, parts, starts, bar, checking, unstored)
+        _pipeline(bar.watch(pool), store, parts, starts, bar, checking, unstored)
     except KeyboardInterrupt:
         pool.abort()
         raise
@@ -122,11 +128,12 @@ def _run(pool, store, parts, starts, progress: bool, checking: tuple, unstored: 
         bar.close()
 
 
-class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a sweep: every gait stored so far is kept; ``report`` says how many."""
+class SweepInterrupted(Interrupted):
+    """Ctrl-C or SIGTERM during a sweep: every gait stored so far is kept; ``report`` says how
+    many, ``signum`` which signal it was."""
 
-    def __init__(self, report: SweepReport) -> None:
-        super().__init__("sweep interrupted")
+    def __init__(self, report: SweepReport, signum: int = signal.SIGINT) -> None:
+        super().__init__(signum)
         self.report = report
 
 
@@ -200,8 +207,7 @@ def _pipeline(
             for future in pool.wait_any(list(jobs)):
                 kind, i = jobs.pop(future)
                 if kind == "strides":
-                    store_line(store, parts[i], future.result(), unstored)
-                    bar.update(len(parts[i].step_lengths))
+                    store_line(store, parts[i], future.result(), unstored, bar)
                 elif kind == "pass":
                     runs[i].append(future.result())
                     if len(runs[i]) == len(starts):
@@ -222,6 +228,10 @@ def _pipeline(
                         followed_back(i, {})
                 else:
                     followed_back(i, future.result())
+    except KeyboardInterrupt:  # stop the workers first: they would compete with the storing
+        pool.abort()
+        without_derived(store)
+        raise
     finally:  # an error or Ctrl-C: the finished segments still held are stored all the same
         for i, points in held.items():
             store_segment(store, parts[i], points, bar, unstored)

@@ -9,6 +9,7 @@ from typing import Any
 
 from gaitopt.library.store import Library, point_flag, point_key
 from gaitopt.sweeps.grid import Grid
+from gaitopt.sweeps.progress import SweepProgress
 from gaitopt.sweeps.tasks import spec_of
 
 
@@ -69,27 +70,19 @@ def sweep_report(
     )
 
 
-class _NoBar:
-    def update(self, n: int = 1) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def progress_bar(total: int, enabled: bool):
-    if not enabled:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="gait", desc="sweep", smoothing=0.1)
+def progress_bar(total: int, enabled: bool, verbose: bool = False, executor: str = "serial"):
+    """The sweep's progress over ``total`` points (:class:`gaitopt.sweeps.progress.SweepProgress`:
+    a bar of solves if ``enabled``, a line per point if ``verbose``)."""
+    return SweepProgress(total, enabled, verbose, executor)
 
 
 def summary_table(library: str | os.PathLike) -> str:
     """Per cost: points, verified points ("solved": solved *and* verified), gaits stored, verified
     gaits, and the range of step times of the verified gaits, as text."""
     rows: dict[str, dict[str, Any]] = {}
-    for e in Library(library, create=False).query():
+    with Library(library, readonly=True) as store:
+        entries = store.query()
+    for e in entries:
         if (e.summary.get("stride") or {}).get("step") == "B":
             continue  # a stride counts once, by its step A
         r = rows.setdefault(e.spec.cost_name, {"points": set(), "solved": set(), "n": 0, "T": []})

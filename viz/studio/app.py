@@ -24,6 +24,10 @@ An infeasible request is not an error: it is a gait with success = False.
 Style scores (:func:`gaitopt.styles.ranking.gait_fit`) are part of a verified gait's payload; a
 gait can be downloaded (:mod:`viz.studio.downloads`) and added to a library in the library
 directories (:meth:`Studio.library_add`, stored with its style descriptors).
+
+While a job runs it records its latest progress (:meth:`Job.hear`, from the solver's events,
+:mod:`gaitopt.solving.progress`): the IPOPT iteration of the solve under way and its mesh, the last
+refinement round and the worst state error found so far; the page shows them as it polls.
 """
 
 from __future__ import annotations
@@ -32,13 +36,13 @@ import contextlib
 import io
 import itertools
 import math
+import queue
 import sqlite3
 import tempfile
 import threading
 import time
 import traceback
 from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -86,8 +90,9 @@ def _choices(values) -> str:
     return ", ".join(str(v) for v in values)
 
 
-def _number(body: dict, name: str, *, required: bool, positive: bool = False) -> float | None:
-    """A JSON number checked by :mod:`gaitopt.inputs` (text is not a number here)."""
+def _number(body: dict, name: str, *, required: bool, limit: str | None = None) -> float | None:
+    """A JSON number checked by :mod:`gaitopt.inputs`, inside the range of ``limit`` (a kind
+    of :data:`gaitopt.inputs.LIMITS`) if given (text is not a number here)."""
     value = body.get(name)
     if value is None:
         if required:
@@ -96,7 +101,7 @@ def _number(body: dict, name: str, *, required: bool, positive: bool = False) ->
     if isinstance(value, str):
         raise ApiError(400, f"{name} must be a number, got {_short(value)}")
     try:
-        return (inputs.positive if positive else inputs.number)(value, name)
+        return inputs.number(value, name) if limit is None else inputs.limit(value, name, limit)
     except inputs.InputError as exc:
         raise ApiError(400, _short_message(str(exc))) from None
 
@@ -173,6 +178,32 @@ def style_json(gait: Gait, robot: Robot) -> dict[str, Any]:
     return {**fit.to_json(), "describe": fit.describe()}
 
 
+class SolveThreads:
+    """Solve jobs run on a few daemon threads, first come first served.
+
+    Why not a ``ThreadPoolExecutor``: Python joins its threads at exit, so Ctrl-C or SIGTERM
+    would leave a stopped studio waiting for a running solve (IPOPT's budget is 10 minutes);
+    a job nobody can fetch any more is not worth finishing."""
+
+    def __init__(self, workers: int) -> None:
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        for k in range(workers):
+            threading.Thread(target=self._serve, name=f"studio-solve-{k}", daemon=True).start()
+
+    def submit(self, fn, *args) -> None:
+        self._jobs.put((fn, args))
+
+    def shutdown(self, wait: bool = False, cancel_futures: bool = True) -> None:
+        """No more jobs after those queued (``Executor.shutdown``'s signature; nothing waits)."""
+        self._jobs.put(None)
+
+    def _serve(self) -> None:
+        while (item := self._jobs.get()) is not None:
+            fn, args = item
+            fn(*args)
+        self._jobs.put(None)  # let the next thread see the end too
+
+
 # --- records ---------------------------------------------------------------------------------
 @dataclass
 class SolverSlot:
@@ -200,7 +231,32 @@ class Job:
     gait_id: str | None = None
     summary: dict[str, Any] | None = None
     error: str | None = None
+    #: The latest progress while it runs (see :meth:`hear`), None before its first iteration.
+    progress: dict[str, Any] | None = None
     done: threading.Event = field(default_factory=threading.Event, repr=False)
+
+    def hear(self, event) -> None:
+        """A solver's progress event (:mod:`gaitopt.solving.progress`): ``solve`` (the how-manyth
+        IPOPT solve), its ``iteration``, ``intervals`` and ``degree``; ``round``, the last finished
+        refinement round; ``max_state_error`` and ``verified``, from the last verification. A new
+        dict each time, so a request never reads one half-updated."""
+        from gaitopt.solving.progress import IpoptIteration, RefinementRound
+
+        now = dict(self.progress or {"solve": 0, "round": 0, "max_state_error": None})
+        if isinstance(event, IpoptIteration):
+            now["solve"] += event.iteration == 0  # IPOPT reports its starting point first
+            now.update(
+                iteration=event.iteration,
+                objective=event.objective,
+                infeasibility=event.infeasibility,
+                intervals=event.intervals,
+                degree=event.degree,
+            )
+        else:  # a finished solve or refinement round: what its verification found
+            now.update(max_state_error=event.max_state_error, verified=event.verified)
+            if isinstance(event, RefinementRound):
+                now["round"] = event.round
+        self.progress = now
 
     def to_json(self) -> dict[str, Any]:
         now = time.time()
@@ -219,6 +275,7 @@ class Job:
                 "gait_id": self.gait_id,
                 "summary": self.summary,
                 "error": self.error,
+                "progress": self.progress,
             }
         )
 
@@ -263,7 +320,7 @@ class Studio:
         self._library_ids: dict[tuple[str, int], str] = {}
         self._animations: OrderedDict[str, bytes] = OrderedDict()
         self._ids = itertools.count(1)
-        self._executor = ThreadPoolExecutor(workers, thread_name_prefix="studio-solve")
+        self._executor = SolveThreads(workers)
 
     def close(self) -> None:
         self._executor.shutdown(wait=False, cancel_futures=True)
@@ -351,8 +408,8 @@ class Studio:
         cost = _string(body, "cost", "effort")
         style = _style(body)
         step_length = _number(body, "step_length", required=True)
-        torque_limit = _number(body, "torque_limit", required=False, positive=True)
-        friction = _number(body, "friction", required=False, positive=True)
+        torque_limit = _number(body, "torque_limit", required=False, limit="torque")
+        friction = _number(body, "friction", required=False, limit="friction")
         wait = body.get("wait", False)
         if wait is True:
             wait = MAX_WAIT
@@ -386,8 +443,10 @@ class Studio:
         return job
 
     def _run(self, job: Job, slot: SolverSlot, spec) -> None:
+        from gaitopt.solving.progress import listening
+
         try:
-            with slot.lock:
+            with slot.lock, listening(job.hear, iterations=True):
                 with _IPOPT_LOCK:
                     job.started = time.time()
                     job.state = "running"
@@ -512,7 +571,7 @@ class Studio:
             raise ApiError(404, f"no gait library file at {path}")
         try:
             # One connection per request: sqlite3 connections belong to their thread.
-            return path, module.Library(path)
+            return path, module.Library(path, readonly=True)
         except (module.LibraryError, OSError, sqlite3.Error) as exc:
             raise ApiError(400, _short_message(" ".join(str(exc).split()))) from None
 
@@ -552,7 +611,11 @@ class Studio:
         path, library = self._open_library(body)
         module = _library_module()
         with library:
-            entries = library.query()
+            try:
+                entries = library.query()
+            except module.LibraryError as exc:  # pages SQLite cannot read
+                raise ApiError(400, _short_message(str(exc))) from None
+        damaged = _damaged(library)
         fields = {}
         for name in (*LIBRARY_RANGE_FIELDS, *module.METRICS):
             values = [_entry_value(e, name) for e in entries]
@@ -571,6 +634,7 @@ class Studio:
                 "schemes": sorted({e.spec.scheme for e in entries}),
                 "fields": fields,
                 "metrics": list(module.METRICS),
+                "damaged": damaged,
             }
         )
 
@@ -619,6 +683,7 @@ class Studio:
                 "matched": len(entries),
                 "entries": [_entry_json(e) for e in entries[:limit]],
                 "truncated": len(entries) > limit,
+                "damaged": _damaged(library),
             }
         )
 
@@ -715,6 +780,12 @@ def _library_module():
     except ImportError:
         return None
     return module if hasattr(module, "Library") else None
+
+
+def _damaged(library) -> list[dict[str, Any]]:
+    """The rows a query skipped as unreadable, for the page to say so (``gaitopt library check``
+    lists them all)."""
+    return [{"id": i, "reason": why} for i, why in sorted(library.damaged.items())]
 
 
 def _entry_value(entry, name: str) -> float | None:

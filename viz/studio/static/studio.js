@@ -165,7 +165,7 @@ async function solve() {
   jobState.classList.add("busy");
   try {
     while (job.state === "queued" || job.state === "running") {
-      jobState.textContent = `${job.state === "queued" ? "queued" : "solving"}… ${job.elapsed.toFixed(1)} s`;
+      jobState.textContent = progressText(job);
       await new Promise((r) => setTimeout(r, POLL_MS));
       job = await api("GET", `/api/jobs/${job.id}`);
     }
@@ -186,6 +186,19 @@ async function solve() {
       solve();
     }
   }
+}
+
+// What a running solve is doing, from the job's progress (Job.hear in viz/studio/app.py).
+function progressText(job) {
+  const head = `${job.state === "queued" ? "queued" : "solving"}… ${job.elapsed.toFixed(1)} s`;
+  const p = job.progress;
+  if (!p || !p.solve) return head;
+  const parts = [head, `solve ${p.solve} on ${p.intervals}×${p.degree} intervals, IPOPT iteration ${p.iteration}`];
+  if (p.round) parts.push(`refinement round ${p.round} done`);
+  if (p.max_state_error !== null && p.max_state_error !== undefined) {
+    parts.push(`state error ${p.max_state_error.toExponential(1)}${p.verified ? " (verified)" : ""}`);
+  }
+  return parts.join(" · ");
 }
 
 // --- the current gait ------------------------------------------------------------------------
@@ -640,7 +653,9 @@ async function openLibrary(path) {
   }
   state.lib = { path: info.path, info, entries: [], A: null, B: null };
   $("#lib-path").value = info.path;
-  $("#lib-info").textContent = `${info.count} gaits (${info.successful} successful, ${info.verified} verified)`;
+  const damaged = (info.damaged || []).map((d) => d.id);
+  $("#lib-info").textContent = `${info.count} gaits (${info.successful} successful, ${info.verified} verified)` +
+    (damaged.length ? `; skipped ${damaged.length} damaged (ids ${damaged.join(", ")}): see gaitopt library check` : "");
   const any = (values) => [el("option", { value: "", text: "any" }), ...values.map((v) => el("option", { value: v, text: v }))];
   $("#lib-robot").replaceChildren(...any(info.robots));
   $("#lib-cost").replaceChildren(...any(info.costs));
