@@ -275,7 +275,8 @@ def test_posture_height_bounds_base_z(core):
         (["--robot", "core_biped", "--posture-weight", "-1"], "--posture-weight must be a weight"),
         (["--robot", "core_biped", "--acceleration-weight", "-2"], "--acceleration-weight"),
         (["--robot", "core_biped", "--height", "1.5,2"], "height [1.5, 2] m excludes"),
-        (["--robot", "compass", "--tilt", "10"], "has no free-flyer base"),
+        (["--robot", "compass", "--tilt", "10"], "no free-flyer base to tilt, and its base does"),
+        (["--robot", "five_link", "--yaw", "10"], "(--position-bound base_pitch=MIN,MAX)"),
     ],
 )
 def test_bad_posture_on_the_command_line_is_one_line_and_exit_2(args, message, capsys, monkeypatch):

@@ -92,12 +92,21 @@ def resolve(
     if free_flyer(robot) is None:
         for key in ("tilt", "yaw"):
             if getattr(given, key) is not None:
-                raise inputs.InputError(
-                    f"{key}: robot {robot.name!r} has no free-flyer base to {key}; bound its "
-                    "base coordinates instead (e.g. --position-bound base_pitch=MIN,MAX)"
-                )
+                raise inputs.InputError(f"{key}: robot {robot.name!r} {_no_rotation(robot, key)}")
             del out[key]
     return {k: v for k, v in out.items() if k in ("tilt", "yaw") or v}
+
+
+def _no_rotation(robot, key: str) -> str:
+    """Why ``key`` (tilt, yaw) does not apply, and what bounds the base instead: its own
+    rotation coordinates (a planar base's pitch), if it has any."""
+    turns = [n for n in ("base_pitch", "base_roll", "base_yaw") if n in robot.coordinate_names]
+    if not turns:
+        return f"has no free-flyer base to {key}, and its base does not rotate"
+    return (
+        f"has no free-flyer base to {key}; bound its base rotation instead "
+        f"(--position-bound {turns[0]}=MIN,MAX)"
+    )
 
 
 def _acceleration_default(cost: dict[str, float] | None) -> float:
