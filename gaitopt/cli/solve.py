@@ -12,14 +12,18 @@ from gaitopt.cli import styles as styles_cli
 from gaitopt.cli.common import (
     EXIT_FAILED,
     add_position_bound_argument,
+    add_posture_arguments,
     add_structure_arguments,
     add_verification_arguments,
     arg,
     parameters,
+    posture_overrides,
     print_summary,
+    wants_posture_terms,
 )
+from gaitopt.cli.show import write_views
 from gaitopt.model.robot import load_robot
-from gaitopt.results.gait import Gait, jsonable
+from gaitopt.results.gait import jsonable
 from gaitopt.results.verify import Tolerance
 
 
@@ -65,6 +69,7 @@ def register(sub) -> None:
         help="joint velocity limit",
     )
     add_position_bound_argument(p)
+    add_posture_arguments(p)
     p.add_argument(
         "--step-time-guess", type=arg(inputs.limit, "--step-time-guess", "step_time"), default=None
     )
@@ -85,6 +90,7 @@ def register(sub) -> None:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     from gaitopt.problem.formulation import GaitProblem
+    from gaitopt.solving.mesh import Budget
     from gaitopt.solving.solver import GaitSolver, as_tolerance, solve_event
 
     tolerance = as_tolerance(args.tolerance)
@@ -94,9 +100,15 @@ def cmd_solve(args: argparse.Namespace) -> int:
         inputs.output_file(args.html, "--html")
     if args.png:
         inputs.output_file(args.png, "--png", allowed=(".png", ".svg"))
+    posture = posture_overrides(args)
     robot = load_robot(args.robot, **parameters(args.param))
     problem = GaitProblem(
-        robot, args.scheme, args.intervals, args.degree, impact_validity=args.impact_validity
+        robot,
+        args.scheme,
+        args.intervals,
+        args.degree,
+        impact_validity=args.impact_validity,
+        posture_terms=wants_posture_terms(posture),
     )
     args.cost = styles_cli.solve_cost(problem, args)  # --style / --effort: style cost terms
     solver = GaitSolver(problem)
@@ -112,6 +124,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         velocity_limit=args.velocity_limit,
         position_bounds=inputs.position_overrides(args.position_bound),
         step_width=args.step_width,
+        posture=posture,
         **bounds,
     )
     if args.turning:  # a turning gait is a two-step stride: see gaitopt.solving.stride
@@ -123,10 +136,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if progress:
         progress(solve_event(gait))  # solved before anyone listened
     if gait.success and not args.no_refine:  # finer meshes keep the problem's style terms
-        gait = solver.refine(gait, tolerance, progress=progress)
+        gait = solver.refine(gait, tolerance, Budget(seconds=args.budget), progress=progress)
     if out:
         out = gait.save(out)
-    _views(gait, robot, args)
+    write_views(gait, robot, args.html, args.png)
     # gait.summary() with "styles": {label: score} (verified gaits only) and --style's verdict
     summary = styles_cli.summary(gait, robot, getattr(args, "style", None))
     if args.json:
@@ -173,37 +186,28 @@ def progress_line(event) -> str:
     return line + (", verified" if event.verified else "")
 
 
-def _views(gait: Gait, robot, args: argparse.Namespace) -> None:
-    if not (args.html or args.png):
-        return
-    import viz
-
-    if args.html:
-        viz.export_html(gait, robot, args.html)
-    if args.png:
-        viz.snapshot_figure(gait, robot, path=args.png)
-
-
 def solve_stride(solver, spec, args, tolerance: Tolerance, out) -> int:
     """``gaitopt solve --turning PSI``: solve and verify a stride, save its steps as
     ``OUT.A.npz`` and ``OUT.B.npz`` (each an ordinary gait file), print them; exit status 0 if
     verified (or solved, with ``--no-refine``), else 1."""
-    from gaitopt.solving.solver import GaitError
-    from gaitopt.solving.stride import StrideSolver, _turning
-
-    if args.html or args.png:
-        raise GaitError("--turning draws no views yet: leave out --html and --png")
+    from gaitopt.solving.mesh import Budget
     from gaitopt.solving.progress import listening
+    from gaitopt.solving.stride import StrideSolver, _turning
 
     _turning(solver.problem.robot, args.turning)  # refused before any solve
     with listening(print_progress if args.verbose else None):
         stride = StrideSolver(solver).solve_spec(
-            spec, args.turning, refine=not args.no_refine, tolerance=tolerance
+            spec,
+            args.turning,
+            refine=not args.no_refine,
+            tolerance=tolerance,
+            budget=Budget(seconds=args.budget),
         )
     saved = []
     if out:
         stem = str(out)[: -len(".npz")] if str(out).endswith(".npz") else str(out)
         saved = [g.save(f"{stem}.{name}.npz") for name, g in zip("AB", stride.steps, strict=True)]
+    write_views(stride.steps, solver.problem.robot, args.html, args.png)  # both steps, in turn
     if args.json:
         summary = {**stride.verification, "turning": stride.turning, "success": stride.success}
         summary["steps"] = [g.summary() for g in stride.steps]
@@ -221,5 +225,8 @@ def solve_stride(solver, spec, args, tolerance: Tolerance, out) -> int:
             print_summary(gait)
         for path in saved:
             print(f"  saved             {path}")
+        for label, path in (("animation", args.html), ("figure", args.png)):
+            if path:
+                print(f"  {label:<17} {path}")
     ok = stride.success and (args.no_refine or bool(stride.verified))
     return 0 if ok else EXIT_FAILED

@@ -10,10 +10,12 @@ from gaitopt import inputs
 from gaitopt.cli.common import (
     EXIT_FAILED,
     add_position_bound_argument,
+    add_posture_arguments,
     add_structure_arguments,
     add_verification_arguments,
     arg,
     figure_formats,
+    posture_overrides,
 )
 from gaitopt.sweeps.grid import STUDY_COSTS, Grid
 from gaitopt.sweeps.pipeline import SweepInterrupted, sweep
@@ -25,6 +27,15 @@ def _floats(text: str, name: str = "value") -> tuple[float, ...]:
     return inputs.number_list(text, name)
 
 
+def _knob(text: str) -> str | dict[str, float]:
+    """A cost name or mix (see :func:`gaitopt.inputs.cost_choice`), or a style label with a
+    synthesis recipe (e.g. ``drag``), which sweeps the recipe's cost mix."""
+    from gaitopt.styles.synthesis import RECIPES
+
+    name = text.strip()
+    return dict(RECIPES[name]) if name in RECIPES else inputs.cost_choice(text)
+
+
 def grid_from_args(args) -> Grid:
     robot_parameters = {}
     for item in args.param:
@@ -33,7 +44,7 @@ def grid_from_args(args) -> Grid:
     return Grid(
         robot=args.robot,
         step_length=inputs.positive_list(args.step_length, "--step-length"),
-        cost=tuple(inputs.cost_choice(c) for c in args.cost.split(",")),
+        cost=tuple(_knob(c) for c in args.cost.split(",")),
         friction=(
             inputs.positive_list(args.friction, "--friction", "friction")
             if args.friction
@@ -54,6 +65,7 @@ def grid_from_args(args) -> Grid:
         robot_parameters=robot_parameters,
         step_width=_floats(args.step_width) if args.step_width else (0.0,),
         turning=_floats(args.turning, "--turning") if args.turning else (0.0,),
+        posture=(posture_overrides(args) or None,),
         scheme=args.scheme,
         intervals=args.intervals,
         degree=args.degree,
@@ -77,6 +89,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             tolerance=args.tolerance,
             refine=not args.no_refine,
             progress=not args.json,
+            budget=args.budget,
             verbose=args.verbose,
         )
     except SweepInterrupted as stop:
@@ -118,7 +131,8 @@ def register(sub) -> None:
     p.add_argument(
         "--cost",
         default=",".join(STUDY_COSTS),
-        help="comma-separated cost names or mixes, e.g. effort,effort+laban-sustained*2",
+        help="comma-separated cost names, mixes or style labels (their recipes), e.g. "
+        "effort,effort+laban-sustained*2,drag",
     )
     p.add_argument("--friction", default=None, help="values to sweep (range or list)")
     p.add_argument("--torque-limit", default=None, help="values to sweep (range or list)")
@@ -128,6 +142,7 @@ def register(sub) -> None:
     )
     p.add_argument("--velocity-limit", default=None, help="joint velocity limits to sweep")
     add_position_bound_argument(p)
+    add_posture_arguments(p)
     p.add_argument(
         "--step-time",
         action="append",

@@ -13,6 +13,7 @@ error instead of a parser crash.
 from __future__ import annotations
 
 import difflib
+import hashlib
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -23,15 +24,25 @@ import pinocchio as pin
 from gaitopt.inputs import is_number_text
 from gaitopt.model.description import CONTACTS, RobotDescription
 from gaitopt.model.errors import RobotError
+from gaitopt.model.limits import placeholders, urdf_limits, warn_limits
 from gaitopt.model.symmetry import check_mirror, check_reflection, q_index_of_v
 from gaitopt.model.urdf import (
     ROOT_JOINTS,
     check_physics,
     model_from_xml,
     render_urdf,
+    transmission_armature,
     validate_urdf,
     xacro_arguments,
 )
+
+#: How a user points a command or function to a gait's robot when its copy cannot be used.
+POINT_TO_ROBOT = "point to its robot.toml with --robot PATH (robot= in Python)"
+
+
+def urdf_checksum(xml: str) -> str:
+    """The SHA-256 of a rendered URDF (hex): how a gait file's copy of its robot is checked."""
+    return hashlib.sha256(xml.encode()).hexdigest()
 
 
 def robots_dir() -> Path:
@@ -51,7 +62,15 @@ def shipped_robots() -> list[str]:
 class Robot:
     """A Pinocchio model with its description: coordinates, actuation, symmetry and bounds as arrays."""
 
-    def __init__(self, description: RobotDescription, parameters: dict[str, Any] | None = None):
+    def __init__(
+        self,
+        description: RobotDescription,
+        parameters: dict[str, Any] | None = None,
+        *,
+        urdf_xml: str | None = None,
+    ):
+        """``urdf_xml``: the URDF already rendered with ``parameters`` (a robot rebuilt from a gait
+        file's copy, :meth:`from_record`); by default it is rendered from ``description.urdf``."""
         unknown = sorted(set(parameters or {}) - set(description.parameters))
         if unknown:
             known = ", ".join(description.parameters) or "none"
@@ -62,8 +81,9 @@ class Robot:
         self.description = description
         _check_arguments(description)
         self.parameters = {**description.parameters, **(parameters or {})}
-        overrides = {k: v for k, v in self.parameters.items()}
-        self.urdf_xml = render_urdf(description.urdf, overrides if overrides else None)
+        if urdf_xml is None:
+            urdf_xml = render_urdf(description.urdf, self.parameters or None)
+        self.urdf_xml = urdf_xml
         validate_urdf(self.urdf_xml, str(description.urdf))
         self.model = model_from_xml(self.urdf_xml, description.root_joint, str(description.urdf))
         self._check()
@@ -75,12 +95,24 @@ class Robot:
             raise RobotError(f"{exc}{f' (given {given})' if given else ''}") from None
         self._check_legs()
         self._check_mass_matrix()
+        #: The URDF's joint limits, the defaults that robot.toml's [bounds] override.
+        self.urdf_limits = urdf_limits(self.urdf_xml)
+        self._warn_placeholder_limits()
 
     def _set_armature(self) -> None:
-        """The description's rotor inertias into ``model.armature`` (so every algorithm, numeric
-        and symbolic, sees them; the serialized model that keys the dynamics cache carries them)."""
+        """Rotor inertias into ``model.armature`` (so every algorithm, numeric and symbolic, sees
+        them; the serialized model that keys the dynamics cache carries them): the description's
+        ``armature`` if it has one, else what the URDF's transmissions give (see
+        :func:`gaitopt.model.urdf.transmission_armature`)."""
         model = self.model
-        for name, value in self.description.armature.items():
+        armature = self.description.armature or transmission_armature(
+            self.urdf_xml, str(self.description.urdf)
+        )
+        #: Where each joint's rotor inertia came from: "robot.toml", "URDF", or none.
+        self.armature_source = (
+            "robot.toml" if self.description.armature else "URDF" if armature else None
+        )
+        for name, value in armature.items():
             if not model.existJointName(name) or model.getJointId(name) == 0:  # 0: universe
                 joints = ", ".join(n for n in model.names[1:] if n != "root")
                 raise RobotError(
@@ -126,6 +158,57 @@ class Robot:
     @property
     def name(self) -> str:
         return self.description.name
+
+    # --- the copy a gait file carries ----------------------------------------------------------
+    @cached_property
+    def record(self) -> dict[str, Any]:
+        """What a gait file carries of this robot, so that it can be drawn and measured wherever
+        the file is read: the description as parsed (its URDF path made absolute), the rendered
+        URDF and its SHA-256, the parameters and the description's path.
+
+        Why the rendered URDF and not a path: a path breaks when the file moves to another
+        machine or directory, and a xacro renders differently with other arguments. Meshes stay
+        references (by path or ``package://`` URI, as the URDF gives them). A description that
+        no longer matches what its ``robot.toml`` says (changed in memory with
+        ``dataclasses.replace``) is left out: a copy must be the robot that was solved."""
+        d = self.description
+        record: dict[str, Any] = {
+            "name": d.name,
+            "source": d.source,
+            "parameters": dict(self.parameters),
+            "urdf": self.urdf_xml,
+            "urdf_sha256": urdf_checksum(self.urdf_xml),
+        }
+        data = {**d.raw, "urdf": str(d.urdf)}
+        try:
+            faithful = bool(d.raw) and RobotDescription.from_dict(data, d.urdf.parent) == d
+        except RobotError:
+            faithful = False
+        if faithful:
+            record["description"] = data
+        return record
+
+    @classmethod
+    def from_record(cls, record: dict[str, Any], where: str = "gait file") -> Robot:
+        """The robot a :attr:`record` describes, with no file read (meshes aside); a
+        :class:`RobotError` naming ``where`` if the copy is incomplete or damaged."""
+        if not isinstance(record, dict) or not isinstance(record.get("description"), dict):
+            raise RobotError(f"{where} carries no complete copy of its robot; {POINT_TO_ROBOT}")
+        xml = record.get("urdf")
+        if not isinstance(xml, str) or urdf_checksum(xml) != record.get("urdf_sha256"):
+            raise RobotError(
+                f"{where}: the copy of robot {record.get('name')!r} it carries is damaged "
+                f"(its URDF checksum differs); {POINT_TO_ROBOT}"
+            )
+        try:
+            data = record["description"]
+            source = str(record.get("source") or data.get("name"))
+            description = RobotDescription.from_dict(data, Path(str(data["urdf"])).parent, source)
+            return cls(description, record.get("parameters") or {}, urdf_xml=xml)
+        except (RobotError, KeyError, TypeError) as exc:
+            raise RobotError(
+                f"{where}: cannot rebuild the robot it carries ({exc}); {POINT_TO_ROBOT}"
+            ) from None
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nq={self.model.nq}, nv={self.model.nv}, nu={self.nu})"
@@ -205,15 +288,47 @@ class Robot:
         return np.diag(sign)[perm]
 
     # --- bounds ------------------------------------------------------------------------------
+    def _in_effect(self) -> dict[str, set[str]]:
+        """Per kind, the joints whose URDF limit is used (robot.toml sets none for them)."""
+        given, joints = self.description.bounds.given, set(self.coordinate_names)
+        return {
+            "effort": set() if "torque" in given else set(self.description.actuated),
+            "velocity": set() if "joint_velocity" in given else joints,
+            "position": joints - set(self.description.bounds.position),
+        }
+
+    def _warn_placeholder_limits(self) -> None:
+        """One warning line for URDF limits in effect that look like placeholders (see
+        :mod:`gaitopt.model.limits`): a bound that binds nothing should not pass unseen."""
+        g = float(np.linalg.norm(self.model.gravity.linear))
+        holding = self.total_mass * g * leg_length(self)
+        found = placeholders(self.urdf_limits, self._in_effect(), holding)
+        warn_limits(self.name, self.description.source or str(self.description.urdf), found)
+
     def position_bounds(
         self, overrides: dict[str, tuple[float, float]] | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper position bounds: the description's, with ``overrides`` by name."""
+        """Lower and upper position bounds: the URDF's, replaced by the description's and then
+        by ``overrides``, by name."""
         lo, hi = np.full(self.nq, -np.inf), np.full(self.nq, np.inf)
-        for name, (a, b) in {**self.description.bounds.position, **(overrides or {})}.items():
+        defaults = {
+            **{k: v for k, v in self.urdf_limits.position.items() if k in self.coordinate_names},
+            **self.description.bounds.position,
+        }
+        if self.description.posture.height is not None:  # [posture] height: base_z's bounds
+            defaults["base_z"] = self.description.posture.height
+        for name, (a, b) in {**defaults, **(overrides or {})}.items():
             i = self.config_index(name)
             lo[i], hi[i] = a, b
         return lo, hi
+
+    @cached_property
+    def torque_limits(self) -> np.ndarray:
+        """Each actuator's torque limit (nu,): robot.toml's ``bounds.torque`` if it sets one,
+        else the URDF's effort limit, else the default."""
+        b = self.description.bounds
+        effort = {} if "torque" in b.given else self.urdf_limits.effort
+        return np.array([effort.get(name, b.torque) for name in self.description.actuated])
 
     def config_index(self, coordinate: str) -> int:
         """Configuration index of a named coordinate (differs from :meth:`index` after a
@@ -226,13 +341,20 @@ class Robot:
         return q_index_of_v(self.model)[i]
 
     def velocity_bounds(self, joint_limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Symmetric velocity bounds; ``joint_limit`` replaces the joints' default limit."""
+        """Symmetric velocity bounds; ``joint_limit`` replaces every joint's limit, which is
+        otherwise robot.toml's ``bounds.joint_velocity`` if it sets one, else the URDF's."""
         b = self.description.bounds
-        joint = b.joint_velocity if joint_limit is None else joint_limit
+        urdf = {} if "joint_velocity" in b.given else self.urdf_limits.velocity
         root_nv = 0 if self.description.root_joint == "fixed" else self.model.joints[1].nv
         base = set(self.coordinate_names[:root_nv])
-        limit = np.array([b.base_velocity if n in base else joint for n in self.coordinate_names])
-        return -limit, limit
+
+        def limit(name: str) -> float:
+            if name in base:
+                return b.base_velocity
+            return joint_limit if joint_limit is not None else urdf.get(name, b.joint_velocity)
+
+        limits = np.array([limit(n) for n in self.coordinate_names])
+        return -limits, limits
 
     # --- checks ------------------------------------------------------------------------------
     def _check(self) -> None:
@@ -271,6 +393,41 @@ class Robot:
                 )
 
     @cached_property
+    def swing_hip(self) -> str:
+        """The frame at the swing leg's hip, where the swing leg's angle is measured from.
+
+        It is the joint nearest the root on the swing foot's chain that the stance foot's chain
+        does not share (the leg's first joint), unless that joint sits at the hip frame (the
+        compass, the five-link walker): then the hip frame itself, so the study's swing angle is
+        unchanged. Why not the hip frame of a 3D robot: a pelvis centre sits half a hip width
+        from either hip, and tipping the pelvis moves it against the foot without moving the leg
+        (measured: swing-velocity held the pelvis-to-toe angle constant, cost 5e-15)."""
+        model, d = self.model, self.description
+        joint = leg_root(self, d.feet[1])
+        if joint is None:
+            return d.hip_frame
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, pin.neutral(model))
+        hip = data.oMf[model.getFrameId(d.hip_frame)].translation
+        if np.linalg.norm(data.oMi[joint].translation - hip) < 1e-9:
+            return d.hip_frame
+        return model.names[joint]
+
+    @cached_property
+    def swing_reach(self) -> float:
+        """The swing leg's length from :attr:`swing_hip` to the swing foot along its chain (the
+        joints' offsets summed): the longest the hip-to-foot vector can be."""
+        model, d = self.model, self.description
+        foot = model.frames[model.getFrameId(d.feet[1])]
+        root = leg_root(self, d.feet[1])
+        length = float(np.linalg.norm(foot.placement.translation))
+        joint = foot.parentJoint
+        while root is not None and joint != root and joint > 0:
+            length += float(np.linalg.norm(model.jointPlacements[joint].translation))
+            joint = model.parents[joint]
+        return length
+
+    @cached_property
     def dynamics(self):
         """The robot's :class:`gaitopt.model.dynamics.SymbolicDynamics` (generated or cached)."""
         from gaitopt.model.dynamics import symbolic_dynamics
@@ -292,6 +449,24 @@ def _check_arguments(description: RobotDescription) -> None:
         f"{description.source or repr(description.name)}: [parameters] {unknown[0]} is not an "
         f"argument of {urdf.name}{hint}; its arguments are: {', '.join(sorted(declared))}"
     )
+
+
+def _chain(model: pin.Model, frame: str) -> list[int]:
+    """The joints from ``frame``'s parent joint up to the root (universe excluded)."""
+    joint, out = model.frames[model.getFrameId(frame)].parentJoint, []
+    while joint > 0:
+        out.append(joint)
+        joint = model.parents[joint]
+    return out
+
+
+def leg_root(robot, foot: str) -> int | None:
+    """The first joint of ``foot``'s leg: the joint nearest the root on its chain that the other
+    foot's chain does not share (None if the feet share every joint)."""
+    other = next(f for f in robot.description.feet if f != foot)
+    shared = set(_chain(robot.model, other))
+    own = [j for j in _chain(robot.model, foot) if j not in shared]
+    return own[-1] if own else None
 
 
 def leg_length(robot) -> float:

@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from gaitopt import inputs
+from gaitopt.model import posture as posture_model
 from gaitopt.model.robot import RobotError, leg_length, pendulum_step_time
 from gaitopt.problem.costs import cost_weights
 from gaitopt.problem.formulation import GaitProblem
@@ -223,8 +224,12 @@ class GaitSolver:
         velocity_limit: float | None = None,
         position_bounds: dict[str, tuple[float, float]] | None = None,
         step_width: float = 0.0,
+        posture: dict[str, Any] | None = None,
     ) -> GaitSpec:
-        """The full, validated description of one gait request (raises :class:`GaitError`)."""
+        """The full, validated description of one gait request (raises :class:`GaitError`).
+
+        ``posture`` overrides the robot's ``[posture]`` (``tilt``, ``yaw`` in degrees, ``height``
+        as (MIN, MAX) m, i.e. base_z's bounds, ``weight``, ``acceleration``)."""
         prob, robot = self.problem, self.problem.robot
         bounds = robot.description.bounds
         if not 0.0 < float(step_length) < self._reach:
@@ -254,7 +259,12 @@ class GaitSolver:
             velocity_limit=velocity_limit,
             step_length=step_length,
         )
+        resolved = self._posture(posture, position_bounds, weights)
         tr = prob.transcription
+        torque = robot.torque_limits  # the URDF's effort limits, unless robot.toml sets one
+        per_joint = {}
+        if torque_limit is None and torque.size and np.ptp(torque) > 0:
+            per_joint = dict(zip(robot.description.actuated, map(float, torque), strict=True))
         return GaitSpec(
             robot=robot.name,
             robot_parameters=dict(robot.parameters),
@@ -265,13 +275,43 @@ class GaitSolver:
             step_width=float(step_width),
             cost={k: w for k, w in weights.items() if w},
             friction=float(bounds.friction if friction is None else friction),
-            torque_limit=float(bounds.torque if torque_limit is None else torque_limit),
+            torque_limit=float(
+                torque_limit
+                if torque_limit is not None
+                else (torque.max() if torque.size else bounds.torque)
+            ),
             step_time=step_time,
             impact_validity=prob.impact_validity,
             swing_clearance=prob.swing_clearance,
             velocity_limit=None if velocity_limit is None else float(velocity_limit),
             position_bounds=position_bounds,
+            posture=resolved,
+            torque_limits=per_joint,
         )
+
+    def _posture(self, posture: dict[str, Any] | None, position_bounds: dict, cost) -> dict:
+        """The resolved posture of a request (see :func:`gaitopt.model.posture.resolve`); a
+        ``height`` override becomes base_z's position bound (in ``position_bounds``)."""
+        robot = self.problem.robot
+        posture = dict(posture or {})
+        try:
+            if posture.get("height") is not None:
+                if "base_z" in position_bounds:
+                    raise GaitError("height and a base_z position bound both bound the base height")
+                height = posture_model.check_height(robot, posture["height"], "height")
+                position_bounds["base_z"] = tuple(float(h) for h in height)
+            posture.pop("height", None)
+            resolved = posture_model.resolve(robot, posture, cost)
+        except inputs.InputError as exc:
+            raise GaitError(str(exc)) from None
+        if (resolved.get("weight") or resolved.get("acceleration")) and not (
+            self.problem.posture_terms
+        ):
+            raise GaitError(
+                "this problem was built without the posture terms, so a posture or acceleration "
+                "weight cannot be applied; build it with GaitProblem(..., posture_terms=True)"
+            )
+        return resolved
 
     def solve(
         self,
@@ -291,6 +331,7 @@ class GaitSolver:
         budget: Budget | None = None,
         engine: str = "pinocchio",
         step_width: float = 0.0,
+        posture: dict[str, Any] | None = None,
         progress: Callable[[Event], object] | None = None,
     ) -> Gait:
         """One gait, verified and — unless ``refine=False`` — refined on adaptive meshes until it
@@ -310,6 +351,7 @@ class GaitSolver:
             velocity_limit=velocity_limit,
             position_bounds=position_bounds,
             step_width=step_width,
+            posture=posture,
         )
         tolerance = as_tolerance(tolerance)
         with listening(progress):
@@ -421,8 +463,12 @@ class GaitSolver:
         other gait is resampled onto the mesh as a primal guess, and, given the built problem it
         was solved on (``guess_problem``, same scheme), its multipliers are transferred too.
 
+        ``solver_stats["wall_seconds"]``: this call's wall time (the build on first use, the
+        guess, IPOPT and the verification), beside ``solve_seconds``, IPOPT's alone.
+
         Progress listeners (:mod:`gaitopt.solving.progress`) hear IPOPT's iterations and, unless
         ``report_solve`` is False (a refinement round, which reports itself), the finished solve."""
+        called = time.perf_counter()
         built = self.built
         fractions = built.transcription.check_mesh(mesh)
         p, lbx, ubx, lbg, ubg = self.numbers(spec, tolerance, fractions, smoothing, coarse, backoff)
@@ -455,6 +501,7 @@ class GaitSolver:
         gait = self._gait(spec, sol, args["p"], stats, seconds, fractions, smoothing)
         if verify:
             self.verify(gait, engine, tolerance)
+        gait.solver_stats["wall_seconds"] = time.perf_counter() - called
         if report_solve and listened():
             report(solve_event(gait))
         return gait
@@ -493,22 +540,39 @@ class GaitSolver:
         built.p.put(p, "step_width", spec.step_width)
         built.p.put(p, "weights", [spec.cost.get(n, 0.0) for n in self.problem.cost_names])
         built.p.put(p, "mesh", fractions)
-        built.p.put(p, "torque_limit", spec.torque_limit)
+        built.p.put(p, "torque_limit", self.torque_limits(spec))
         built.p.put(p, "force_backoff", force_backoff(robot, tolerance) if backoff else 0.0)
         built.p.put(p, "smoothing", smoothing)
-        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse)
+        posture = spec.posture
+        built.p.put(
+            p, "regularization", [posture.get("weight", 0.0), posture.get("acceleration", 0.0)]
+        )
+        # a stride's steps turn: each one's heading spans the turn too (see gaitopt.solving.stride)
+        yaw = np.radians(posture.get("yaw", 89.0)) + abs(spec.turning) - margin
+        built.p.put(p, "yaw_limit", min(yaw, np.radians(89.0)))
+        tilt = np.radians(posture["tilt"]) - margin if "tilt" in posture else None
+        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse, tilt)
         return p, lbx, ubx, lbg, ubg
 
     def verify(self, gait: Gait, engine: str = "pinocchio", tolerance=DEFAULT_TOLERANCE) -> Gait:
         """Verify ``gait`` (see :func:`gaitopt.results.verify.verify_gait`) and mark it against
-        ``tolerance``; returns the gait, its ``verification`` replaced."""
+        ``tolerance``; returns the gait, its ``verification`` replaced. The report also holds the
+        gait's plausibility (:mod:`gaitopt.results.plausibility`: active bounds, base tilt,
+        swing-foot peak, stance slip), so that a degenerate gait that verifies shows as one."""
+        from gaitopt.results.plausibility import plausibility
         from gaitopt.results.verify import mark, verify_gait
 
         robot = self.problem.robot
         report = verify_gait(gait, robot, self.problem.clearance_height, engine=engine)
         mark(report, gait.spec, robot, tolerance, gait.success)
+        if np.all(np.isfinite(gait.q)) and np.all(np.isfinite(gait.v)):
+            report["plausibility"] = plausibility(gait, robot)
         gait.verification = report
         return gait
+
+    def torque_limits(self, spec: GaitSpec) -> np.ndarray:
+        """Each actuator's torque limit in ``spec`` (nu,)."""
+        return spec.torque_limits_of(self.problem.robot.description.actuated)
 
     def default_step_time(self) -> float:
         """The step-time guess when none is given: :func:`pendulum_step_time`."""
@@ -527,9 +591,24 @@ class GaitSolver:
         x.put(ubx, "q", np.repeat(q_hi[:, None], P, axis=1))
         x.put(lbx, "v", np.repeat(v_lo[:, None], P, axis=1))
         x.put(ubx, "v", np.repeat(v_hi[:, None], P, axis=1))
-        x.put(lbx, "u", -spec.torque_limit)
-        x.put(ubx, "u", spec.torque_limit)
+        limits = self.torque_limits(spec)[:, None]
+        x.put(lbx, "u", -limits)
+        x.put(ubx, "u", limits)
         return lbx, ubx
+
+    def _regularization(self, w: np.ndarray, p: np.ndarray) -> dict[str, Any]:
+        """What the posture and acceleration terms added to the objective (weighted), reported
+        apart from the gait's cost as refinement's smoothing is; nothing without the terms."""
+        if not self.problem.posture_terms:
+            return {}
+        terms = np.asarray(self.built.regularization_terms(w, p), dtype=float).ravel()
+        weights = self.built.p.get(p, "regularization")
+        return {
+            "regularization": {
+                "posture": float(weights[0] * terms[0]),
+                "acceleration": float(weights[1] * terms[1]),
+            }
+        }
 
     def _gait(
         self, spec: GaitSpec, sol: dict, p, stats: dict, seconds: float, mesh, smoothing: float
@@ -554,6 +633,7 @@ class GaitSolver:
             iterations=int(stats.get("iter_count", -1)),
             solve_seconds=seconds,
             coordinate_names=list(self.problem.robot.coordinate_names),
+            robot_record=self.problem.robot.record,  # the file draws anywhere
             solver_stats={
                 "t_wall_total": stats.get("t_wall_total"),
                 # of it, evaluating the NLP's functions and derivatives (the rest is IPOPT's,
@@ -562,6 +642,7 @@ class GaitSolver:
                 "smoothing": smoothing,
                 "coarse": bool(stats.get("coarse", False)),  # the plain problem: see solve_spec
                 "backoff": bool(stats.get("backoff", True)),  # points held inside their bounds
+                **self._regularization(w, p),
             },
             warm={
                 "x": w,
