@@ -144,3 +144,21 @@ def test_solve_verbose_prints_the_first_solve_and_each_round(tmp_path, capsys):
     final = record["meshes"][-1]
     assert f"{final['intervals']} intervals of degree {final['degree']}" in lines[-1]
     assert lines[-1].endswith("verified")
+
+
+@pytest.mark.parametrize(
+    "argv, verbose",
+    [
+        (["solve"], False),
+        (["--verbose", "solve"], True),  # before the command, as every command accepts it
+        (["solve", "--verbose"], True),
+        (["sweep", "--verbose"], True),
+        (["--verbose", "sweep"], True),
+    ],
+)
+def test_verbose_may_come_before_or_after_the_command(argv, verbose):
+    """``solve`` and ``sweep`` have a --verbose of their own (progress lines); the top-level flag
+    must reach them too, not be reset by the subcommand's default."""
+    from gaitopt.cli.commands import build_parser
+
+    assert build_parser().parse_args(argv).verbose is verbose

@@ -162,6 +162,18 @@ def add_verification_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_verbose_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--verbose`` of a command whose progress lines it turns on (``what``). Its default stays
+    the top-level flag's (:mod:`gaitopt.cli.commands`), so ``gaitopt --verbose CMD`` works too;
+    the libraries' log output comes with it."""
+    p.add_argument(
+        "--verbose",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help=f"print {what} (on stderr), and the libraries' log output",
+    )
+
+
 def figure_formats() -> list[str]:
     """The file suffixes matplotlib can write (a figure's name is checked before any work)."""
     from matplotlib.backend_bases import FigureCanvasBase

@@ -14,6 +14,7 @@ from gaitopt.cli.common import (
     add_position_bound_argument,
     add_posture_arguments,
     add_structure_arguments,
+    add_verbose_argument,
     add_verification_arguments,
     arg,
     parameters,
@@ -78,12 +79,7 @@ def register(sub) -> None:
     p.add_argument("--html", type=Path, help="write a self-contained animation (HTML)")
     p.add_argument("--png", type=Path, help="write the snapshot figure (PNG or SVG)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument(
-        "--verbose",
-        action="store_true",
-        default=argparse.SUPPRESS,  # the top-level --verbose (gaitopt.cli.commands) holds it
-        help="print each solve and refinement round as it ends (on stderr), and the libraries' logs",
-    )
+    add_verbose_argument(p, "each solve and refinement round as it ends")
     styles_cli.add_solve_arguments(p)
     p.set_defaults(func=cmd_solve)
 

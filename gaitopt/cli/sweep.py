@@ -12,6 +12,7 @@ from gaitopt.cli.common import (
     add_position_bound_argument,
     add_posture_arguments,
     add_structure_arguments,
+    add_verbose_argument,
     add_verification_arguments,
     arg,
     figure_formats,
@@ -164,10 +165,5 @@ def register(sub) -> None:
     add_verification_arguments(p)
     p.add_argument("--heat-map", default=None, help="write a TL x cost map (PNG)")
     p.add_argument("--json", action="store_true", help="end with one JSON object")
-    p.add_argument(
-        "--verbose",
-        action="store_true",
-        default=argparse.SUPPRESS,  # the top-level --verbose (gaitopt.cli.commands) holds it
-        help="print a line per finished point (on stderr), and the libraries' log output",
-    )
+    add_verbose_argument(p, "a line per finished point")
     p.set_defaults(func=cmd_sweep)
