@@ -49,6 +49,7 @@ def _add_verbose(parser: argparse.ArgumentParser, top: bool = False) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; bad input is one line on stderr and exit status 2 (see the docstring)."""
+    warnings.formatwarning = _warning_line
     args = build_parser().parse_args(argv)
     with interrupt_on_signals(), _third_party_logs(args.verbose), _warnings_in_one_line(args):
         try:
@@ -110,6 +111,11 @@ def _silence_stdout() -> None:
     with contextlib.suppress(OSError, ValueError):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
+
+
+def _warning_line(message, category, filename, lineno, line=None) -> str:
+    """A warning as one line (e.g. placeholder URDF limits), not Python's file, line and source."""
+    return f"gaitopt: warning: {message}\n"
 
 
 if __name__ == "__main__":

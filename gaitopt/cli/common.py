@@ -76,8 +76,68 @@ def add_position_bound_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_posture_arguments(p: argparse.ArgumentParser) -> None:
+    """--tilt, --yaw, --height, --posture-weight, --acceleration-weight: the robot's
+    ``[posture]`` overridden (see gaitopt.model.posture)."""
+    group = p.add_argument_group("posture (overrides the robot's [posture])")
+    group.add_argument(
+        "--tilt", default=None, metavar="DEG", help="free-flyers: largest base tilt (default 20)"
+    )
+    group.add_argument(
+        "--yaw",
+        default=None,
+        metavar="DEG",
+        help="free-flyers: largest base heading from the walking direction (default 20)",
+    )
+    group.add_argument(
+        "--height",
+        type=arg(inputs.pair, "--height"),
+        default=None,
+        metavar="MIN,MAX",
+        help="base height bounds, m (the base_z coordinate's)",
+    )
+    group.add_argument(
+        "--posture-weight",
+        default=None,
+        metavar="W",
+        help="weight of the distance to the nominal pose (default 1e-3 beyond the compass's "
+        "joints, else 0)",
+    )
+    group.add_argument(
+        "--acceleration-weight",
+        default=None,
+        metavar="W",
+        help="weight of the squared accelerations (default beyond the compass's joints: 1e-6 "
+        "with effort in the cost, 1e-4 without)",
+    )
+
+
+def posture_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The posture options given, checked (one line naming the option, before any solve)."""
+    from gaitopt.model.description import check_posture
+
+    given = {
+        "tilt": args.tilt,
+        "yaw": args.yaw,
+        "weight": args.posture_weight,
+        "acceleration": args.acceleration_weight,
+    }
+    given = {k: v for k, v in given.items() if v is not None}
+    names = {"weight": "--posture-weight", "acceleration": "--acceleration-weight"}
+    out = {k: float(v) for k, v in vars(check_posture(given, "--", names)).items() if v is not None}
+    if args.height is not None:
+        out["height"] = args.height
+    return out
+
+
+def wants_posture_terms(posture: dict[str, Any]) -> bool | None:
+    """True if ``posture`` asks for a posture or acceleration weight (the problem must have the
+    terms), else None (the robot's default)."""
+    return True if posture.get("weight") or posture.get("acceleration") else None
+
+
 def add_verification_arguments(p: argparse.ArgumentParser) -> None:
-    """--tolerance and --no-refine, the same for every command that solves."""
+    """--tolerance, --no-refine and --budget, the same for every command that solves."""
     p.add_argument(
         "--tolerance",
         type=arg(inputs.tolerance, "--tolerance"),
@@ -91,6 +151,26 @@ def add_verification_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="solve on the given mesh only (fast); the gait is still verified, and is stored "
         "as not verified unless that mesh happens to meet the tolerance",
+    )
+    p.add_argument(
+        "--budget",
+        type=arg(inputs.positive, "--budget"),
+        default=None,
+        metavar="SECONDS",
+        help="also stop refining a gait after this wall time (by default refinement is bounded "
+        "by its rounds and mesh sizes only, so a result does not depend on the machine's load)",
+    )
+
+
+def add_verbose_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--verbose`` of a command whose progress lines it turns on (``what``). Its default stays
+    the top-level flag's (:mod:`gaitopt.cli.commands`), so ``gaitopt --verbose CMD`` works too;
+    the libraries' log output comes with it."""
+    p.add_argument(
+        "--verbose",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help=f"print {what} (on stderr), and the libraries' log output",
     )
 
 
@@ -115,8 +195,17 @@ def print_summary(gait: Gait) -> None:
     if s.get("total_iterations") not in (None, s["iterations"]):
         iterations += f" on the final mesh, {s['total_iterations']} in all"
     print(f"  success           {s['success']}  ({s['status']}, {iterations})")
-    for key in ("cost", "step_time", "speed", "solve_seconds"):
+    for key in ("cost", "step_time", "speed"):
         print(f"  {key:<17} {_fmt(s[key])}")
+    seconds = f"{_fmt(s['solve_seconds'])} (IPOPT on the final mesh"
+    if s.get("total_solve_seconds") not in (None, s["solve_seconds"]):
+        seconds += f", {_fmt(s['total_solve_seconds'])} in all solves"
+    print(f"  solve_seconds     {seconds})")
+    if s.get("wall_seconds") is not None:
+        print(f"  wall_seconds      {_fmt(s['wall_seconds'])} (builds, solves and verification)")
+    if s.get("refinement_stopped"):
+        rounds = s.get("refinement_rounds")
+        print(f"  refinement        {rounds} rounds, stopped: {s['refinement_stopped']}")
     print(f"  verified          {verdict(gait)}")
     print(f"  mesh              {s['intervals']} intervals of degree {s['degree']}{_smoothed(s)}")
     for key in (
@@ -129,6 +218,20 @@ def print_summary(gait: Gait) -> None:
         print(f"    {key:<18} {_fmt(s[key])}")
     for reason in s.get("verified_reasons") or []:
         print(f"    not met: {reason}")
+    print_plausibility(s)
+
+
+def print_plausibility(s: dict) -> None:
+    """The summary's plausibility facts (gaitopt.results.plausibility), if it has them."""
+    if s.get("stance_slip") is None:
+        return  # a gait file from before they were reported
+    tilt = "" if s.get("max_tilt_deg") is None else f"base tilt {s['max_tilt_deg']:.3g} deg, "
+    print(
+        f"  plausibility      {tilt}swing foot peak {s['swing_peak_height']:.3g} m "
+        f"(leg {s['leg_length']:.3g} m), stance slip {s['stance_slip']:.2g} m"
+    )
+    for bound in s.get("active_bounds") or ["no bound active"]:
+        print(f"    {bound}")
 
 
 def verdict(gait: Gait) -> str:

@@ -36,7 +36,12 @@ PLANAR_ROOTS = ("sagittal", "sagittal-translation")
 
 @dataclass(frozen=True)
 class Bounds:
-    """Default limits of a gait problem; every one can be overridden per problem."""
+    """Default limits of a gait problem; every one can be overridden per problem.
+
+    The URDF's joint limits come first (see :mod:`gaitopt.model.limits`): ``torque`` and
+    ``joint_velocity`` replace them for every joint only where ``robot.toml`` sets them (``given``
+    names the keys it sets), ``position`` per joint; the values here are the defaults for joints
+    the URDF gives no limit."""
 
     torque: float = 50.0
     joint_velocity: float = 10.0
@@ -44,6 +49,29 @@ class Bounds:
     step_time: tuple[float, float] = (0.2, 3.0)
     friction: float = 0.7
     position: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: The ``[bounds]`` keys the robot.toml sets (the others are defaults).
+    given: frozenset[str] = frozenset()
+
+
+@dataclass(frozen=True)
+class Posture:
+    """How the base may stand while walking (the ``[posture]`` table); None: the robot's default
+    (see :func:`gaitopt.model.posture.resolve`).
+
+    Why bounds and a term: a free-flyer's base is otherwise free to tip (measured, the core
+    prototype's pelvis at 45-88° with its hips on their bounds), and a robot with more joints than
+    the compass has motions no cost of the study's sees, which an optimum leaves anywhere."""
+
+    #: Largest angle (degrees) between the base's z axis and the vertical: cos(tilt) <= R[2, 2].
+    tilt: float | None = None
+    #: Largest heading (degrees) of the base's x axis from the walking direction.
+    yaw: float | None = None
+    #: Base height bounds (m): the base_z coordinate's position bounds.
+    height: tuple[float, float] | None = None
+    #: Weight of the posture term, the squared distance to the nominal pose.
+    weight: float | None = None
+    #: Weight of the acceleration term, the squared generalized accelerations.
+    acceleration: float | None = None
 
 
 # --- how one value is read -----------------------------------------------------------------------
@@ -217,6 +245,8 @@ KEYS: dict[str, Any] = {
         "friction": Key(number(kind="friction"), Bounds.friction),
         "position": Key(table_of(interval), {}),
     },
+    # a free-flyer base's posture bounds and the regularization weights (gaitopt.model.posture)
+    "posture": Key(lambda value, where: _posture(value, where), Posture()),
 }
 
 
@@ -286,8 +316,13 @@ class RobotDescription:
     #: the stance foot. Off by default: measured, it helps the core prototype (cold start 151 ->
     #: 50 IPOPT iterations) but not Bolt (61 -> 114) or the compass (about even).
     consistent_guess: bool = False
+    #: Posture bounds and regularization weights (``[posture]``); see :class:`Posture`.
+    posture: Posture = field(default_factory=Posture)
+    #: The ``robot.toml`` as parsed: what a gait file carries so that the robot can be rebuilt
+    #: wherever the file is read (:attr:`gaitopt.model.robot.Robot.record`).
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
     #: Where the description came from (its file), for the errors of checks that need the URDF.
-    source: str = field(default="", compare=False)
+    source: str = field(default="", compare=False, repr=False)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> RobotDescription:
@@ -334,13 +369,67 @@ class RobotDescription:
                 step_time=tuple(b["step_time"]),
                 friction=b["friction"],
                 position=b["position"],
+                given=frozenset(data.get("bounds") or {}),  # the keys the file sets
             ),
             summary=d["summary"],
             nominal=d["nominal"],
             armature=armature,
             consistent_guess=d["consistent_guess"],
+            posture=d["posture"],
+            raw=dict(data),
             source=source,
         )
+
+
+#: The keys of ``[posture]``: name -> what the value must be (angles in degrees).
+POSTURE_KEYS = {
+    "tilt": "an angle in degrees, 0 < tilt < 90",
+    "yaw": "an angle in degrees, 0 < yaw < 90",
+    "height": "[MIN, MAX] in m",
+    "weight": "a weight >= 0",
+    "acceleration": "a weight >= 0",
+}
+
+
+def _posture(table: Any, where: str) -> Posture:
+    """The ``[posture]`` table (``where``: "file: posture"), each key checked (see
+    :func:`check_posture`)."""
+    if not isinstance(table, dict):
+        raise _fail(where, "a table", table)
+    unknown = sorted(set(table) - set(POSTURE_KEYS))
+    if unknown:
+        raise RobotError(
+            f"{where}.{unknown[0]} is not a posture key{_did_you_mean(unknown[0], POSTURE_KEYS)}"
+        )
+    try:
+        return check_posture(table, f"{where}.")
+    except inputs.InputError as exc:
+        raise RobotError(str(exc)) from None
+
+
+def check_posture(
+    values: dict[str, Any], prefix: str, names: dict[str, str] | None = None
+) -> Posture:
+    """A :class:`Posture` from ``values`` (robot.toml keys, or command-line overrides), each
+    checked; an error names the key as ``prefix + key`` (or ``names[key]``)."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        if value is None:
+            continue
+        name = (names or {}).get(key, f"{prefix}{key}")
+        if key in ("tilt", "yaw"):
+            out[key] = inputs.number(value, name)
+            if not 0.0 < out[key] < 90.0:
+                raise inputs.InputError(
+                    f"{name} must be an angle in degrees with 0 < {key} < 90, got {out[key]:g}"
+                )
+        elif key == "height":
+            out[key] = inputs.pair(value, name)
+        else:
+            out[key] = inputs.number(value, name)
+            if out[key] < 0:
+                raise inputs.InputError(f"{name} must be a weight >= 0, got {out[key]:g}")
+    return Posture(**out)
 
 
 def _check_together(d: dict[str, Any], source: str) -> None:

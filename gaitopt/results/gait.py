@@ -6,8 +6,11 @@ the verification report, and the :class:`GaitSpec` that produced it, so that any
 re-solved, compared or shown without the problem object in memory.
 
 File format (``.gait.npz``, readable with plain numpy): arrays ``times, q, v, a, u, lam, v_plus,
-impulse`` plus ``meta``, a JSON string with the spec, the scalar results, the verification report and
-the robot's coordinate names. ``FORMAT`` names the version; loading checks it.
+impulse`` plus ``meta``, a JSON string with the spec, the scalar results, the verification report,
+the robot's coordinate names and, since gaitopt embeds them, ``robot``: the robot it was solved
+with (:attr:`gaitopt.model.robot.Robot.record`: its ``robot.toml`` as parsed and its rendered URDF
+with a SHA-256), so the file can be drawn and measured anywhere (:mod:`gaitopt.results.gait_robot`).
+``FORMAT`` names the version; loading checks it. Files without ``robot`` (older ones) still load.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import numpy as np
 
 FORMAT = "gaitopt.results.gait/1"
 ARRAYS = ("times", "q", "v", "a", "u", "lam", "v_plus", "impulse")
+#: The plausibility facts a summary repeats (see :mod:`gaitopt.results.plausibility`).
+PLAUSIBILITY = ("active_bounds", "max_tilt_deg", "swing_peak_height", "leg_length", "stance_slip")
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,17 @@ class GaitSpec:
     velocity_limit: float | None = None
     #: Position bounds by coordinate name, replacing the robot's defaults for those coordinates.
     position_bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: The posture the gait was solved with (see :func:`gaitopt.model.posture.resolve`): a
+    #: free-flyer's ``tilt`` and ``yaw`` bounds (degrees), the posture and acceleration terms'
+    #: ``weight`` and ``acceleration``; empty for the compass (and gaits written before).
+    posture: dict[str, float] = field(default_factory=dict)
+    #: Per-actuator torque limits by joint name where they differ (a URDF's effort limits);
+    #: ``torque_limit`` holds for the actuators not named (and is their largest).
+    torque_limits: dict[str, float] = field(default_factory=dict)
+
+    def torque_limits_of(self, actuated) -> np.ndarray:
+        """The torque limit of each actuator named in ``actuated``, in that order."""
+        return np.array([float(self.torque_limits.get(n, self.torque_limit)) for n in actuated])
 
     @property
     def cost_name(self) -> str:
@@ -64,7 +80,9 @@ class GaitSpec:
         d = asdict(self)
         d["step_time"] = list(self.step_time)
         d["position_bounds"] = {k: list(v) for k, v in sorted(self.position_bounds.items())}
-        for name in ("step_width", "turning"):  # older gaits keep their files and library keys
+        d["posture"] = dict(sorted(self.posture.items()))
+        d["torque_limits"] = dict(sorted(self.torque_limits.items()))
+        for name in ("step_width", "turning", "posture", "torque_limits"):  # older gaits keep keys
             if not d[name]:
                 del d[name]
         return d
@@ -98,6 +116,9 @@ class Gait:
     coordinate_names: list[str]
     verification: dict[str, Any] = field(default_factory=dict)
     solver_stats: dict[str, Any] = field(default_factory=dict)
+    #: The robot it was solved with, as data (:attr:`gaitopt.model.robot.Robot.record`); None in
+    #: files written before gaitopt embedded it.
+    robot_record: dict[str, Any] | None = field(default=None, repr=False, compare=False)
     #: The solver's raw primal/dual vectors, for warm-starting a neighbour (not saved to files).
     warm: dict[str, np.ndarray] | None = field(default=None, repr=False, compare=False)
 
@@ -142,6 +163,8 @@ class Gait:
         """The scalar results, as plain JSON-able values (a stride's step adds ``turning`` and
         ``stride``: its label, partner and the stride's own verification)."""
         ver = self.verification
+        refinement = ver.get("refinement") or {}
+        plausible = ver.get("plausibility") or {}
         out = {
             "robot": self.spec.robot,
             "scheme": self.spec.scheme,
@@ -164,13 +187,20 @@ class Gait:
             "verified_reasons": ver.get("verified_reasons"),
             "intervals": int(self.spec.intervals),
             "degree": int(self.spec.degree),
-            "smoothing": (ver.get("refinement") or {}).get("smoothing"),
+            "smoothing": refinement.get("smoothing"),
             # every solve of this gait, its mesh refinement included
-            "total_iterations": (ver.get("refinement") or {}).get("iterations", self.iterations),
-            "total_solve_seconds": (ver.get("refinement") or {}).get(
-                "solve_seconds", self.solve_seconds
-            ),
+            "total_iterations": refinement.get("iterations", self.iterations),
+            "total_solve_seconds": refinement.get("solve_seconds", self.solve_seconds),
+            # the whole solve's wall time: builds, every solve and verification (None in older
+            # files); solve_seconds and total_solve_seconds are IPOPT's alone
+            "wall_seconds": refinement.get("wall_seconds", self.solver_stats.get("wall_seconds")),
+            "refinement_rounds": refinement.get("rounds"),
+            # why refinement stopped: "verified", "16 refinement rounds", "time budget of 60 s",
+            # a mesh too large, a failed solve; None for a gait that was not refined
+            "refinement_stopped": refinement.get("stopped"),
             "dropped_branches": ver.get("dropped_branches"),
+            # is it a plausible walk (gaitopt.results.plausibility)? None in older files
+            **{key: plausible.get(key) for key in PLAUSIBILITY},
         }
         if self.spec.turning or ver.get("stride"):
             out.update(turning=self.spec.turning, stride=ver.get("stride"))
@@ -219,6 +249,8 @@ class Gait:
             "verification": jsonable(self.verification),
             "solver_stats": jsonable(self.solver_stats),
         }
+        if self.robot_record is not None:
+            meta["robot"] = self.robot_record
         arrays = {name: np.asarray(getattr(self, name)) for name in ARRAYS}
         tmp = path.with_name(path.name + ".tmp")
         with open(tmp, "wb") as fh:
@@ -255,6 +287,7 @@ class Gait:
             coordinate_names=meta["coordinate_names"],
             verification=meta.get("verification", {}),
             solver_stats=meta.get("solver_stats", {}),
+            robot_record=meta.get("robot"),
             **arrays,
         )
 
@@ -294,6 +327,7 @@ _META_TYPES: dict[str, Callable[[Any], bool]] = {
     "coordinate_names": lambda x: isinstance(x, list) and all(isinstance(n, str) for n in x),
     "verification": lambda x: isinstance(x, dict),
     "solver_stats": lambda x: isinstance(x, dict),
+    "robot": lambda x: isinstance(x, dict),
 }
 _SPEC_TYPES: dict[str, Callable[[Any], bool]] = {
     "robot": lambda x: isinstance(x, str) and bool(x),
@@ -312,6 +346,8 @@ _SPEC_TYPES: dict[str, Callable[[Any], bool]] = {
     "swing_clearance": lambda x: isinstance(x, bool),
     "velocity_limit": lambda x: x is None or _is_number(x),
     "position_bounds": _is_names_to(_is_pair),
+    "posture": _is_names_to(_is_number),
+    "torque_limits": _is_names_to(_is_number),
 }
 
 

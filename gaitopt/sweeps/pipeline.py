@@ -64,6 +64,7 @@ def sweep(
     refine: bool = True,
     progress: bool = False,
     parallelism: int | None = None,
+    budget: float | None = None,
     verbose: bool = False,
     schedule: str = "serial",
 ) -> SweepReport:
@@ -84,6 +85,8 @@ def sweep(
     away (:mod:`gaitopt.sweeps.schedule`). ``parallelism``: with ``"segments"``, the number of
     workers the refined lines are cut for (default: the workers the sweep runs on; see
     :func:`gaitopt.sweeps.schedule.segment_count`).
+    ``budget``: an optional wall-clock cap (s) on each gait's refinement, on top of its rounds
+    and mesh sizes (:class:`gaitopt.solving.mesh.Budget`).
     ``progress`` shows a bar that advances with every solve; ``verbose`` prints a line per
     stored point (:mod:`gaitopt.sweeps.progress`)."""
     start = time.perf_counter()
@@ -95,7 +98,9 @@ def sweep(
         workers = inputs.integer(workers, "workers", inputs.WORKERS)
     if parallelism is not None:
         parallelism = inputs.integer(parallelism, "parallelism", inputs.WORKERS)
-    lines = [replace(line, plain=not refine) for line in grid.lines()]
+    if budget is not None:
+        budget = inputs.positive(budget, "budget")
+    lines = [replace(line, plain=not refine, budget=budget) for line in grid.lines()]
     for line in lines:  # every request is checked before a file is touched or a solve is run
         for step_length in line.step_lengths:
             spec_of(line, step_length)

@@ -15,7 +15,7 @@ from gaitopt.model.robot import load_robot, pendulum_step_time
 from gaitopt.problem.formulation import GaitProblem
 from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
-from gaitopt.solving.mesh import verified_smoothing
+from gaitopt.solving.mesh import Budget, verified_smoothing
 from gaitopt.solving.solver import GaitSolver
 from gaitopt.solving.stride import _turning
 from gaitopt.styles.synthesis import add_terms, uses_terms
@@ -27,14 +27,22 @@ _SOLVERS: dict[tuple, Any] = {}
 def solver_for(line: Line):
     """This process's solver for the line's group (its other mesh sizes: ``.on_mesh``)."""
     styled = uses_terms(line.solve["cost"])  # style/Effort terms are registered only if used
-    key = (line.group, styled)
+    posture = line.solve.get("posture") or {}
+    terms = True if posture.get("weight") or posture.get("acceleration") else None
+    key = (line.group, styled, terms)
     if key not in _SOLVERS:
         scheme, intervals, degree, impact_validity = line.structure
         robot = load_robot(line.robot, **line.robot_parameters)
         plain = {"control_samples": 0, "continuous_control": False, "smoothing_term": False}
         plain = plain if line.plain else {}
         problem = GaitProblem(
-            robot, scheme, intervals, degree, impact_validity=impact_validity, **plain
+            robot,
+            scheme,
+            intervals,
+            degree,
+            impact_validity=impact_validity,
+            posture_terms=terms,
+            **plain,
         )
         _SOLVERS[key] = GaitSolver(add_terms(problem) if styled else problem)
     return _SOLVERS[key]
@@ -52,6 +60,11 @@ def spec_of(line: Line, step_length: float) -> GaitSpec:
     if line.turning:  # a line of strides; GaitError (one line) where the robot cannot turn
         spec = replace(spec, turning=_turning(solver.problem.robot, line.turning))
     return spec
+
+
+def budget_of(line: Line) -> Budget:
+    """The refinement budget of the line's gaits (its rounds and sizes, and ``--budget``)."""
+    return Budget(seconds=line.budget)
 
 
 def solve_kwargs(line: Line) -> dict[str, Any]:
@@ -132,18 +145,21 @@ def verify_many(
             if guide is not None and continued.get(id(guide)) is not None:
                 out.append(continued[id(guide)])  # the very solve an earlier candidate made
                 continue
-            refined = None if id(guide) in continued else _continue(solver, gait, guide, tolerance)
+            refined = None if id(guide) in continued else _continue(line, gait, guide, tolerance)
             if guide is not None:
                 continued[id(guide)] = refined  # None: that continuation failed; refine instead
             elif predicted:
-                refined = start_on(solver, gait, _nearest(gait, predicted), tolerance)
-            gait = refined or solver.refine(gait, tolerance, engine="casadi")
+                model = _nearest(gait, predicted)
+                refined = start_on(solver, gait, model, tolerance, budget_of(line))
+            gait = refined or solver.refine(gait, tolerance, budget_of(line), engine="casadi")
         gait.verification["first_mesh_error"] = before  # the sweep's first solve, on its mesh
         out.append(gait)
     return out
 
 
-def start_on(solver, coarse: Gait, model: Gait, tolerance: Tolerance) -> Gait | None:
+def start_on(
+    solver, coarse: Gait, model: Gait, tolerance: Tolerance, budget: Budget | None = None
+) -> Gait | None:
     """``coarse`` (a pass's gait) re-solved on the refined mesh of ``model``, a verified gait of
     another point of its line, with ``model``'s smoothing, then refined from there (keeping that
     smoothing, as continuation does); None if that solve fails or the gait does not verify.
@@ -166,7 +182,7 @@ def start_on(solver, coarse: Gait, model: Gait, tolerance: Tolerance) -> Gait | 
     )
     if not start.success:
         return None
-    gait = family.refine(start, tolerance, engine="casadi", relax=False)
+    gait = family.refine(start, tolerance, budget, engine="casadi", relax=False)
     return gait if gait.verified else None
 
 
@@ -192,9 +208,10 @@ def _guide(coarse: Gait, neighbours) -> Gait | None:
     return min(near, key=lambda g: abs(g.step_time - coarse.step_time)) if near else None
 
 
-def _continue(solver, coarse: Gait, guide: Gait | None, tolerance) -> Gait | None:
+def _continue(line: Line, coarse: Gait, guide: Gait | None, tolerance) -> Gait | None:
     """``coarse``'s point re-solved on the mesh of ``guide`` (see :func:`_guide`), then refined
     from there (:meth:`GaitSolver.continue_from`); None without a guide or if that solve fails."""
     if guide is None:
         return None
-    return solver.continue_from(coarse.spec, guide, tolerance, engine="casadi")
+    solver = solver_for(line)
+    return solver.continue_from(coarse.spec, guide, tolerance, budget_of(line), engine="casadi")
