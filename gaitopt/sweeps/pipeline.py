@@ -14,15 +14,16 @@ How a sweep runs, and why:
 3. A point no start solved is retried from its nearest solved neighbours before it is called
    infeasible (and then stored as such).
 4. Every kept gait is verified (forward simulation, see :mod:`gaitopt.results.verify`) and, unless the
-   sweep is coarse, its mesh refined until it is. A refined line is cut into segments that start
-   on their own — the line's first point refined cold, the others' anchors on its verified mesh —
-   and are refined down and up from their anchors by continuation, then reconciled where they
-   meet: lower branches are followed across, both ways (:mod:`gaitopt.sweeps.schedule`). How
-   many segments follows from the number of workers. That is ``schedule="segments"``; the
-   default, ``schedule="serial"``, refines each line as one chain and follows lower branches
-   back along it, as sweeps did before, so a library holds the same optima on any number of
-   workers (cut for 2 workers, 20 of the study grid's 324 points reach a neighbouring optimum
-   0.1-1.4 % away). A line is stored once it is reconciled. A restarted sweep skips the lines
+   sweep is coarse, its mesh refined until it is. By default (``schedule="serial"``) a refined
+   line is one chain, as sweeps were before ``segments``: its first point refined cold, each next
+   one continued on its neighbour's refined mesh, lower branches followed back pass segment by
+   pass segment; lines run side by side. With ``schedule="segments"`` a refined line is cut
+   (more finely the more workers) into segments that start on their own — the line's first
+   point refined cold, the others' anchors on its verified mesh — refined down and up from their
+   anchors, then reconciled where they meet (:mod:`gaitopt.sweeps.schedule`). Why ``serial`` is
+   the default: cut for 2 workers, 20 of the study grid's 324 points reach a neighbouring
+   optimum 0.1-1.4 % away, and a library must hold the same optima on any number of workers.
+   A line is stored once it is reconciled. A restarted sweep skips the lines
    its library already holds whole, and never stores a point twice.
 
 Work runs on local processes by default, on a Dask cluster with ``executor="dask"``, or in-process

@@ -26,11 +26,13 @@ longest chain (the critical path) is then pass → seed → anchor → half a se
 That is the ``segments`` schedule. The default, ``serial``, refines each line as one chain, as
 the sweeps before it did (lines still run side by side): the seed, then a continuation up the
 line, one pass segment after another (:func:`chain_pieces`); a pass segment's lower branches are
-followed back (:func:`gaitopt.sweeps.branches.follow_back`) beside the next one's refinement. Why it is the default: a library must hold the
-same verified optima whatever the worker count. On the study grid cut for 2 workers, 304 of 324
-points had the serial schedule's lowest verified cost to 0.1 %; the other 20, on the slow effort
-branch at TL 0.61-0.82, differed by 0.1-1.4 % (two neighbouring optima; which one a chain
-reaches depends on the mesh it came from).
+followed back (:func:`gaitopt.sweeps.branches.follow_back`) beside the next one's refinement.
+Why it is the default: a library must hold the same verified optima whatever the worker count.
+On the study grid, ``serial`` stores the very gaits the code before ``segments`` did (324/324
+points, all 437 gaits; docs/scaleout.md); ``segments`` cut for 2 workers gives 304 of the 324
+points the serial schedule's lowest verified cost to 0.1 %, and the other 20, on the slow effort
+branch at TL 0.61-0.82, differ by 0.1-1.4 % (two neighbouring optima; which one a chain reaches
+depends on the mesh it came from).
 
 Every task is recorded with its duration and dependencies (:mod:`gaitopt.sweeps.taskgraph`).
 Coarse lines (``refine=False``) finish each pass segment on its own; a turning line is one task.
