@@ -244,7 +244,7 @@ class FakeGait:
 
 
 class FakeSolver:
-    def continue_from(self, spec, here, tolerance, engine=None):
+    def continue_from(self, spec, here, tolerance, budget=None, engine=None):
         if here.branch == "low" and spec.step_length > LOW_ENDS + 1e-9:
             return None  # the low branch ends there
         return FakeGait(spec.step_length, here.branch)
