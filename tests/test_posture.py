@@ -68,7 +68,8 @@ def test_numeric_angles_agree_with_scipy(core):
 
 def test_the_compass_swing_angle_is_the_studys_q_sw():
     """The study's q_sw is the swing leg's absolute angle (hip_b): with hip at r(sin q_st, cos
-    q_st) over the stance foot, swing_leg gives q_sw and its rate q̇_sw exactly."""
+    q_st) over the stance foot, swing_leg gives q_sw and its rate q̇_sw exactly, through and past
+    a horizontal leg (where the swing-angle optimum goes; asin(dx / ℓ) was NaN there)."""
     robot = gaitopt.load_robot("compass")
     kin = Kinematics(robot)
     assert robot.swing_hip == robot.description.hip_frame  # the compass keeps its hip frame
@@ -76,8 +77,12 @@ def test_the_compass_swing_angle_is_the_studys_q_sw():
     leg = ca.Function("leg", [q, v], list(kin.swing_leg(q, v)))
     rng = np.random.default_rng(11)
     r = robot.parameters["leg_length"]
-    for _ in range(20):
-        q_st, q_sw, dq_st, dq_sw = rng.uniform(-1.0, 1.0, 4)
+    horizontal = [(0.1, np.pi / 2), (-0.2, -np.pi / 2)]
+    rows = [(q_st, q_sw, *rng.uniform(-1.0, 1.0, 2)) for q_st, q_sw in horizontal]
+    rows += [
+        (rng.uniform(-1, 1), rng.uniform(-2.5, 2.5), *rng.uniform(-1, 1, 2)) for _ in range(20)
+    ]
+    for q_st, q_sw, dq_st, dq_sw in rows:
         qn = np.array([r * np.sin(q_st), r * np.cos(q_st), q_st, q_sw])
         vn = np.array([r * np.cos(q_st) * dq_st, -r * np.sin(q_st) * dq_st, dq_st, dq_sw])
         angle, rate = (float(x) for x in leg(qn, vn))

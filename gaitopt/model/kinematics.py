@@ -22,6 +22,7 @@ class Kinematics:
         #: the compass, the swing leg's first joint for a 3D robot.
         self.swing_hip = robot.swing_hip
         self.swing_reach = robot.swing_reach
+        self.swing_rigid = robot.swing_leg_rigid
         frames = dict.fromkeys((stance, swing, robot.description.hip_frame, self.swing_hip))
         self._placement = {n: dyn.frame_placement(n) for n in frames}
         self._jacobian = {n: dyn.frame_jacobian(n) for n in frames}
@@ -43,16 +44,23 @@ class Kinematics:
 
     def swing_leg(self, q, v) -> tuple[ca.SX, ca.SX]:
         """The swing leg's angle from the vertical in the walking frame's sagittal (x-z) plane,
-        and its rate: ``asin(dx / ℓ)``, with ``dx`` the fore-aft offset of the swing leg's hip
-        (:attr:`swing_hip`) from the swing foot and ℓ the leg's length (:attr:`swing_reach`).
+        and its rate, from the fore-aft offset ``dx`` of the swing leg's hip (:attr:`swing_hip`)
+        from the swing foot.
 
-        For a leg of constant length (the compass's) this is ``atan2(dx, dz)``, the study's q_sw,
-        exactly: dx = ℓ sin q_sw. Why not ``atan2`` for every leg: a knee'd leg that lifts its
-        foot towards the hip's height turns that angle to ±90° without moving the foot forward
+        A rigid leg (:attr:`gaitopt.model.robot.Robot.swing_leg_rigid`, the compass) keeps the
+        study's q_sw, ``atan2(dx, dz)``: smooth through a horizontal leg, which the swing-angle
+        optimum reaches (``asin(dx / ℓ)``, equal below the horizontal, is singular there: its
+        rate divides by zero and rounding gave NaN at IPOPT's trial points, 380,000 warnings in
+        two minutes of the study grid). A leg with joints below its hip uses ``asin(dx / ℓ)``, ℓ
+        its length (:attr:`swing_reach`). Why not ``atan2`` for such a leg: lifting its foot
+        towards the hip's height turns that angle to ±90° without moving the foot forward
         (measured, swing-angle on Bolt: the toe kicked to 0.54 m, above the hip); the fore-aft
         offset is what the study's angle measures of a leg, and the foot's height is not."""
         d = self.position(self.swing_hip, q) - self.position(self.swing, q)
         dd = self.velocity(self.swing_hip, q, v) - self.velocity(self.swing, q, v)
+        if self.swing_rigid:
+            rate = (d[2] * dd[0] - d[0] * dd[2]) / (d[0] ** 2 + d[2] ** 2)
+            return ca.atan2(d[0], d[2]), rate
         ratio = d[0] / self.swing_reach
         return ca.asin(ratio), dd[0] / (self.swing_reach * ca.sqrt(1.0 - ratio**2))
 

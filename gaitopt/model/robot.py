@@ -428,6 +428,15 @@ class Robot:
         return length
 
     @cached_property
+    def swing_leg_rigid(self) -> bool:
+        """Whether the swing foot is fixed to the body its leg's first joint moves (no joint
+        between :attr:`swing_hip` and the foot: the compass): the hip-to-foot vector then keeps
+        its length, and the swing leg's angle is the study's ``atan2`` of it."""
+        foot = self.model.frames[self.model.getFrameId(self.description.feet[1])]
+        root = leg_root(self, self.description.feet[1])
+        return root is None or foot.parentJoint == root
+
+    @cached_property
     def dynamics(self):
         """The robot's :class:`gaitopt.model.dynamics.SymbolicDynamics` (generated or cached)."""
         from gaitopt.model.dynamics import symbolic_dynamics
