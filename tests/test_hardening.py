@@ -365,13 +365,9 @@ def _gaitopt(*argv: str, **kwargs) -> subprocess.Popen:
     # Not from the checkout: `python -m` would import its source tree, which has no compiled
     # module; the installed gaitopt is what a user runs.
     kwargs.setdefault("cwd", tempfile.gettempdir())
-    return subprocess.Popen(
-        [sys.executable, "-m", "gaitopt.cli", *argv],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        **kwargs,
-    )
+    kwargs.setdefault("stdout", subprocess.PIPE)
+    kwargs.setdefault("stderr", subprocess.PIPE)
+    return subprocess.Popen([sys.executable, "-m", "gaitopt.cli", *argv], text=True, **kwargs)
 
 
 def test_show_listens_on_loopback_and_its_server_dies_with_it(tmp_path):
@@ -390,11 +386,18 @@ def test_show_listens_on_loopback_and_its_server_dies_with_it(tmp_path):
 
 
 def _sweep(tmp_path: Path, *extra: str, **kwargs) -> subprocess.Popen:
+    """The study grid's sweep, its output to files: a pipe nobody reads while the test waits
+    fills (64 kB) and blocks the workers that write to it (a CI run hung so)."""
     lib = str(tmp_path / "l.sqlite")
-    return _gaitopt(
+    out, err = (open(tmp_path / f"sweep.{name}", "w") for name in ("out", "err"))  # noqa: SIM115
+    proc = _gaitopt(
         "sweep", "--workers", "2", "--step-length", "0.1:0.9:0.01", "--library", lib, "--json",
-        *extra, **kwargs,
+        *extra, stdout=out, stderr=err, **kwargs,
     )  # fmt: skip
+    out.close()  # the child has its own descriptors
+    err.close()
+    proc.output_files = (Path(out.name), Path(err.name))
+    return proc
 
 
 #: Seconds after which a process that should have ended is taken to hang: a guard against a
@@ -460,7 +463,8 @@ def _interrupted(proc: subprocess.Popen, signum: int, workers: list[int]) -> str
     """Signal the sweep's whole process group (what a terminal's Ctrl-C does) and check how it
     ends: 128 + the signal, the summary of what was kept, no worker left."""
     os.killpg(proc.pid, signum)
-    out, err = proc.communicate(timeout=HANG)
+    proc.wait(timeout=HANG)
+    err = proc.output_files[1].read_text()
     assert proc.returncode == 128 + signum, err
     assert "interrupted; kept" in err and "run the same command again to resume" in err
     assert "Traceback" not in err
