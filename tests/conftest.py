@@ -31,3 +31,17 @@ def no_solve(monkeypatch):
     from cli_runner import refuse_solves
 
     refuse_solves(monkeypatch)
+
+
+#: Test files whose tests are independent scripts, spread over xdist's workers one by one.
+SPREAD = {"test_examples"}
+
+
+def pytest_collection_modifyitems(items):
+    """Under ``pytest -n 2 --dist loadgroup`` (CI's slow cases) every other file's tests share
+    one worker, so a module fixture (a sweep solved once for the file) is not solved twice; the
+    examples, the longest file, spread over both workers. Without xdist the mark does nothing."""
+    for item in items:
+        module = item.module.__name__
+        if module not in SPREAD:
+            item.add_marker(pytest.mark.xdist_group(module))
