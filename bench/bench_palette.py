@@ -11,8 +11,8 @@ It also counts the library's gaits per own label (ties and gaits no label fits i
 
 Make the study grid's library once (keep it outside the repository), then run::
 
-    flock /tmp/gaitopt-bench.lock gaitopt sweep --library /tmp/i24/study.sqlite
-    python bench/bench_palette.py /tmp/i24/study.sqlite
+    gaitopt sweep --library ~/gaits/study.sqlite
+    python bench/bench_palette.py ~/gaits/study.sqlite
 
 ``tests/test_styles_study_grid.py`` runs the same checks on a five-point library of the grid.
 """
@@ -100,7 +100,7 @@ def reason_failures(label: str, f: dict[str, float], others: list[dict]) -> list
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("library", nargs="?", default="/tmp/i24/study.sqlite")
+    parser.add_argument("library", help="the study grid's library (see the docstring)")
     args = parser.parse_args()
 
     from gaitopt.library.store import Library
