@@ -277,28 +277,13 @@ def test_a_lower_branch_one_segment_found_spreads_across_the_line_once(monkeypat
     """Only the fourth segment's anchor lands on the low branch; reconciliation walks it back
     across three segments to the seed and forward to where it ends, and every point is stored
     once, its lowest branch first."""
-    import gaitopt.sweeps.branches as br
-    import gaitopt.sweeps.schedule as sc
-    from gaitopt.results.verify import DEFAULT_TOLERANCE
-    from gaitopt.sweeps.executors import make_executor
     from gaitopt.sweeps.grid import Grid
-    from gaitopt.sweeps.report import progress_bar
 
     steps = tuple(round(0.10 + 0.01 * i, 2) for i in range(21))
     (line,) = Grid(step_length=steps, cost=("effort",)).lines()
-    parts = cut(steps, 5)
-    anchors = {parts[3].anchor: "low"}
-    monkeypatch.setattr(br, "solver_for", lambda line: FakeSolver())
-    monkeypatch.setattr(sc, "finish_segment", _fake_finish(anchors))
-    monkeypatch.setattr(
-        sc, "run_pass", lambda part, guess, down: [FakeGait(s, "high") for s in part.step_lengths]
-    )
+    anchors = {cut(steps, 5)[3].anchor: "low"}
     store = FakeStore()
-    runner = sc.TaskRunner(make_executor("serial"))
-    schedule = sc.Schedule(runner, store, [(0.64, False)], (DEFAULT_TOLERANCE, True),
-                           progress_bar(0, False), [], "segments")  # fmt: skip
-    schedule.add(line, 20, 5)
-    runner.run()
+    runner = _drive(monkeypatch, "segments", anchors, store, [(line, 20, 5)])
     assert sorted({s for s, _ in store.rows}) == list(steps)
     for s in steps:
         first = store.rows[(s, 0)]
@@ -321,9 +306,9 @@ class FakeLinesStore(FakeStore):
         self.rows[key] = gait
 
 
-def _fake_schedule(monkeypatch, kind: str, anchors: dict, lines, count: int):
-    """``lines`` driven through the ``kind`` schedule on the two-branch landscape (no solver):
-    the store it filled and the task graph."""
+def _drive(monkeypatch, kind: str, anchors: dict, store, adds):
+    """Run the ``kind`` schedule on the two-branch landscape (no solver) for ``adds``, each a
+    (line, pass segment, segment count), storing into ``store``; the finished runner."""
     import gaitopt.sweeps.branches as br
     import gaitopt.sweeps.schedule as sc
     from gaitopt.results.verify import DEFAULT_TOLERANCE
@@ -335,14 +320,24 @@ def _fake_schedule(monkeypatch, kind: str, anchors: dict, lines, count: int):
     monkeypatch.setattr(
         sc, "run_pass", lambda part, guess, down: [FakeGait(s, "high") for s in part.step_lengths]
     )
-    store = FakeLinesStore()
     runner = sc.TaskRunner(make_executor("serial"))
     schedule = sc.Schedule(runner, store, [(0.64, False)], (DEFAULT_TOLERANCE, True),
                            progress_bar(0, False), [], kind)  # fmt: skip
-    for line, n in zip(lines, sc.line_cuts(lines, count, kind), strict=True):
-        schedule.add(line, 10, n)
+    for line, segment, count in adds:
+        schedule.add(line, segment, count)
     runner.run()
-    return store, runner.graph
+    return runner
+
+
+def _fake_schedule(monkeypatch, kind: str, anchors: dict, lines, count: int):
+    """``lines`` driven through the ``kind`` schedule as cut for ``count`` workers: the store
+    it filled and the task graph."""
+    from gaitopt.sweeps.schedule import line_cuts
+
+    store = FakeLinesStore()
+    cuts = line_cuts(lines, count, kind)
+    adds = [(line, 10, n) for line, n in zip(lines, cuts, strict=True)]
+    return store, _drive(monkeypatch, kind, anchors, store, adds).graph
 
 
 def _assert_one_chain_per_line(graph: TaskGraph, costs, passes: int) -> None:
