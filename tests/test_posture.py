@@ -19,7 +19,7 @@ import gaitopt
 from gaitopt.model import posture
 from gaitopt.model.description import Posture, RobotDescription
 from gaitopt.model.kinematics import Kinematics, clearance_floor
-from gaitopt.model.robot import Robot, RobotError, robots_dir
+from gaitopt.model.robot import Robot, RobotError, leg_length, robots_dir
 from gaitopt.model.urdf import transmission_armature
 from gaitopt.results.gait import GaitSpec
 from gaitopt.results.verify import _Violations
@@ -147,11 +147,13 @@ def test_the_clearance_bump_starts_flat_and_lies_below_the_parabola():
 
 def test_default_posture_per_robot(core):
     assert posture.resolve(gaitopt.load_robot("compass")) == {}  # the study's problem
+    ceiling = round(leg_length(core) / 3, 3)  # a third of the leg, hip to foot
     assert posture.resolve(core) == {
         "tilt": posture.DEFAULT_TILT,
         "yaw": posture.DEFAULT_YAW,
         "weight": posture.DEFAULT_WEIGHT,
         "acceleration": posture.DEFAULT_ACCELERATION,
+        "swing_height": ceiling,
     }
     free = posture.resolve(core, cost={"swing-velocity": 1.0, "effort": 0.0})
     assert free["acceleration"] == posture.TORQUE_FREE_ACCELERATION  # a cost blind to torques
@@ -159,10 +161,14 @@ def test_default_posture_per_robot(core):
     assert mix["acceleration"] == posture.DEFAULT_ACCELERATION
     five = posture.resolve(gaitopt.load_robot("five_link"))  # planar: no tilt, but the terms
     assert "tilt" not in five and five["weight"] == posture.DEFAULT_WEIGHT
-    assert posture.resolve(core, {"tilt": 10.0, "weight": 0.0}) == {
+    assert five["swing_height"] == round(leg_length(gaitopt.load_robot("five_link")) / 3, 3)
+    assert posture.resolve(core, {"tilt": 10.0, "weight": 0.0, "swing_height": "inf"}) == {
         "tilt": 10.0,
         "yaw": posture.DEFAULT_YAW,
         "acceleration": posture.DEFAULT_ACCELERATION,
+    }  # inf lifts the ceiling
+    assert posture.resolve(gaitopt.load_robot("compass"), {"swing_height": 0.2}) == {
+        "swing_height": 0.2
     }
 
 
@@ -192,6 +198,50 @@ def test_verification_flags_a_base_past_its_tilt_bound(core):
     unchecked = _Violations(None)
     unchecked._posture(core, GaitSpec(robot="core_biped"), qs, (2, 2))
     assert "posture" not in unchecked.worst
+
+
+def test_verification_flags_a_swing_foot_above_its_ceiling():
+    """The ceiling is held on the swing foot's height from numeric Pinocchio's kinematics, here
+    against the compass's closed form (hip at r(sin q_st, cos q_st) over the stance foot, the
+    swing foot r below the hip along the swing leg's absolute angle q_sw), in m past the spec's
+    bound; a gait whose spec has no ceiling (the compass's, gaits written before) is not checked."""
+    robot = gaitopt.load_robot("compass")
+    r = robot.parameters["leg_length"]
+    q_st, q_sw = np.array([0.3, -0.1, 0.0, 0.2]), np.array([-0.3, 0.5, 1.2, 0.1])
+    qs = np.column_stack([r * np.sin(q_st), r * np.cos(q_st), q_st, q_sw])
+    height = r * np.cos(q_st) - r * np.cos(q_sw)
+    np.testing.assert_allclose(posture.swing_heights(robot, qs), height, atol=1e-12)
+    checks = _Violations(None)
+    checks._ceiling(robot, GaitSpec(robot="compass", posture={"swing_height": 0.5}), qs, (2, 2))
+    assert checks.worst["swing_height"] == pytest.approx(height.max() - 0.5, abs=1e-12)
+    excess = np.maximum(height.reshape(2, 2) - 0.5, 0.0).max(axis=1)
+    assert checks.per_interval["swing_height"] == pytest.approx(excess, abs=1e-12)
+    unchecked = _Violations(None)
+    unchecked._ceiling(robot, GaitSpec(robot="compass"), qs, (2, 2))
+    assert "swing_height" not in unchecked.worst
+
+
+def test_a_ceiling_holds_the_compass_swing_foot_at_the_points_and_raises_the_optimum():
+    """The compass keeps the study's NLP (no ceiling rows); asked for a ceiling, its swing-angle
+    optimum (one unrefined solve) keeps the foot below it at every point (numeric Pinocchio) and
+    costs more than the free optimum, which swings the foot far above it."""
+    from gaitopt.problem.formulation import GaitProblem
+    from gaitopt.solving.solver import GaitError, GaitSolver
+
+    robot = gaitopt.load_robot("compass")
+    free = GaitSolver(GaitProblem(robot))
+    assert not free.problem.swing_ceiling
+    with pytest.raises(GaitError, match="swing_ceiling=True"):
+        free.solve(0.3, "swing-angle", posture={"swing_height": 0.3}, refine=False)
+    loose = free.solve(0.3, "swing-angle", refine=False, verify=False)
+    capped = GaitSolver(GaitProblem(robot, swing_ceiling=True)).solve(
+        0.3, "swing-angle", posture={"swing_height": 0.3}, refine=False, verify=False
+    )
+    assert loose.success and capped.success
+    assert posture.swing_heights(robot, loose.q).max() > 0.6
+    assert posture.swing_heights(robot, capped.q).max() <= 0.3 + 1e-6
+    assert capped.spec.posture == {"swing_height": 0.3}
+    assert capped.cost > loose.cost + 0.1
 
 
 TRANSMISSION = """<robot name="t" xmlns:drake="http://drake.mit.edu">
@@ -258,6 +308,8 @@ def _resolved(**posture_table):
         ({"acceleration": "x"}, r"posture.acceleration must be a number"),
         ({"height": [1.0, 2.0]}, r"posture.height \[1, 2\] m excludes the nominal pose's base"),
         ({"pitch": 3}, r"posture.pitch is not a posture key"),
+        ({"swing_height": 0}, r"posture.swing_height must be a height in m > 0 \(inf lifts"),
+        ({"swing_height": "high"}, r"posture.swing_height must be a number"),
     ],
 )
 def test_bad_posture_in_robot_toml_names_the_key(table, message):
@@ -280,6 +332,8 @@ def test_posture_height_bounds_base_z(core):
         (["--robot", "core_biped", "--posture-weight", "-1"], "--posture-weight must be a weight"),
         (["--robot", "core_biped", "--acceleration-weight", "-2"], "--acceleration-weight"),
         (["--robot", "core_biped", "--height", "1.5,2"], "height [1.5, 2] m excludes"),
+        (["--robot", "core_biped", "--swing-height", "-0.1"], "--swing-height must be a height"),
+        (["--robot", "bolt", "--swing-height", "nan"], "--swing-height must be a finite"),
         (["--robot", "compass", "--tilt", "10"], "no free-flyer base to tilt, and its base does"),
         (["--robot", "five_link", "--yaw", "10"], "(--position-bound base_pitch=MIN,MAX)"),
     ],

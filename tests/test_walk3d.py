@@ -108,6 +108,17 @@ def test_swing_velocity_is_not_degenerate_on_the_prototype(core_solver):
     assert gait.cost >= 0.99 * bound
 
 
+def test_the_swing_angle_cost_walks_bolt_under_its_swing_foot_ceiling():
+    """Without a ceiling Bolt's swing-angle optimum raised its foot to 0.32-0.34 m (two thirds of
+    its leg) and kicked; by default the foot stays below a third of the leg, the bound active."""
+    robot = gaitopt.load_robot("bolt")
+    gait = GaitSolver(GaitProblem(robot, "lgr")).solve(0.2, "swing-angle", step_width=0.127)
+    assert gait.spec.posture["swing_height"] == pytest.approx(leg_length(robot) / 3, abs=1e-3)
+    _check_walk(gait, robot)
+    active = gait.summary()["active_bounds"]
+    assert any(b.startswith("swing foot at its height bound") for b in active), active
+
+
 def test_a_new_3d_biped_from_its_urdf_and_robot_toml_walks():
     robot = gaitopt.load_robot(KNEE_BIPED)
     assert not robot.model.armature.any()  # its transmissions give ratios, no rotor inertia

@@ -77,7 +77,7 @@ def add_position_bound_argument(p: argparse.ArgumentParser) -> None:
 
 
 def add_posture_arguments(p: argparse.ArgumentParser) -> None:
-    """--tilt, --yaw, --height, --posture-weight, --acceleration-weight: the robot's
+    """--tilt, --yaw, --height, --swing-height, --posture-weight, --acceleration-weight: the robot's
     ``[posture]`` overridden (see gaitopt.model.posture)."""
     group = p.add_argument_group("posture (overrides the robot's [posture])")
     group.add_argument(
@@ -95,6 +95,13 @@ def add_posture_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="MIN,MAX",
         help="base height bounds, m (the base_z coordinate's)",
+    )
+    group.add_argument(
+        "--swing-height",
+        default=None,
+        metavar="M",
+        help="highest the swing foot may rise above the ground, m (default a third of the leg "
+        "beyond the compass's joints, else none; inf lifts it)",
     )
     group.add_argument(
         "--posture-weight",
@@ -121,19 +128,18 @@ def posture_overrides(args: argparse.Namespace) -> dict[str, Any]:
         "yaw": args.yaw,
         "weight": args.posture_weight,
         "acceleration": args.acceleration_weight,
+        "swing_height": args.swing_height,
     }
     given = {k: v for k, v in given.items() if v is not None}
-    names = {"weight": "--posture-weight", "acceleration": "--acceleration-weight"}
+    names = {
+        "weight": "--posture-weight",
+        "acceleration": "--acceleration-weight",
+        "swing_height": "--swing-height",
+    }
     out = {k: float(v) for k, v in vars(check_posture(given, "--", names)).items() if v is not None}
     if args.height is not None:
         out["height"] = args.height
     return out
-
-
-def wants_posture_terms(posture: dict[str, Any]) -> bool | None:
-    """True if ``posture`` asks for a posture or acceleration weight (the problem must have the
-    terms), else None (the robot's default)."""
-    return True if posture.get("weight") or posture.get("acceleration") else None
 
 
 def add_verification_arguments(p: argparse.ArgumentParser) -> None:

@@ -20,9 +20,9 @@ from gaitopt.cli.common import (
     parameters,
     posture_overrides,
     print_summary,
-    wants_posture_terms,
 )
 from gaitopt.cli.show import write_views
+from gaitopt.model.posture import problem_options
 from gaitopt.model.robot import load_robot
 from gaitopt.results.gait import jsonable
 from gaitopt.results.verify import Tolerance
@@ -104,7 +104,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         args.intervals,
         args.degree,
         impact_validity=args.impact_validity,
-        posture_terms=wants_posture_terms(posture),
+        **problem_options(posture),
     )
     args.cost = styles_cli.solve_cost(problem, args)  # --style / --effort: style cost terms
     solver = GaitSolver(problem)

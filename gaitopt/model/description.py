@@ -72,6 +72,8 @@ class Posture:
     weight: float | None = None
     #: Weight of the acceleration term, the squared generalized accelerations.
     acceleration: float | None = None
+    #: Highest the swing foot may rise above the ground (m); ``inf`` lifts the bound.
+    swing_height: float | None = None
 
 
 # --- how one value is read -----------------------------------------------------------------------
@@ -388,6 +390,7 @@ POSTURE_KEYS = {
     "height": "[MIN, MAX] in m",
     "weight": "a weight >= 0",
     "acceleration": "a weight >= 0",
+    "swing_height": "a height in m > 0 (inf: no bound)",
 }
 
 
@@ -425,11 +428,26 @@ def check_posture(
                 )
         elif key == "height":
             out[key] = inputs.pair(value, name)
+        elif key == "swing_height":
+            out[key] = _height_or_inf(value, name)
+            if not out[key] > 0.0:
+                raise inputs.InputError(
+                    f"{name} must be a height in m > 0 (inf lifts the bound), got {out[key]:g}"
+                )
         else:
             out[key] = inputs.number(value, name)
             if out[key] < 0:
                 raise inputs.InputError(f"{name} must be a weight >= 0, got {out[key]:g}")
     return Posture(**out)
+
+
+def _height_or_inf(value: Any, name: str) -> float:
+    """A number, or infinity (``inf``, TOML's ``inf``): a bound a user lifts."""
+    if isinstance(value, str) and value.strip().lower() in ("inf", "+inf", "infinity"):
+        return math.inf
+    if isinstance(value, float) and value == math.inf:
+        return math.inf
+    return inputs.number(value, name)
 
 
 def _check_together(d: dict[str, Any], source: str) -> None:

@@ -1,5 +1,5 @@
-"""How a robot's base may stand while it walks: tilt and heading bounds, and the regularization
-terms that make a many-jointed robot's optimum well posed.
+"""How a robot's base may stand while it walks: tilt and heading bounds, a ceiling on the swing
+foot, and the regularization terms that make a many-jointed robot's optimum well posed.
 
 Why bounds on the rotation matrix, not on Euler angles: roll/pitch/yaw are singular at a pitch of
 90° and their bounds couple; the base's z axis against the vertical (``cos(tilt) <= R[2, 2]``)
@@ -17,6 +17,14 @@ motions cost what a heavier body's would, so the optimum is smooth and a mesh re
 Both are normalised by the robot's scales (mass m, leg length ℓ, gravity g) into torque² units,
 the effort cost's: (m g ℓ)² rad² and (m ℓ²)² (rad/s²)². The compass keeps the study's problem:
 its default weights are zero.
+
+Why a swing-foot ceiling (``swing_height``, the foot at most this high above the ground between
+the ends of the step): the swing-angle cost rewards a swing leg swung far forward, which a
+knee'd leg reaches by lifting its foot to the hip. Measured, Bolt at TL 0.1-0.3: the swing foot
+peaked at 0.32-0.34 m, kicking forward to x = 0.4 m and back, on a leg of 0.51 m: verified, but
+no walk. The default is a third of the leg (:data:`SWING_HEIGHT_SHARE`) for robots with more
+joints than the compass; the compass keeps the study's problem (no ceiling: its swing-angle
+optimum raises the foot 0.999 m, the study's own gait).
 """
 
 from __future__ import annotations
@@ -45,6 +53,9 @@ DEFAULT_ACCELERATION = 1e-6
 #: intervals), 0.015 at 1e-5 (589 s), 0.028 after 33 iterations at 1e-4, the cost 0.257, 0.261,
 #: 0.265; the core prototype (TL 0.3, W 0.2) 0.55 at 1e-6 (376 s to verify), 0.006 at 1e-4.
 TORQUE_FREE_ACCELERATION = 1e-4
+#: Default swing-foot ceiling, as a share of the leg length, for robots with more joints than
+#: the compass (see the module docstring).
+SWING_HEIGHT_SHARE = 1.0 / 3.0
 #: Joints (besides the root) of the study's compass: robots with more get the default weights.
 COMPASS_JOINTS = 2
 _BASE_TRANSLATIONS = ("base_x", "base_y", "base_z")
@@ -72,7 +83,8 @@ def resolve(
     line) over the robot's ``[posture]`` over the defaults (the acceleration term's depends on
     ``cost``, {term: weight}: see :data:`TORQUE_FREE_ACCELERATION`). Only what applies is in the
     dict: ``tilt``/``yaw`` (degrees) for a free-flyer, ``weight``/``acceleration`` when not zero,
-    so a compass gait's posture is empty (its spec and library key stay the study's)."""
+    ``swing_height`` (m) when finite, so a compass gait's posture is empty (its spec and library
+    key stay the study's)."""
     given = overrides if isinstance(overrides, Posture) else check_posture(overrides or {}, "")
     own = robot.description.posture
     if own.height is not None:
@@ -83,6 +95,7 @@ def resolve(
         "yaw": DEFAULT_YAW,
         "weight": DEFAULT_WEIGHT if many else 0.0,
         "acceleration": (_acceleration_default(cost) if many else 0.0),
+        "swing_height": (default_swing_height(robot) if many else math.inf),
     }
     out = {}
     for key, default in defaults.items():
@@ -94,7 +107,43 @@ def resolve(
             if getattr(given, key) is not None:
                 raise inputs.InputError(f"{key}: robot {robot.name!r} {_no_rotation(robot, key)}")
             del out[key]
+    if not math.isfinite(out["swing_height"]):
+        del out["swing_height"]
     return {k: v for k, v in out.items() if k in ("tilt", "yaw") or v}
+
+
+def problem_options(posture: dict[str, Any] | None) -> dict[str, bool | None]:
+    """The :class:`~gaitopt.problem.formulation.GaitProblem` options a requested ``posture`` needs:
+    ``posture_terms`` and ``swing_ceiling`` True where it asks for a posture or acceleration
+    weight or a finite swing height, else None (the robot's default). Why: both are structure
+    (rows and terms of the NLP), built once; their values are per solve."""
+    posture = posture or {}
+    height = posture.get("swing_height")
+    ceiling = height is not None and math.isfinite(float(height))
+    return {
+        "posture_terms": True if posture.get("weight") or posture.get("acceleration") else None,
+        "swing_ceiling": True if ceiling else None,
+    }
+
+
+def default_swing_height(robot) -> float:
+    """:data:`SWING_HEIGHT_SHARE` of the leg length (m), rounded to the millimetre (a spec's and
+    a library key's value reads as a number a user would write)."""
+    from gaitopt.model.robot import leg_length
+
+    return round(SWING_HEIGHT_SHARE * leg_length(robot), 3)
+
+
+def swing_heights(robot, qs: np.ndarray) -> np.ndarray:
+    """The swing foot's height above the ground at each configuration (rows of ``qs``), numeric
+    Pinocchio's: what the ceiling holds."""
+    model, data = robot.model, robot.model.createData()
+    frame = model.getFrameId(robot.description.feet[1])
+    out = np.empty(len(qs))
+    for n, q in enumerate(np.asarray(qs, dtype=float)):
+        pin.framesForwardKinematics(model, data, q)
+        out[n] = data.oMf[frame].translation[2]
+    return out
 
 
 def _no_rotation(robot, key: str) -> str:

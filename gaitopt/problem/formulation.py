@@ -15,6 +15,9 @@ and the swing-foot impact impulse Λ. Constraints, all in terms of the robot's s
   (``Λ_N ≥ 0`` and the trailing foot lifts off);
 - swing clearance (if asked): the swing foot above ``16 h τ²(1 − τ)²`` at the points between the
   ends, not moving down at t = 0 and not up at T;
+- swing ceiling (robots with more joints than the compass, or if asked): the swing foot at most
+  ``swing_height`` above the ground at the points between the ends (see
+  :mod:`gaitopt.model.posture`);
 - periodicity through the relabelling S of the robot's symmetry (its mirror map for a 3D robot):
   ``q(0) = S q(T) − TL e_x − W e_y`` (a tangent-space difference on a manifold),
   ``v(0) = S v⁺``. This also pins the stance foot at the origin at t = 0.
@@ -166,6 +169,7 @@ class GaitProblem:
         costs: Sequence[str] | None = None,
         smoothing_term: bool = True,
         posture_terms: bool | None = None,
+        swing_ceiling: bool | None = None,
     ) -> None:
         _check_structure(scheme, intervals, degree)  # before any work, one message per input
         chosen = _builtin_costs(costs)  # before loading the robot, like the other inputs
@@ -210,6 +214,12 @@ class GaitProblem:
             defaults = posture_model.resolve(self.robot)
             posture_terms = bool(defaults.get("weight") or defaults.get("acceleration"))
         self.posture_terms = bool(posture_terms)
+        #: Whether the NLP has the swing-foot ceiling's rows (their bound is a parameter, per
+        #: solve: ``GaitSpec.posture["swing_height"]``). None: where the robot's default posture
+        #: has one (robots with more joints than the compass), so the compass's NLP is the study's.
+        if swing_ceiling is None:
+            swing_ceiling = "swing_height" in posture_model.resolve(self.robot)
+        self.swing_ceiling = bool(swing_ceiling)
         self.user_constraints: list[UserConstraint] = []
         self._built = None
 
@@ -235,6 +245,7 @@ class GaitProblem:
             continuous_control=self.continuous_control,
             smoothing_term=self.smoothing_term,
             posture_terms=self.posture_terms,
+            swing_ceiling=self.swing_ceiling,
         )
         other.costs = dict(self.costs)  # the same terms, built-in subset and user terms alike
         other.user_constraints = list(self.user_constraints)
@@ -457,10 +468,16 @@ class BuiltProblem:
             g.positive(f"path_friction[{k}]", cone)
 
     def constraint_bounds(
-        self, q_bounds: tuple, v_bounds: tuple, coarse: bool = False, tilt: float | None = None
+        self,
+        q_bounds: tuple,
+        v_bounds: tuple,
+        coarse: bool = False,
+        tilt: float | None = None,
+        swing_height: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """lbg, ubg of one solve: the q and v bounds of the rows between the points, and the
-        tilt rows' lower bound cos(``tilt``) (rad; None: unbounded).
+        """lbg, ubg of one solve: the q and v bounds of the rows between the points, the
+        tilt rows' lower bound cos(``tilt``) (rad; None: unbounded) and the swing-foot ceiling's
+        rows' upper bound ``swing_height`` (m; None: unbounded).
 
         ``coarse``: the plain collocation problem, the control bounded at its nodes only and free
         to jump between intervals (those rows unbounded). Why: on a coarse mesh these rows only
@@ -475,6 +492,8 @@ class BuiltProblem:
         for block, start, stop in self.g.names:
             if block.startswith("tilt["):
                 lbg[start:stop] = -np.inf if tilt is None else np.cos(tilt)
+            elif block.startswith("swing_height["):
+                ubg[start:stop] = np.inf if swing_height is None else swing_height
         for k in range(self.transcription.intervals):
             for name, (lo, hi) in (("path_q", q_bounds), ("path_v", v_bounds)):
                 if f"{name}[{k}]" in names:
@@ -523,6 +542,9 @@ class BuiltProblem:
         if prob.swing_clearance and 0 < j < self.n_points - 1:
             height = kin.position(kin.swing, pt.q)[2]
             g.positive(f"clearance[{j}]", height - clearance_floor(prob.clearance_height, tau))
+        if prob.swing_ceiling and 0 < j < self.n_points - 1:
+            # its upper bound, the ceiling, is set per solve in constraint_bounds
+            g.add(f"swing_height[{j}]", kin.position(kin.swing, pt.q)[2], -np.inf, np.inf)
         for c in prob.user_constraints:
             g.add(f"{c.name}[{j}]", c.fn(pt), c.lower, c.upper)
 

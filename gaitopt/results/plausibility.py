@@ -11,7 +11,8 @@ the trajectories, with numeric Pinocchio):
     :data:`STEP_TIME_SHARE` of it), per joint the torque (|u| within :data:`TORQUE_SHARE`
     of its limit), position and velocity bounds (within :data:`STATE_MARGIN`, beyond the
     back-off a solve keeps its points inside its bounds), with how many of the points do, and a
-    free-flyer's posture bounds (tilt, yaw; within :data:`STATE_MARGIN` rad, over the samples);
+    free-flyer's posture bounds (tilt, yaw; within :data:`STATE_MARGIN` rad, over the samples)
+    and the swing-foot ceiling (within :data:`STATE_MARGIN` m);
 ``max_tilt_deg``
     the largest angle between the base's z axis and the vertical over the step (degrees); None
     for a base that cannot rotate (a planar translation, a fixed root). "Upright" is the base
@@ -75,7 +76,9 @@ def plausibility(gait: Gait, robot: Robot, samples: int = SAMPLES) -> dict[str, 
     upright = np.clip(base[:, 2, 2], -1.0, 1.0)  # base z on world z
     tilt = float(np.degrees(np.arccos(upright.min()))) if rotates else None
     return {
-        "active_bounds": active_bounds(gait, robot) + _posture_bounds(gait, base),
+        "active_bounds": active_bounds(gait, robot)
+        + _posture_bounds(gait, base)
+        + _ceiling_bound(gait, feet[:, 1, 2]),
         "max_tilt_deg": tilt,
         "swing_peak_height": float(feet[:, 1, 2].max()),
         "leg_length": float(leg_length(robot)),
@@ -126,6 +129,18 @@ def _posture_bounds(gait: Gait, base: np.ndarray) -> list[str]:
                 f"base {name} at its bound {np.degrees(bound):.3g} deg ({near}/{len(angle)} samples)"
             )
     return out
+
+
+def _ceiling_bound(gait: Gait, heights: np.ndarray) -> list[str]:
+    """The swing-foot ceiling (``GaitSpec.posture["swing_height"]``, m) if the swing foot's
+    ``heights`` (one per sample) reach it, within :data:`STATE_MARGIN`."""
+    ceiling = gait.spec.posture.get("swing_height")
+    if ceiling is None:
+        return []
+    near = int(np.sum(heights >= ceiling - STATE_MARGIN))
+    if not near:
+        return []
+    return [f"swing foot at its height bound {ceiling:.3g} m ({near}/{len(heights)} samples)"]
 
 
 def _state_rows(gait: Gait, robot: Robot):

@@ -109,6 +109,7 @@ def margins(spec, robot, tolerance: Tolerance) -> dict[str, float]:
         "velocity": tolerance.velocity * float(np.min(v_hi)),
         "clearance": tolerance.state,
         "posture": tolerance.state,  # rad: a base's tilt or heading past its bound
+        "swing_height": tolerance.state,  # m: the swing foot above its ceiling
     }
 
 
@@ -495,6 +496,7 @@ class _Violations:
         self._note("position", np.max(np.maximum(q_lo - q, q - q_hi), axis=-1))
         self._note("velocity", np.max(np.maximum(v_lo - v, v - v_hi), axis=-1))
         self._posture(robot, spec, flat_q, times.shape)
+        self._ceiling(robot, spec, flat_q, times.shape)
         if self.clearance_height is not None:
             tau = times / gait.step_time
             from gaitopt.model.kinematics import clearance_floor
@@ -502,6 +504,16 @@ class _Violations:
             floor = clearance_floor(self.clearance_height, tau)
             height = np.array([contact.position(qi, swing)[2] for qi in flat_q])
             self._note("clearance", floor - height.reshape(times.shape))
+
+    def _ceiling(self, robot, spec, flat_q: np.ndarray, shape: tuple) -> None:
+        """The swing foot above its ceiling (``spec.posture["swing_height"]``, m), numeric
+        Pinocchio's heights; nothing for a spec without one."""
+        ceiling = (getattr(spec, "posture", {}) or {}).get("swing_height")
+        if ceiling is None:
+            return
+        from gaitopt.model.posture import swing_heights
+
+        self._note("swing_height", swing_heights(robot, flat_q).reshape(shape) - ceiling)
 
     def _posture(self, robot, spec, flat_q: np.ndarray, shape: tuple) -> None:
         """A free-flyer base's tilt and heading past their bounds (rad), numeric Pinocchio's."""

@@ -331,6 +331,11 @@ class GaitSolver:
                 "this problem was built without the posture terms, so a posture or acceleration "
                 "weight cannot be applied; build it with GaitProblem(..., posture_terms=True)"
             )
+        if "swing_height" in resolved and not self.problem.swing_ceiling:
+            raise GaitError(
+                "this problem was built without the swing-foot ceiling, so swing_height cannot "
+                "be applied; build it with GaitProblem(..., swing_ceiling=True)"
+            )
         return resolved
 
     def solve(
@@ -571,7 +576,8 @@ class GaitSolver:
         yaw = np.radians(posture.get("yaw", 89.0)) + abs(spec.turning) - margin
         built.p.put(p, "yaw_limit", min(yaw, np.radians(89.0)))
         tilt = np.radians(posture["tilt"]) - margin if "tilt" in posture else None
-        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse, tilt)
+        ceiling = posture["swing_height"] - margin if "swing_height" in posture else None
+        lbg, ubg = built.constraint_bounds(q_bounds, v_bounds, coarse, tilt, ceiling)
         return p, lbx, ubx, lbg, ubg
 
     def verify(self, gait: Gait, engine: str = "pinocchio", tolerance=DEFAULT_TOLERANCE) -> Gait:
@@ -691,7 +697,14 @@ def solve(
 ) -> Gait:
     """Build, solve, verify and refine one gait in a call (for many, keep a :class:`GaitSolver`);
     ``progress`` as in :meth:`GaitSolver.solve`."""
-    problem = GaitProblem(robot, scheme, intervals, degree, impact_validity=impact_validity)
+    problem = GaitProblem(
+        robot,
+        scheme,
+        intervals,
+        degree,
+        impact_validity=impact_validity,
+        **posture_model.problem_options(bounds.get("posture")),
+    )
     return GaitSolver(problem).solve(
         step_length,
         cost,
@@ -725,7 +738,7 @@ def refine(
         spec.degree or 4,
         impact_validity=spec.impact_validity,
         swing_clearance=spec.swing_clearance,
-        **problem_options,
+        **{**posture_model.problem_options(spec.posture), **problem_options},
     )
     solver = GaitSolver(problem)
     tolerance = as_tolerance(tolerance)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
+from gaitopt.model import posture as posture_model
 from gaitopt.model.robot import load_robot, pendulum_step_time
 from gaitopt.problem.formulation import GaitProblem
 from gaitopt.results.gait import Gait, GaitSpec
@@ -27,9 +28,8 @@ _SOLVERS: dict[tuple, Any] = {}
 def solver_for(line: Line):
     """This process's solver for the line's group (its other mesh sizes: ``.on_mesh``)."""
     styled = uses_terms(line.solve["cost"])  # style/Effort terms are registered only if used
-    posture = line.solve.get("posture") or {}
-    terms = True if posture.get("weight") or posture.get("acceleration") else None
-    key = (line.group, styled, terms)
+    options = posture_model.problem_options(line.solve.get("posture"))
+    key = (line.group, styled, *options.values())
     if key not in _SOLVERS:
         scheme, intervals, degree, impact_validity = line.structure
         robot = load_robot(line.robot, **line.robot_parameters)
@@ -41,7 +41,7 @@ def solver_for(line: Line):
             intervals,
             degree,
             impact_validity=impact_validity,
-            posture_terms=terms,
+            **options,
             **plain,
         )
         _SOLVERS[key] = GaitSolver(add_terms(problem) if styled else problem)
