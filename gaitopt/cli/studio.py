@@ -36,6 +36,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a directory whose libraries the page may open (repeatable; default: the --library "
         "file's directory, else the working directory)",
     )
+    parser.add_argument(
+        "--robot",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="ROBOT_TOML",
+        help="your robot's robot.toml, offered for solving beside the shipped robots (repeatable)",
+    )
     parser.add_argument("--no-browser", action="store_true", help="only print the URL")
 
 
@@ -48,4 +56,5 @@ def run(args: argparse.Namespace) -> int:
         args.library,
         open_browser=not args.no_browser,
         library_dirs=args.library_dir,
+        robots=args.robot,
     )

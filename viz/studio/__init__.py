@@ -10,6 +10,9 @@ The server is the standard library's ``ThreadingHTTPServer`` (see :mod:`viz.stud
 127.0.0.1; solves run on worker threads (see :mod:`viz.studio.app`). The page is plain HTML, JS and
 CSS under ``static/`` with no external resources, so it works offline.
 
+``gaitopt studio --robot path/to/robot.toml`` (repeatable) adds the user's own robots to the
+parameters tab beside the shipped ones; the library tab draws any gait, as it carries its robot.
+
 Importing this package is light; the solver and server load when the studio starts.
 """
 
@@ -26,14 +29,17 @@ def make_server(
     port: int = 0,
     library: str | Path | None = None,
     library_dirs: list[str | Path] | None = None,
+    robots=(),
 ):
     """A bound studio server (:class:`viz.studio.server.StudioServer`); ``.start()``, ``.url``.
 
     Library requests may only read files inside ``library_dirs`` (default: ``library``'s own
-    directory, else the working directory)."""
+    directory, else the working directory). ``robots``: the user's robots the solve tab offers
+    beside the shipped ones (``robot.toml`` paths or ``Robot`` objects; see
+    :func:`viz.studio.app.user_robots`)."""
     from .server import make_server as _make
 
-    return _make(host, port, str(library) if library else None, library_dirs)
+    return _make(host, port, str(library) if library else None, library_dirs, robots)
 
 
 def serve(
@@ -42,15 +48,20 @@ def serve(
     library: str | Path | None = None,
     open_browser: bool = True,
     library_dirs: list[str | Path] | None = None,
+    robots: list[str | Path] | None = None,
 ) -> int:
-    """Serve the studio until Ctrl-C."""
+    """Serve the studio until Ctrl-C. ``robots``: the user's ``robot.toml`` files, loaded once
+    here, before the server starts (a bad file or a name already taken raises ``RobotError``)."""
     if library is not None:
         _check_library(Path(library))
     for directory in library_dirs or ():
         if not Path(directory).is_dir():
             raise FileNotFoundError(f"--library-dir {directory}: no such directory")
+    from .app import user_robots
+
+    loaded = user_robots(robots or ())
     try:
-        server = make_server(host, port, library, library_dirs)
+        server = make_server(host, port, library, library_dirs, loaded)
     except OSError as exc:
         raise ValueError(
             f"cannot listen on {host}:{port} ({exc.strerror or exc}); try --port 0 for a free port"

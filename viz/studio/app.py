@@ -43,6 +43,7 @@ import threading
 import time
 import traceback
 from collections import OrderedDict
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -204,6 +205,48 @@ class SolveThreads:
         self._jobs.put(None)  # let the next thread see the end too
 
 
+# --- the user's robots ----------------------------------------------------------------------
+def user_robots(robots: Sequence[Robot | str | Path]) -> list[Robot]:
+    """The robots of ``gaitopt studio --robot PATH`` (or :class:`Robot` objects, kept as they
+    are), each ``robot.toml`` loaded once with :func:`~gaitopt.model.robot.load_robot`.
+
+    A file that cannot be used raises :class:`~gaitopt.model.errors.RobotError` (a
+    ``ValueError``) in one line naming the file and the reason, as does a robot whose name a
+    shipped robot or an earlier one has (a solve request names its robot)."""
+    from gaitopt.model.errors import RobotError
+    from gaitopt.model.robot import leg_length
+
+    shipped = set(shipped_robots())
+    loaded: dict[str, tuple[Robot, str]] = {}
+    for item in robots:
+        if isinstance(item, Robot):
+            robot, where = item, f"robot {item.name!r}"
+        else:
+            where = f"--robot {item}"
+            path = Path(item).expanduser()
+            if not path.is_file():
+                raise RobotError(f"{where}: no such file (give the path to a robot.toml)")
+            try:
+                robot = load_robot(path)
+                if not leg_length(robot) > 0:  # the reach the page shows, and the solver checks
+                    raise RobotError("its legs have no length (hip frame to swing foot)")
+            except Exception as exc:  # RobotError, a URDF or xacro the parsers refuse, ...
+                reason = inputs.one_line(str(exc)) or type(exc).__name__
+                raise RobotError(f"{where}: {reason}") from None
+        if robot.name in shipped:
+            raise RobotError(
+                f"{where}: its name {robot.name!r} is a shipped robot's; give it another name "
+                "in its robot.toml"
+            )
+        if robot.name in loaded:
+            raise RobotError(
+                f"{where}: its name {robot.name!r} is that of {loaded[robot.name][1]}; give it "
+                "another name in its robot.toml"
+            )
+        loaded[robot.name] = (robot, where)
+    return [robot for robot, _ in loaded.values()]
+
+
 # --- records ---------------------------------------------------------------------------------
 @dataclass
 class SolverSlot:
@@ -302,7 +345,10 @@ class Studio:
         library: str | Path | None = None,
         workers: int = 2,
         library_dirs: list[str | Path] | None = None,
+        robots: Sequence[Robot | str | Path] = (),
     ) -> None:
+        """``robots``: the user's robots the solve tab offers beside the shipped ones, as
+        :class:`Robot` objects or paths to their ``robot.toml`` (see :func:`user_robots`)."""
         self.library = str(Path(library).resolve()) if library else None
         #: The only directories library requests may read (their subdirectories included): those
         #: given, the ``library`` file's own, or else the working directory.
@@ -313,6 +359,8 @@ class Studio:
         self._lock = threading.Lock()
         self._render_lock = threading.Lock()
         self._robots: dict[str, Robot] = {}
+        #: The user's robots (``--robot``), by name, in the order given; loaded once, here.
+        self.user_robots: dict[str, Robot] = {r.name: r for r in user_robots(robots)}
         self._reach: dict[str, float] = {}
         self._slots: dict[tuple[str, str], SolverSlot] = {}
         self._jobs: OrderedDict[str, Job] = OrderedDict()
@@ -326,10 +374,18 @@ class Studio:
         self._executor.shutdown(wait=False, cancel_futures=True)
 
     # --- robots and options ------------------------------------------------------------------
+    def robot_names(self) -> list[str]:
+        """The robots a solve may name: the shipped ones, then the user's (``--robot``)."""
+        return [*shipped_robots(), *self.user_robots]
+
     def robot(self, name: str) -> Robot:
+        if name in self.user_robots:
+            return self.user_robots[name]
         names = shipped_robots()
         if name not in names:
-            raise ApiError(400, f"unknown robot {name!r}; choose one of {_choices(names)}")
+            raise ApiError(
+                400, f"unknown robot {name!r}; choose one of {_choices(self.robot_names())}"
+            )
         with self._lock:
             if name not in self._robots:
                 self._robots[name] = load_robot(name)
@@ -346,7 +402,7 @@ class Studio:
     def options(self) -> dict[str, Any]:
         """What the parameters tab offers, and whether the library tab can work."""
         robots = []
-        for name in shipped_robots():
+        for name in self.robot_names():
             robot = self.robot(name)
             bounds = robot.description.bounds
             robots.append(

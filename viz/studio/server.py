@@ -5,7 +5,9 @@ Endpoints (JSON unless said otherwise; errors are ``{"error": message}`` with a 
 =======  ==================================  ====================================================
 GET      /                                   the page (``static/index.html``)
 GET      /static/<file>                      the page's JS and CSS
-GET      /api/options                        robots (with reach and limits), costs, schemes, slider
+GET      /api/options                        robots (with reach and limits; the shipped ones,
+                                             then the user's ``--robot`` files), costs, schemes,
+                                             slider
 POST     /api/solve                          ``{robot, step_length, cost, scheme[, style,
                                              torque_limit, friction, wait]}`` → 202 and the job
                                              (200 and the finished job with ``wait``: true or
@@ -37,9 +39,11 @@ not), and no answer quotes a file's contents.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 from gaitopt.loopback import ApiError, JsonHandler, LoopbackServer, is_loopback
+from gaitopt.model.robot import Robot
 
 from .app import Studio
 
@@ -68,8 +72,9 @@ class StudioServer(LoopbackServer):
         port: int = 0,
         library: str | None = None,
         library_dirs: list[str | Path] | None = None,
+        robots: Sequence[Robot | str | Path] = (),
     ):
-        self.studio = Studio(library, library_dirs=library_dirs)
+        self.studio = Studio(library, library_dirs=library_dirs, robots=robots)
         super().__init__(host, port, StudioHandler)
 
     def release(self) -> None:
@@ -167,6 +172,9 @@ def make_server(
     port: int = 0,
     library: str | None = None,
     library_dirs: list[str | Path] | None = None,
+    robots: Sequence[Robot | str | Path] = (),
 ) -> StudioServer:
-    """A bound (not yet serving) studio server; port 0 picks a free port (see ``.url``)."""
-    return StudioServer(host, port, library, library_dirs)
+    """A bound (not yet serving) studio server; port 0 picks a free port (see ``.url``);
+    ``robots``: the user's robots (robot.toml paths or :class:`Robot` objects) beside the
+    shipped ones."""
+    return StudioServer(host, port, library, library_dirs, robots)
