@@ -214,7 +214,6 @@ def user_robots(robots: Sequence[Robot | str | Path]) -> list[Robot]:
     ``ValueError``) in one line naming the file and the reason, as does a robot whose name a
     shipped robot or an earlier one has (a solve request names its robot)."""
     from gaitopt.model.errors import RobotError
-    from gaitopt.model.robot import leg_length
 
     shipped = set(shipped_robots())
     loaded: dict[str, tuple[Robot, str]] = {}
@@ -227,9 +226,7 @@ def user_robots(robots: Sequence[Robot | str | Path]) -> list[Robot]:
             if not path.is_file():
                 raise RobotError(f"{where}: no such file (give the path to a robot.toml)")
             try:
-                robot = load_robot(path)
-                if not leg_length(robot) > 0:  # the reach the page shows, and the solver checks
-                    raise RobotError("its legs have no length (hip frame to swing foot)")
+                robot = load_robot(path)  # the model is checked here (masses, inertias, legs)
             except Exception as exc:  # RobotError, a URDF or xacro the parsers refuse, ...
                 reason = inputs.one_line(str(exc)) or type(exc).__name__
                 raise RobotError(f"{where}: {reason}") from None
