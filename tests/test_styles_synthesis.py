@@ -310,3 +310,40 @@ def test_refining_a_style_gait_keeps_its_style_terms(solver):
     direct = solver.solve(0.3, cost, refine=False)  # the module's 20-interval problem
     assert refined_mesh.spec.cost == cost
     assert refined_mesh.cost == pytest.approx(direct.cost, rel=1e-6)
+
+
+def test_the_swing_leg_acceleration_term_is_the_time_derivative_on_a_free_flyer():
+    """The Laban 'sustained' term squares the swing leg's angular acceleration; on a quaternion
+    base (nq = 13, nv = 12) it is the derivative of the angle rate along Pinocchio's own motion
+    q(t) = integrate(q0, t v) at constant v (so a = 0), taken by central differences."""
+    import casadi as ca
+    import numpy as np
+    import pinocchio as pin
+
+    import gaitopt
+    from gaitopt.model.kinematics import Kinematics
+    from gaitopt.problem.costs import Point
+    from gaitopt.styles.descriptors import scales
+
+    robot = gaitopt.load_robot("core_biped")
+    kin = Kinematics(robot)
+    q, v, a = (ca.SX.sym(n, k) for n, k in (("q", robot.nq), ("v", robot.nv), ("a", robot.nv)))
+    u, lam = ca.SX.sym("u", len(robot.description.actuated)), ca.SX.sym("lam", 3)
+    point = Point(ca.SX.sym("t"), q, v, a, u, lam, kin)
+    term = ca.Function("sustained", [q, v, a], [synthesis._terms(robot)["laban-sustained"](point)])
+    rate = ca.Function("rate", [q, v], [kin.swing_leg(q, v)[1]])
+    q_dot = ca.Function("q_dot", [q, v], [kin.configuration_rate(q, v)])
+    s = scales(robot)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q0 = pin.integrate(robot.model, pin.neutral(robot.model), rng.uniform(-0.3, 0.3, robot.nv))
+        v0 = rng.uniform(-1.0, 1.0, robot.nv)
+        h = 1e-5
+        ahead, behind = (pin.integrate(robot.model, q0, t * v0) for t in (h, -h))
+        np.testing.assert_allclose(
+            np.array(q_dot(q0, v0)).ravel(), (ahead - behind) / (2 * h), atol=1e-8
+        )
+        derivative = float(rate(ahead, v0) - rate(behind, v0)) / (2 * h)
+        expected = synthesis.GAINS["laban-sustained"] * (derivative * s["leg_length"] / s["g"]) ** 2
+        got = float(term(q0, v0, np.zeros(robot.nv)))
+        assert got == pytest.approx(expected, rel=1e-5, abs=1e-9)

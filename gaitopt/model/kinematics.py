@@ -28,6 +28,7 @@ class Kinematics:
         self._jacobian = {n: dyn.frame_jacobian(n) for n in frames}
         self._drift = {n: dyn.frame_drift(n) for n in (stance, swing)}
         self.stance, self.swing, self.hip = stance, swing, robot.description.hip_frame
+        self._q_rate = _configuration_rate(dyn) if robot.nq != robot.nv else None
 
     def position(self, frame: str, q) -> ca.SX:
         return self._placement[frame](q)[0]
@@ -41,6 +42,14 @@ class Kinematics:
 
     def velocity(self, frame: str, q, v) -> ca.SX:
         return self._jacobian[frame](q)[:3, :] @ v
+
+    def configuration_rate(self, q, v) -> ca.SX:
+        """q̇ under the velocity ``v`` at ``q``: ``v`` itself where q is Euclidean, else the
+        rate of Pinocchio's ``integrate(q, ε v)`` at ε = 0 (a quaternion's q̇ is ½ q ⊗ ω).
+
+        Why: the time derivative of an expression in q (e.g. the swing leg's angle rate) is
+        ``∂f/∂q q̇``, and a free-flyer's q has 7 coordinates for v's 6."""
+        return v if self._q_rate is None else self._q_rate(q, v)
 
     def swing_leg(self, q, v) -> tuple[ca.SX, ca.SX]:
         """The swing leg's angle from the vertical in the walking frame's sagittal (x-z) plane,
@@ -63,6 +72,13 @@ class Kinematics:
             return ca.atan2(d[0], d[2]), rate
         ratio = d[0] / self.swing_reach
         return ca.asin(ratio), dd[0] / (self.swing_reach * ca.sqrt(1.0 - ratio**2))
+
+
+def _configuration_rate(dyn) -> ca.Function:
+    """(q, v) -> d/dε integrate(q, ε v) at ε = 0 (see :meth:`Kinematics.configuration_rate`)."""
+    q, v, eps = ca.SX.sym("q", dyn.nq), ca.SX.sym("v", dyn.nv), ca.SX.sym("eps")
+    rate = ca.substitute(ca.jacobian(dyn.integrate(q, eps * v), eps), eps, 0)
+    return ca.Function("configuration_rate", [q, v], [rate], ["q", "v"], ["q_dot"])
 
 
 def clearance_floor(height: float, tau):

@@ -85,8 +85,9 @@ def _terms(robot) -> dict[str, Callable[[Point], ca.SX]]:
         return p.kinematics.velocity(p.kinematics.swing, p.q, p.v)[2]
 
     def swing_acceleration(p: Point) -> ca.SX:
-        rate = p.kinematics.swing_leg(p.q, p.v)[1]
-        return ca.jtimes(rate, p.q, p.v) + ca.jtimes(rate, p.v, p.a)
+        k = p.kinematics
+        rate = k.swing_leg(p.q, p.v)[1]
+        return ca.jtimes(rate, p.q, k.configuration_rate(p.q, p.v)) + ca.jtimes(rate, p.v, p.a)
 
     positive = {
         "laban-light": lambda p: ((p.lam[-1] - weight) / weight) ** 2,
