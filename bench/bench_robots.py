@@ -19,7 +19,11 @@ A row passes when the gait is verified and meets all three; for 3D robots the so
 max <= 120 s. Run timed measurements under ``flock /tmp/gaitopt-bench.lock``.
 
 Run: python bench/bench_robots.py [--robots NAME ...] [--costs NAME ...] [--step-lengths 0.1,0.2]
-     [--json FILE]
+     [--swing-height M] [--json FILE]
+
+The compass has no swing-foot ceiling by default (the study's problem: its swing-angle optimum
+raises the foot 0.999 m), so its swing-angle rows miss the peak target unless
+``--robots compass --swing-height 0.333`` gives it one.
 """
 
 from __future__ import annotations
@@ -69,16 +73,18 @@ def plausibility(gait, robot) -> dict[str, float]:
     }
 
 
-def measure(robot_name: str, costs, step_lengths) -> list[dict]:
-    """One row per (cost, step length) of one robot."""
+def measure(robot_name: str, costs, step_lengths, swing_height: float | None = None) -> list[dict]:
+    """One row per (cost, step length) of one robot; ``swing_height`` (m) overrides its
+    swing-foot ceiling (the compass has none by default: the study's problem)."""
     robot = gaitopt.load_robot(robot_name)
-    solver = GaitSolver(GaitProblem(robot, "lgr"))
+    posture = None if swing_height is None else {"swing_height": swing_height}
+    solver = GaitSolver(GaitProblem(robot, "lgr", swing_ceiling=True if posture else None))
     width, ell = hip_width(robot), leg_length(robot)
     rows = []
     for cost in costs:
         for step in step_lengths:
             start = time.perf_counter()
-            gait = solver.solve(step, cost, step_width=width)
+            gait = solver.solve(step, cost, step_width=width, posture=posture)
             seconds = time.perf_counter() - start
             found = plausibility(gait, robot)
             plausible = (
@@ -132,12 +138,15 @@ def main() -> None:
     parser.add_argument("--costs", nargs="+", default=list(COSTS), choices=COSTS)
     parser.add_argument("--step-lengths", default=",".join(map(str, STEP_LENGTHS)))
     parser.add_argument("--json", type=Path, help="write the rows as JSON")
+    parser.add_argument(
+        "--swing-height", type=float, help="swing-foot ceiling (m) for every robot solved"
+    )
     args = parser.parse_args()
     steps = tuple(float(s) for s in args.step_lengths.split(","))
     print(HEADER, flush=True)
     rows = []
     for name in args.robots:  # the JSON grows robot by robot: a long run keeps what it measured
-        rows += measure(name, args.costs, steps)
+        rows += measure(name, args.costs, steps, args.swing_height)
         if args.json:
             args.json.write_text(json.dumps(rows, indent=1))
     passed = sum(r["verified"] and r["plausible"] for r in rows)

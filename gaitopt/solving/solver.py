@@ -29,6 +29,7 @@ from gaitopt.problem.formulation import GaitProblem
 from gaitopt.problem.guess import default_guess, resample_gait, transfer_multipliers
 from gaitopt.results.gait import Gait, GaitSpec
 from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
+from gaitopt.solving import memory
 from gaitopt.solving.mesh import Budget
 from gaitopt.solving.progress import (
     Event,
@@ -221,7 +222,16 @@ class GaitSolver:
             start = time.perf_counter()
             self._solvers[kind, iterations] = self._make_solver(extra)
             _BUILD_SECONDS[0] += time.perf_counter() - start
+            memory.built(self)  # over the process's budget: older solvers are let go
+        else:
+            memory.used(self)
         return self._solvers[kind, iterations]
+
+    def release(self) -> None:
+        """Drop this problem's IPOPT solvers and their derivatives (rebuilt on next use): what
+        :mod:`gaitopt.solving.memory` does to the least recently used when memory runs short."""
+        self._solvers.clear()
+        self._make_solver = None
 
     def _iteration_callback(self) -> IterationCallback:
         """The callback that reports this problem's IPOPT iterations (made once)."""

@@ -31,7 +31,7 @@ recipe gives its label).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -134,18 +134,25 @@ TERMS: tuple[str, ...] = (
 )
 
 
-def add_terms(problem: GaitProblem) -> GaitProblem:
-    """Register every style and Effort term on an unbuilt problem (those it lacks); returns it."""
+def add_terms(problem: GaitProblem, names: Iterable[str] | None = None) -> GaitProblem:
+    """Register the style and Effort terms ``names`` (None: every one) on an unbuilt problem
+    (those it lacks); returns it.
+
+    Why a subset: every registered term is in the NLP's exact Hessian whatever its weight, and
+    the Effort terms that differentiate the swing leg's rate are large there. Measured on
+    core_biped at 40 intervals, one solve: 0.6 GB of solver memory without style terms, 1.9 GB
+    with all of them; a sweep line of one recipe needs only that recipe's terms."""
+    wanted = None if names is None else set(names)
     for name, fn in _terms(problem.robot).items():
-        if name not in problem.costs:
+        if name not in problem.costs and (wanted is None or name in wanted):
             problem.add_cost(name, fn)
     return problem
 
 
-def uses_terms(cost: str | dict[str, float]) -> bool:
-    """Whether a cost choice names any style or Effort term."""
+def used_terms(cost: str | dict[str, float]) -> tuple[str, ...]:
+    """The style and Effort terms a cost choice names (with a weight), sorted."""
     names = [cost] if isinstance(cost, str) else [k for k, w in cost.items() if w]
-    return any(n in TERMS for n in names)
+    return tuple(sorted(n for n in names if n in TERMS))
 
 
 def parse_effort(text: str | None) -> dict[str, float]:

@@ -19,7 +19,7 @@ from gaitopt.results.verify import DEFAULT_TOLERANCE, Tolerance
 from gaitopt.solving.mesh import Budget, verified_smoothing
 from gaitopt.solving.solver import GaitSolver
 from gaitopt.solving.stride import _turning
-from gaitopt.styles.synthesis import add_terms, uses_terms
+from gaitopt.styles.synthesis import add_terms, used_terms
 from gaitopt.sweeps.grid import Grid, Line
 
 _SOLVERS: dict[tuple, Any] = {}
@@ -27,9 +27,10 @@ _SOLVERS: dict[tuple, Any] = {}
 
 def solver_for(line: Line):
     """This process's solver for the line's group (its other mesh sizes: ``.on_mesh``)."""
-    styled = uses_terms(line.solve["cost"])  # style/Effort terms are registered only if used
+    # only the style/Effort terms the line's cost uses are registered (see add_terms)
+    terms = used_terms(line.solve["cost"])
     options = posture_model.problem_options(line.solve.get("posture"))
-    key = (line.group, styled, *options.values())
+    key = (line.group, terms, *options.values())
     if key not in _SOLVERS:
         scheme, intervals, degree, impact_validity = line.structure
         robot = load_robot(line.robot, **line.robot_parameters)
@@ -44,7 +45,7 @@ def solver_for(line: Line):
             **options,
             **plain,
         )
-        _SOLVERS[key] = GaitSolver(add_terms(problem) if styled else problem)
+        _SOLVERS[key] = GaitSolver(add_terms(problem, terms) if terms else problem)
     return _SOLVERS[key]
 
 
