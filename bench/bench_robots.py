@@ -23,7 +23,7 @@ Run: python bench/bench_robots.py [--robots NAME ...] [--costs NAME ...] [--step
 
 The compass has no swing-foot ceiling by default (the study's problem: its swing-angle optimum
 raises the foot 0.999 m), so its swing-angle rows miss the peak target unless
-``--robots compass --swing-height 0.333`` gives it one.
+``--robots compass --swing-height 0.33`` gives it one.
 """
 
 from __future__ import annotations

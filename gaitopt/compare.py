@@ -32,7 +32,7 @@ class DesignRange:
     """What one design (robot) admits under one cost."""
 
     robot: str
-    cost: str
+    cost: str  # the knob: a study cost, or the style label of its recipe (knob_name)
     points: list[float] = field(default_factory=list)  # step lengths tried
     solved: list[float] = field(default_factory=list)  # step lengths with a verified gait
     #: step lengths with a successful gait but no verified one (not in ``solved`` or ``spread``)
@@ -62,8 +62,8 @@ def design_comparison(
             spec = entry.spec
             if robots is not None and spec.robot not in robots:
                 continue
-            key = (spec.robot, spec.cost_name)
-            row = rows.setdefault(key, DesignRange(spec.robot, spec.cost_name))
+            key = (spec.robot, knob_name(spec.cost))  # a study cost, or its recipe's label
+            row = rows.setdefault(key, DesignRange(*key))
             if spec.step_length not in row.points:
                 row.points.append(spec.step_length)
             if not entry.success:

@@ -89,3 +89,7 @@ def test_design_styles_volume_is_the_hull_of_the_standardized_principal_componen
     assert row.volume == pytest.approx(ConvexHull(projected).volume, rel=1e-9)
     assert row.variance == pytest.approx(np.trace(np.cov(z.T)), rel=1e-9)
     assert "drag 3/4 [0.30..0.50]" in styles_table([row])
+    # the per-knob comparison names a recipe by its label too, as the styles table does
+    ranges = {r.cost: r for r in design_comparison(path)}
+    assert set(ranges) == {"drag", "effort"}
+    assert ranges["drag"].solved == [0.3, 0.4, 0.5] and ranges["drag"].points[-1] == 0.6
