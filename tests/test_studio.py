@@ -459,8 +459,14 @@ def test_cli_registers_studio_and_prints_its_url(tmp_path):
 
     assert main(["studio", "--library", str(tmp_path / "none.sqlite"), "--no-browser"]) == 2
 
+    assert "compass" in served_robots()
+
+
+def served_robots(*args: str) -> list[str]:
+    """``gaitopt studio --port 0 --no-browser ARGS`` run as a process: the names of the robots
+    its ``/api/options`` offers (read once the URL it prints answers)."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gaitopt.cli", "studio", "--port", "0", "--no-browser"],
+        [sys.executable, "-m", "gaitopt.cli", "studio", "--port", "0", "--no-browser", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
@@ -469,11 +475,11 @@ def test_cli_registers_studio_and_prints_its_url(tmp_path):
         line = proc.stdout.readline()
         match = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
         assert match, line
-        with urllib.request.urlopen(match.group(0) + "api/options", timeout=30) as r:
-            assert "compass" in [x["name"] for x in json.loads(r.read())["robots"]]
+        with urllib.request.urlopen(match.group(0) + "api/options", timeout=60) as r:
+            return [x["name"] for x in json.loads(r.read())["robots"]]
     finally:
         proc.terminate()
-        proc.wait(timeout=10)
+        proc.wait(timeout=30)
 
 
 # --- the page in headless Chromium ------------------------------------------------------------

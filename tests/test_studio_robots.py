@@ -10,17 +10,12 @@ taken name stops ``gaitopt studio`` in one line before any server starts.
 
 from __future__ import annotations
 
-import io
-import json
 import re
-import subprocess
-import sys
-import urllib.request
 
 import numpy as np
 import pytest
 from cli_runner import ReachedSolve, run
-from test_studio import Client
+from test_studio import Client, served_robots
 
 from gaitopt.model.robot import leg_length, load_robot, shipped_robots
 from gaitopt.problem.formulation import GaitProblem
@@ -229,20 +224,4 @@ def test_a_robot_name_already_taken_is_one_line_saying_so(tmp_path, no_server):
 
 
 def test_gaitopt_studio_robot_serves_it(robot_toml):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gaitopt.cli", "studio", "--port", "0", "--no-browser"]
-        + ["--robot", str(robot_toml)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    try:
-        line = proc.stdout.readline()
-        match = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
-        assert match, line
-        with urllib.request.urlopen(match.group(0) + "api/options", timeout=60) as r:
-            robots = json.load(io.TextIOWrapper(r, "utf-8"))["robots"]
-        assert [x["name"] for x in robots][-1] == "stilts"
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
+    assert served_robots("--robot", str(robot_toml))[-1] == "stilts"
