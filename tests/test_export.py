@@ -265,6 +265,7 @@ def test_export_of_a_gait_file_and_of_a_strides_step_files(gait, tmp_path):
             "ends in .csv but the format is mat",
         ),
         (["{gait}", "--samples", "1"], "from 2 to"),
+        (["{gait}", "--robot", "{tmp}/none/robot.toml"], "robot description not found"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2_before_any_work(

@@ -10,9 +10,11 @@ taken name stops ``gaitopt studio`` in one line before any server starts.
 
 from __future__ import annotations
 
+import io
 import re
 
 import numpy as np
+import pandas as pd
 import pytest
 from cli_runner import ReachedSolve, run
 from test_studio import Client, served_robots
@@ -128,6 +130,19 @@ def test_a_solve_of_the_users_robot_is_a_verified_gait_of_that_body(studio, solv
     carried = gait_robot(Gait.load(path))
     assert carried.name == "stilts" and leg_length(carried) == pytest.approx(LEG)
     assert sum(i.mass for i in carried.model.inertias) == pytest.approx(2 * MASS)
+
+    # The trajectories' CSV is `gaitopt export`'s table: the same columns and numbers as an
+    # export of the downloaded file, the gait's own q at the collocation points exactly.
+    status, text = studio.get(f"/api/gaits/{solved['gait_id']}/trajectories.csv")
+    assert status == 200
+    table = pd.read_csv(io.StringIO(text.decode() if isinstance(text, bytes) else text))
+    exported = robot_toml.parent / "exported.csv"
+    code, _, err = run(["export", str(path), "--format", "csv", "--out", str(exported)])
+    assert code == 0, err
+    pd.testing.assert_frame_equal(table, pd.read_csv(exported))
+    points = table[table["grid"] == "collocation"]
+    downloaded = Gait.load(path)
+    np.testing.assert_array_equal(points["q_hip_b [rad]"], downloaded.q[:, names.index("hip_b")])
 
 
 def test_a_library_gait_of_the_users_robot_is_drawn_by_a_studio_not_told_about_it(

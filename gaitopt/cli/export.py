@@ -30,6 +30,11 @@ def register(sub) -> None:
     )
     p.add_argument("--out", type=Path, help="the file to write (default: beside the source)")
     p.add_argument(
+        "--robot",
+        metavar="ROBOT_TOML",
+        help="the robot.toml the gait was solved with (default: the copy the gait file carries)",
+    )
+    p.add_argument(
         "--samples",
         type=arg(inputs.integer, "--samples", range(2, MAX_SAMPLES + 1)),
         default=SAMPLES,
@@ -46,7 +51,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         inputs.output_file(args.out, "--out")
     source, stem = load_source(args.source)
     out = args.out or inputs.output_file(stem.with_name(f"{stem.name}.{fmt}"), "--out")
-    path = export(source, out, fmt, samples=args.samples)
+    path = export(source, out, fmt, samples=args.samples, robot=args.robot)
     steps = len(source.steps) if isinstance(source, Stride) else 1
     points = len(source.steps[0].times if isinstance(source, Stride) else source.times)
     print(

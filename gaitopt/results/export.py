@@ -240,18 +240,20 @@ class Export:
         return pd.concat(frames, ignore_index=True)
 
 
-def prepare(source: Gait | Stride, robot: Robot | None = None, samples: int = SAMPLES) -> Export:
-    """The :class:`Export` of a gait or a stride (``robot``: the one its spec names if None)."""
+def prepare(
+    source: Gait | Stride, robot: Robot | str | os.PathLike | None = None, samples: int = SAMPLES
+) -> Export:
+    """The :class:`Export` of a gait or a stride. ``robot``: a :class:`Robot`, a ``robot.toml``
+    path, or None for the robot the gait file carries (so a user's robot outside ``robots/``
+    exports from any directory; see :func:`gaitopt.results.gait_robot.gait_robot`)."""
     from gaitopt import inputs
 
     samples = inputs.integer(samples, "samples", range(2, MAX_SAMPLES + 1))
     gaits = list(source.steps) if isinstance(source, Stride) else [source]
     labels = ["A", "B"] if isinstance(source, Stride) else [None]
-    if robot is None:
-        from gaitopt.model.robot import load_robot
+    from gaitopt.results.gait_robot import gait_robot
 
-        spec = gaits[0].spec
-        robot = load_robot(spec.robot, **spec.robot_parameters)
+    robot = gait_robot(gaits[0], robot)  # as given, a robot.toml path, or the file's own copy
     steps = [
         Step(label, g, grid(g, robot), grid(g, robot, uniform_times(g, samples)))
         for label, g in zip(labels, gaits, strict=True)
@@ -265,7 +267,7 @@ def export(
     format: str | None = None,
     *,
     samples: int = SAMPLES,
-    robot: Robot | None = None,
+    robot: Robot | str | os.PathLike | None = None,
 ) -> Path:
     """Write ``source`` (a gait or a stride) to ``path`` as ``format`` (``csv``, ``mat`` or
     ``json``; by default the path's suffix). Atomic: a file is never half-written."""

@@ -594,12 +594,11 @@ class Studio:
         return gait_npz(self.stored(gait_id).gait)
 
     def gait_csv(self, gait_id: str) -> bytes:
-        """The gait's trajectories as CSV (t, q, v, u by coordinate and actuator name)."""
+        """The gait's trajectories as CSV: ``gaitopt export --format csv``'s table."""
         from .downloads import trajectories_csv
 
         stored = self.stored(gait_id)
-        actuated = list(stored.robot.description.actuated)
-        return trajectories_csv(stored.gait, actuated).encode("utf-8")
+        return trajectories_csv(stored.gait, stored.robot).encode("utf-8")
 
     def plots_png(self, gait_id: str) -> bytes:
         """``viz.result_plots`` of the gait as PNG bytes."""

@@ -1,21 +1,19 @@
 """A studio gait as files to take away: its ``.npz`` (the gait file) and a CSV of its trajectories.
 
 Why both: the ``.npz`` is what ``gaitopt show``, ``Gait.load`` and libraries read back, exactly;
-the CSV is for a spreadsheet or another tool: one row per collocation point, columns ``t`` then
-``q:<coordinate>``, ``v:<coordinate>`` and ``u:<actuator>`` (a quaternion base's orientation is
-``q:base_qx .. q:base_qw``, Pinocchio's order). The lead may replace the CSV writer with
-``gaitopt export``'s once that exists; the columns are the same facts.
+the CSV is for a spreadsheet or another tool. It is ``gaitopt export --format csv``'s table
+(:mod:`gaitopt.results.export`: time, q, v, a, u, the stance foot's force and both feet's
+positions, columns ``name [unit]`` by the robot's coordinates, at the collocation points and on a
+uniform grid), so a download from the page and an export from the command line are one format.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
+from gaitopt.model.robot import Robot
+from gaitopt.results.export import prepare
 from gaitopt.results.gait import Gait
 
 
@@ -25,28 +23,6 @@ def gait_npz(gait: Gait) -> bytes:
         return gait.save(Path(tmp) / "gait.npz").read_bytes()
 
 
-def q_names(gait: Gait) -> list[str]:
-    """One name per configuration column: the velocity names, with a quaternion's four."""
-    names = list(gait.coordinate_names)
-    if gait.q.shape[1] == len(names) + 1:  # a free-flyer: xyz, a quaternion, then the joints
-        return [*names[:3], "base_qx", "base_qy", "base_qz", "base_qw", *names[6:]]
-    return names
-
-
-def trajectories_csv(gait: Gait, actuated: list[str]) -> str:
-    """The gait's time, q, v and u as CSV text (see the module docstring)."""
-    u = np.asarray(gait.u, dtype=float).reshape(len(gait.times), -1)
-    u_names = list(actuated[: u.shape[1]])
-    u_names += [f"u{i}" for i in range(len(u_names), u.shape[1])]
-    header = (
-        ["t"]
-        + [f"q:{n}" for n in q_names(gait)]
-        + [f"v:{n}" for n in gait.coordinate_names]
-        + [f"u:{n}" for n in u_names]
-    )
-    table = np.column_stack([gait.times, gait.q, gait.v, u])
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows([repr(float(x)) for x in row] for row in table)
-    return out.getvalue()
+def trajectories_csv(gait: Gait, robot: Robot) -> str:
+    """The gait's trajectories as CSV text: ``gaitopt export``'s table (see the module doc)."""
+    return prepare(gait, robot).table().to_csv(index=False)

@@ -19,7 +19,7 @@ GET      /api/gaits/<id>                     a gait: summary, styles, spec, metr
 GET      /api/gaits/<id>/animation.html      its self-contained meshcat animation (HTML)
 GET      /api/gaits/<id>/plots.png           its ``viz.result_plots`` figure (PNG)
 GET      /api/gaits/<id>/gait.npz            its gait file (download)
-GET      /api/gaits/<id>/trajectories.csv    its t, q, v, u as CSV (download)
+GET      /api/gaits/<id>/trajectories.csv    its trajectories as CSV (gaitopt export's table)
 POST     /api/library/open                   ``{path}`` → size and ranges of a library file
 POST     /api/library/query                  ``{path, filters: {name: [lo, hi]}, robot, cost,
                                              scheme, success, order_by, limit}`` → entries
