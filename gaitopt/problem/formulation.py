@@ -210,15 +210,17 @@ class GaitProblem:
         #: Whether the NLP has the posture and acceleration terms (their weights are parameters,
         #: per solve: ``GaitSpec.posture``). None: where the robot's default weights are not zero
         #: (robots with more joints than the compass), so the compass's NLP is the study's.
+        defaults = (
+            posture_model.resolve(self.robot) if None in (posture_terms, swing_ceiling) else {}
+        )
         if posture_terms is None:
-            defaults = posture_model.resolve(self.robot)
             posture_terms = bool(defaults.get("weight") or defaults.get("acceleration"))
         self.posture_terms = bool(posture_terms)
         #: Whether the NLP has the swing-foot ceiling's rows (their bound is a parameter, per
         #: solve: ``GaitSpec.posture["swing_height"]``). None: where the robot's default posture
         #: has one (robots with more joints than the compass), so the compass's NLP is the study's.
         if swing_ceiling is None:
-            swing_ceiling = "swing_height" in posture_model.resolve(self.robot)
+            swing_ceiling = "swing_height" in defaults
         self.swing_ceiling = bool(swing_ceiling)
         self.user_constraints: list[UserConstraint] = []
         self._built = None
