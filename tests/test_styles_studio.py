@@ -174,18 +174,20 @@ def test_a_studio_gait_downloads_as_its_gait_file_and_a_csv(server, solved, tmp_
     assert np.array_equal(gait.q, np.array(payload["trajectories"]["q"]))
     status, body, kind = server.call("GET", payload["urls"]["csv"])
     assert status == 200 and kind.startswith("text/csv")
-    table = pandas.read_csv(io.BytesIO(body))
+    table = pandas.read_csv(io.BytesIO(body))  # gaitopt export's table: "name [unit]" columns
     names = payload["robot"]["coordinates"]
-    assert list(table.columns) == [
-        "t",
-        *[f"q:{n}" for n in names],
-        *[f"v:{n}" for n in names],
-        "u:hip_b",
-    ]
-    assert np.array_equal(table["t"].to_numpy(), gait.times)
-    assert np.array_equal(table[[f"q:{n}" for n in names]].to_numpy(), gait.q)
-    assert np.array_equal(table[[f"v:{n}" for n in names]].to_numpy(), gait.v)
-    assert np.array_equal(table["u:hip_b"].to_numpy(), gait.u[:, 0])
+
+    def columns(prefix: str) -> list[str]:
+        return [c for c in table.columns if c.startswith(prefix)]
+
+    for prefix in ("q_", "v_", "a_"):
+        assert [c.split(" [")[0] for c in columns(prefix)] == [f"{prefix}{n}" for n in names]
+    assert columns("u_") == ["u_hip_b [N m]"]
+    points = table[table["grid"] == "collocation"]  # the gait's own arrays, exactly
+    assert np.array_equal(points["t [s]"].to_numpy(), gait.times)
+    assert np.array_equal(points[columns("q_")].to_numpy(), gait.q)
+    assert np.array_equal(points[columns("v_")].to_numpy(), gait.v)
+    assert np.array_equal(points["u_hip_b [N m]"].to_numpy(), gait.u[:, 0])
 
 
 def test_a_studio_gait_is_added_to_a_library_with_its_descriptors(server, solved, library):
