@@ -22,7 +22,7 @@ from gaitopt.model.kinematics import Kinematics, clearance_floor
 from gaitopt.model.robot import Robot, RobotError, leg_length, robots_dir
 from gaitopt.model.urdf import transmission_armature
 from gaitopt.results.gait import GaitSpec
-from gaitopt.results.verify import _Violations
+from gaitopt.results.verify import ContactModel, _Violations
 
 ROOT = Path(__file__).resolve().parents[1]
 KNEE_BIPED = ROOT / "bench" / "fixtures" / "knee_biped" / "robot.toml"
@@ -200,6 +200,12 @@ def test_verification_flags_a_base_past_its_tilt_bound(core):
     assert "posture" not in unchecked.worst
 
 
+def _swing_heights(robot, qs) -> np.ndarray:
+    """The swing foot's height at each configuration, as verification measures it."""
+    contact = ContactModel(robot)
+    return np.array([contact.position(q, robot.description.feet[1])[2] for q in qs])
+
+
 def test_verification_flags_a_swing_foot_above_its_ceiling():
     """The ceiling is held on the swing foot's height from numeric Pinocchio's kinematics, here
     against the compass's closed form (hip at r(sin q_st, cos q_st) over the stance foot, the
@@ -210,14 +216,14 @@ def test_verification_flags_a_swing_foot_above_its_ceiling():
     q_st, q_sw = np.array([0.3, -0.1, 0.0, 0.2]), np.array([-0.3, 0.5, 1.2, 0.1])
     qs = np.column_stack([r * np.sin(q_st), r * np.cos(q_st), q_st, q_sw])
     height = r * np.cos(q_st) - r * np.cos(q_sw)
-    np.testing.assert_allclose(posture.swing_heights(robot, qs), height, atol=1e-12)
+    np.testing.assert_allclose(_swing_heights(robot, qs), height, atol=1e-12)
     checks = _Violations(None)
-    checks._ceiling(robot, GaitSpec(robot="compass", posture={"swing_height": 0.5}), qs, (2, 2))
+    checks._ceiling(GaitSpec(robot="compass", posture={"swing_height": 0.5}), height.reshape(2, 2))
     assert checks.worst["swing_height"] == pytest.approx(height.max() - 0.5, abs=1e-12)
     excess = np.maximum(height.reshape(2, 2) - 0.5, 0.0).max(axis=1)
     assert checks.per_interval["swing_height"] == pytest.approx(excess, abs=1e-12)
     unchecked = _Violations(None)
-    unchecked._ceiling(robot, GaitSpec(robot="compass"), qs, (2, 2))
+    unchecked._ceiling(GaitSpec(robot="compass"), height.reshape(2, 2))
     assert "swing_height" not in unchecked.worst
 
 
@@ -238,8 +244,8 @@ def test_a_ceiling_holds_the_compass_swing_foot_at_the_points_and_raises_the_opt
         0.3, "swing-angle", posture={"swing_height": 0.3}, refine=False, verify=False
     )
     assert loose.success and capped.success
-    assert posture.swing_heights(robot, loose.q).max() > 0.6
-    assert posture.swing_heights(robot, capped.q).max() <= 0.3 + 1e-6
+    assert _swing_heights(robot, loose.q).max() > 0.6
+    assert _swing_heights(robot, capped.q).max() <= 0.3 + 1e-6
     assert capped.spec.posture == {"swing_height": 0.3}
     assert capped.cost > loose.cost + 0.1
 

@@ -134,18 +134,6 @@ def default_swing_height(robot) -> float:
     return round(SWING_HEIGHT_SHARE * leg_length(robot), 3)
 
 
-def swing_heights(robot, qs: np.ndarray) -> np.ndarray:
-    """The swing foot's height above the ground at each configuration (rows of ``qs``), numeric
-    Pinocchio's: what the ceiling holds."""
-    model, data = robot.model, robot.model.createData()
-    frame = model.getFrameId(robot.description.feet[1])
-    out = np.empty(len(qs))
-    for n, q in enumerate(np.asarray(qs, dtype=float)):
-        pin.framesForwardKinematics(model, data, q)
-        out[n] = data.oMf[frame].translation[2]
-    return out
-
-
 def _no_rotation(robot, key: str) -> str:
     """Why ``key`` (tilt, yaw) does not apply, and what bounds the base instead: its own
     rotation coordinates (a planar base's pitch), if it has any."""

@@ -496,24 +496,25 @@ class _Violations:
         self._note("position", np.max(np.maximum(q_lo - q, q - q_hi), axis=-1))
         self._note("velocity", np.max(np.maximum(v_lo - v, v - v_hi), axis=-1))
         self._posture(robot, spec, flat_q, times.shape)
-        self._ceiling(robot, spec, flat_q, times.shape)
+        ceiling = (getattr(spec, "posture", {}) or {}).get("swing_height")
+        if self.clearance_height is None and ceiling is None:
+            return
+        # the swing foot's height at every sample, once for the clearance and the ceiling
+        height = np.array([contact.position(qi, swing)[2] for qi in flat_q]).reshape(times.shape)
+        self._ceiling(spec, height)
         if self.clearance_height is not None:
             tau = times / gait.step_time
             from gaitopt.model.kinematics import clearance_floor
 
             floor = clearance_floor(self.clearance_height, tau)
-            height = np.array([contact.position(qi, swing)[2] for qi in flat_q])
-            self._note("clearance", floor - height.reshape(times.shape))
+            self._note("clearance", floor - height)
 
-    def _ceiling(self, robot, spec, flat_q: np.ndarray, shape: tuple) -> None:
-        """The swing foot above its ceiling (``spec.posture["swing_height"]``, m), numeric
-        Pinocchio's heights; nothing for a spec without one."""
+    def _ceiling(self, spec, height: np.ndarray) -> None:
+        """The swing foot above its ceiling (``spec.posture["swing_height"]``, m), from its
+        ``height`` (intervals, samples) by numeric Pinocchio; nothing for a spec without one."""
         ceiling = (getattr(spec, "posture", {}) or {}).get("swing_height")
-        if ceiling is None:
-            return
-        from gaitopt.model.posture import swing_heights
-
-        self._note("swing_height", swing_heights(robot, flat_q).reshape(shape) - ceiling)
+        if ceiling is not None:
+            self._note("swing_height", height - ceiling)
 
     def _posture(self, robot, spec, flat_q: np.ndarray, shape: tuple) -> None:
         """A free-flyer base's tilt and heading past their bounds (rad), numeric Pinocchio's."""
