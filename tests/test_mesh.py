@@ -213,6 +213,40 @@ def test_relaxing_to_no_smoothing_stops_when_its_refinement_stalls(compass):
     assert run.relax() and run.gait.verified and run.smoothing == 1e-8
 
 
+def test_a_chattering_gait_is_relaxed_to_the_least_smoothing_not_to_none(compass):
+    """Smoothing switched on because a plain round stalled (the state error cut by less than 4x:
+    a chattering singular arc) is relaxed 1e-7 -> 1e-8 and no further: no solve without
+    smoothing. Switched on because the plain rounds ran out (errors still falling fast),
+    relaxing goes on to none, as before."""
+    from gaitopt.solving.mesh import PLAIN_ROUNDS, SMOOTHING, SMOOTHING_MIN, _refine
+
+    def run_with(plain_errors):
+        start = _marked([0.2] * 10, False, 0.0, -3.0)
+        rounds = iter([_marked([e] * 10, False, 0.0, -3.0) for e in plain_errors])
+        solves = []
+
+        def solve(mesh, smoothing):
+            solves.append(smoothing)
+            run.log.rounds += 1  # as _Run._solve counts them
+            if smoothing == 0.0 and len(solves) <= len(plain_errors):
+                return next(rounds)  # the plain rounds, unverified
+            return _marked([1e-4] * 10, True, smoothing, -3.0 - 1e5 * smoothing)  # 1e-7: -3.01
+
+        run = _Run(start, compass, None, Tolerance(), Budget(), "casadi")
+        run._solve = solve
+        run.propose = lambda coarsen=True: Mesh(np.full(10, 0.1), 4)
+        _refine(run, compass, Budget(), relax=True)
+        return run, solves
+
+    run, solves = run_with([0.1])  # 0.2 -> 0.1: stalled after one round
+    assert run.chatters and solves == [0.0, SMOOTHING, SMOOTHING_MIN]
+    assert run.gait.verified and run.smoothing == SMOOTHING_MIN
+    falling = [0.2 / 10 ** (k + 1) for k in range(PLAIN_ROUNDS)]  # 10x per round: converging
+    run, solves = run_with(falling)
+    assert not run.chatters and solves == [0.0] * PLAIN_ROUNDS + [SMOOTHING, SMOOTHING_MIN, 0.0]
+    assert run.gait.verified and run.smoothing == 0.0
+
+
 class _Engines:
     """``solver_for`` of :func:`refine_to` whose ``verify`` gives the verdicts in turn (the
     engine asked for, confirming a gait the rounds verified), and records each engine it ran."""

@@ -280,6 +280,7 @@ def _refine(run: _Run, robot, budget: Budget, relax: bool) -> None:
     budget ends: refine, smooth if it stalls, then relax the smoothing."""
     while not run.gait.verified and run.within_budget():
         if run.smoothing == 0.0 and (run.log.rounds >= PLAIN_ROUNDS or run.stalled()):
+            run.chatters = run.stalled()
             run.smooth(SMOOTHING)
             continue
         proposal = run.propose(coarsen=not run.back_off())
@@ -338,6 +339,8 @@ class _Run:
         self.tried: list[Mesh] = [self._here()]
         self.best = gait  # the round of least need at the current smoothing (see back_off)
         self.relaxed_from: set[float] = set()  # smoothings relax() has started from
+        #: Whether smoothing was switched on because a plain round stalled (see :meth:`_relax`).
+        self.chatters = False
 
     def _need(self, gait) -> float | None:
         """The worst interval need of ``gait`` (None when its report has no per-interval data)."""
@@ -461,8 +464,18 @@ class _Run:
     def _relax(self) -> bool:
         """Try a tenfold smaller smoothing (then none) on the current mesh, refining up to
         :data:`RELAX_ROUNDS` times if needed; keep it if it then verifies, unless it is the same
-        gait to :data:`RELAXED` on a larger mesh."""
+        gait to :data:`RELAXED` on a larger mesh.
+
+        A gait whose smoothing was switched on because a plain round stalled (it chatters) is
+        not tried without smoothing: relaxing ends at :data:`SMOOTHING_MIN`. Why: of every
+        smoothed gait in the study grid's library (181, swing-angle, swing-velocity and constant)
+        and a core_biped palette's (33), none kept a smoothing of 0: each try was discarded,
+        stalled or no cheaper, and cost the study grid's cold swing-angle seed (TL 0.10) three
+        solves on 80-128 intervals and the builds of two mesh sizes, 7 of its 20 s CPU, on every
+        sweep's critical path."""
         weight = self.smoothing / 10.0
+        if weight < SMOOTHING_MIN and self.chatters:
+            return False  # the chattering smoothing was switched on for comes back without it
         weight = weight if weight >= SMOOTHING_MIN else 0.0
         verified = self.gait
         if not self.step(self._here(), weight):
