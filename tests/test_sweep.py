@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from gaitopt import inputs
@@ -193,15 +194,37 @@ def test_a_bad_grid_fails_before_anything_is_written(tmp_path):
     assert not path.exists()
 
 
-def test_segments_start_on_the_seeds_mesh_and_chain_down_and_up(tmp_path):
+def test_segments_start_at_the_seeds_resolution_and_chain_down_and_up(tmp_path, monkeypatch):
     """A line cut into two segments: its first point (the seed) is refined from the default
-    mesh; the second segment's anchor starts on the seed's refined mesh, not on 10 intervals;
-    the points beside each anchor continue from it on its refined mesh."""
+    mesh; the second segment's anchor starts on as many intervals as the seed's refined mesh,
+    spread evenly, not on 10 intervals; the points beside each anchor continue from it on its
+    refined mesh."""
+    import gaitopt.sweeps.tasks as tasks
+
+    starts = []
+    real_start_on = tasks.start_on
+
+    def start_on(solver, coarse, model, *args):
+        real_solve = type(solver).solve_spec
+
+        def solve_spec(self, spec, **kwargs):  # the anchor's first solve, on which mesh
+            starts.append((model.spec.intervals, kwargs["mesh"]))
+            return real_solve(self, spec, **kwargs)
+
+        monkeypatch.setattr(type(solver), "solve_spec", solve_spec)
+        try:
+            return real_start_on(solver, coarse, model, *args)
+        finally:
+            monkeypatch.setattr(type(solver), "solve_spec", real_solve)
+
+    monkeypatch.setattr(tasks, "start_on", start_on)
     path = tmp_path / "chained.sqlite"
     grid = Grid(step_length=(0.47, 0.48, 0.49, 0.5, 0.51), cost=("effort",))
     report = sweep(
         grid, path, executor="serial", starts=[(0.64, False)], parallelism=2, schedule="segments"
     )
+    (seed_intervals, mesh), *_ = starts
+    assert len(mesh) == seed_intervals > 10 and np.allclose(mesh, 1.0 / seed_intervals)
     assert report.n_verified == 5
     with Library(path) as lib:
         gaits = {e.spec.step_length: e.gait() for e in lib.query(branch=0)}
@@ -209,7 +232,7 @@ def test_segments_start_on_the_seeds_mesh_and_chain_down_and_up(tmp_path):
     assert first[0.47]["intervals"] == 10  # the seed: refined from the default mesh
     seed = gaits[0.47]
     assert seed.spec.intervals > 10
-    assert first[0.5]["intervals"] == seed.spec.intervals  # the anchor, on the seed's mesh
+    assert first[0.5]["intervals"] == seed.spec.intervals  # the anchor, at its resolution
     assert first[0.48]["intervals"] == seed.spec.intervals  # up from the seed
     assert first[0.49]["intervals"] == gaits[0.5].spec.intervals  # down from the anchor
     assert first[0.51]["intervals"] == gaits[0.5].spec.intervals  # up from the anchor

@@ -9,7 +9,8 @@ A refined line (``refine=True``) is not refined as one chain from its first poin
    serial sweep refines it.
 3. **Anchors.** The line is cut into *segments* (:func:`segment_count`: the more workers, the
    more segments). Each later segment's anchor, its middle point, starts from its own candidates
-   on the seed's verified mesh (:func:`gaitopt.sweeps.tasks.start_on`), not from 10 intervals.
+   on as many intervals as the seed's verified mesh, spread evenly, with the seed's smoothing
+   (:func:`gaitopt.sweeps.tasks.start_on`), not from 10 intervals.
 4. **Chains.** From its anchor a segment is refined down and up the line by continuation on the
    refined mesh, in two tasks that run side by side (the first segment, anchored at the seed,
    only up).
@@ -20,7 +21,7 @@ A refined line (``refine=True``) is not refined as one chain from its first poin
 Why: refined serially, a line is one chain of dependent tasks, and the study grid's swing-angle
 line (81 points, 242 s of IPOPT) bounded the sweep's wall time however many workers there were.
 Started cold, a segment costs what a seed costs (8-15 refinement rounds on that line); started
-on the seed's mesh it costs 0-3 rounds (measured), so segments can be short and many. The
+at the seed's resolution it costs 1-4 rounds (measured), so segments can be short and many. The
 longest chain (the critical path) is then pass → seed → anchor → half a segment → reconciliation.
 
 That is the ``segments`` schedule. The default, ``serial``, refines each line as one chain, as

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
+import numpy as np
+
 from gaitopt.model import posture as posture_model
 from gaitopt.model.robot import load_robot, pendulum_step_time
 from gaitopt.problem.formulation import GaitProblem
@@ -161,22 +163,29 @@ def verify_many(
 def start_on(
     solver, coarse: Gait, model: Gait, tolerance: Tolerance, budget: Budget | None = None
 ) -> Gait | None:
-    """``coarse`` (a pass's gait) re-solved on the refined mesh of ``model``, a verified gait of
-    another point of its line, with ``model``'s smoothing, then refined from there (keeping that
-    smoothing, as continuation does); None if that solve fails or the gait does not verify.
+    """``coarse`` (a pass's gait) re-solved on as many intervals as ``model``, a verified gait of
+    another point of its line, spread evenly, with ``model``'s smoothing, then refined from there
+    (keeping that smoothing, as continuation does); None if that solve fails or the gait does
+    not verify.
 
     Why: a refinement climbs from the pass's 10 intervals through a dozen rounds (measured on
     the study grid's swing-angle line, cold: 8-15 rounds and 400-960 IPOPT iterations per point),
-    while the mesh that verified at another point of the line is close to the one this point
-    needs (from TL 0.10's 80 intervals: 0-3 rounds and 83-311 iterations at TL 0.2-0.9, the
-    same optima to 0.01 %). Why the pass's own gait rather than ``model`` as the guess: it is
-    the branch the passes found at this point, where ``model`` is another point's."""
-    family = solver.on_mesh(model.spec.intervals, model.spec.degree)
-    spec = replace(coarse.spec, intervals=model.spec.intervals, degree=model.spec.degree)
+    while the resolution that verified at another point of the line is close to what this point
+    needs: 1-4 rounds, the same optima to 0.06 %. Why evenly, not on ``model``'s own mesh: that
+    one is concentrated where *its* motion is sharp, which moves with the step length, and the
+    pass's 10-interval gait resampled onto it is a poor guess. Measured from TL 0.10's 80
+    intervals, CPU seconds of the whole start (problems built already): TL 0.53 3.7 s, 0.63 3.9,
+    0.73 8.3, 0.85 6.6 evenly, against 13.7 s at TL 0.73 on the seed's mesh (the study grid's
+    15 swing-angle anchors took 137.5 s that way). Why the pass's own gait rather than ``model``
+    as the guess: it is the branch the passes found at this point, where ``model`` is another
+    point's."""
+    n = model.spec.intervals
+    family = solver.on_mesh(n, model.spec.degree)
+    spec = replace(coarse.spec, intervals=n, degree=model.spec.degree)
     start = family.solve_spec(
         spec,
         guess=coarse,
-        mesh=model.mesh,
+        mesh=np.full(n, 1.0 / n),
         smoothing=verified_smoothing(model),
         engine="casadi",
         tolerance=tolerance,
