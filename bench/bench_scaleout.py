@@ -11,7 +11,9 @@ with ``--dask``, on a Dask LocalCluster of the last count), and prints:
   :func:`gaitopt.sweeps.taskgraph.replay`), beside the measured runs' wall times; also with each
   task's CPU seconds as its duration, which a loaded machine does not stretch;
 - every point's lowest verified cost against ``--reference`` (a library of the same grid, e.g.
-  one swept before this schedule existed), and between the Dask and the process-pool run.
+  one swept with the serial schedule), and between the Dask and the process-pool run; where
+  they differ by more than 0.1 %, whether the two gaits are one optimum (their costs within
+  0.1 % once both are re-solved on one fine uniform mesh) or two (``--no-converge`` skips it).
 
 Cases: ``study`` (the study's 324-point compass grid, default tolerance), ``core`` (a
 core_biped line, TL 0.20-0.35 m at W 0.2 m, effort), ``strides`` (Bolt turning 0.15 rad per
@@ -26,7 +28,7 @@ it holds so far).
 
 Run: python bench/bench_scaleout.py [--case study] [--plan 32] [--measure 1,2] [--dask]
      [--schedule segments|serial] [--reference LIB] [--keep DIR] | --replay FILE
-     | --compare LIB REFERENCE
+     | --compare LIB REFERENCE [--case study] [--no-converge]
 """
 
 from __future__ import annotations
@@ -40,10 +42,12 @@ from dataclasses import replace
 import numpy as np
 
 from gaitopt.library.store import Library
+from gaitopt.solving.mesh import LADDER, verified_smoothing
 from gaitopt.sweeps.grid import Grid
 from gaitopt.sweeps.pipeline import sweep
 from gaitopt.sweeps.schedule import SCHEDULES
 from gaitopt.sweeps.taskgraph import TaskGraph, critical_path, replay, tasks_path
+from gaitopt.sweeps.tasks import solver_for, spec_of
 
 CASES = {
     "study": Grid(),
@@ -84,12 +88,112 @@ def lowest_costs(path) -> dict[tuple, float]:
     return out
 
 
-def compare(path, reference, name: str) -> None:
-    """How many points have the same lowest verified cost as ``reference`` (to 0.1 %)."""
+def point_key(spec) -> tuple:
+    return (spec.cost_name, round(spec.step_length, 4), round(spec.step_width, 4), spec.turning)
+
+
+def lowest_gaits(path, keys) -> dict[tuple, object]:
+    """The lowest verified gait of each point in ``keys`` (stride B steps left out)."""
+    best: dict[tuple, object] = {}
+    with Library(path) as lib:
+        for e in lib.query(verified=True):
+            if (e.summary.get("stride") or {}).get("step") == "B":
+                continue
+            key = point_key(e.spec)
+            if key in keys and (key not in best or e.cost < best[key].cost):
+                best[key] = e
+        return {k: e.gait() for k, e in best.items()}
+
+
+#: A fine re-solve that moves a gait's cost by more than this fraction left its optimum's basin.
+LEFT = 0.1
+
+
+def refined_cost(solver, gait, intervals: int) -> float | None:
+    """``gait``'s cost re-solved on ``intervals`` uniform intervals, through twice its own mesh
+    first (each solve warm from the one before, with its multipliers); None if a solve fails or
+    leaves the gait's basin (its cost moved by more than :data:`LEFT`).
+
+    Why in two steps: straight from a stored gait (no multipliers) onto a mesh eight times finer,
+    IPOPT sometimes converges to another branch (effort TL 0.73: the fast step, 3x the cost)."""
+    guess, built = gait, None
+    for n in sorted({min(2 * gait.spec.intervals, intervals), intervals}):
+        family = solver.on_mesh(n, gait.spec.degree)
+        spec = replace(gait.spec, intervals=n)
+        guess = family.solve_spec(
+            spec,
+            guess=guess,
+            guess_problem=built,
+            smoothing=verified_smoothing(gait),
+            verify=False,
+        )
+        built = family.built
+        if not guess.success:
+            return None
+    moved = abs(guess.cost - gait.cost) / max(abs(gait.cost), 1e-12)
+    return guess.cost if moved <= LEFT else None
+
+
+def fine_intervals(a, b) -> int:
+    """Four times the larger of two gaits' meshes, on the ladder (at most its top).
+
+    Why four: at twice, some pairs still differ by the mesh (swing-angle TL 0.36: -3.5903
+    against -3.5700 on 160 intervals, both -3.5699 on 256)."""
+    want = 4 * max(a.spec.intervals, b.spec.intervals)
+    return next((n for n in LADDER if n >= want), LADDER[-1])
+
+
+def same_optima(grid: Grid, path, reference, keys) -> None:
+    """Whether the points whose lowest verified costs differ hold one optimum or two.
+
+    Why: a verified gait's cost is resolved only as far as the tolerance asks (the TL 0.5 costs
+    differ from the converged values by 0.1-0.4 %, and small costs by more), so two schedules
+    that reach one optimum on different meshes differ by more than 0.1 %. Each pair is re-solved
+    on one fine uniform mesh (:func:`fine_intervals`, :func:`refined_cost`): within 0.1 % there,
+    it is one optimum resolved differently; otherwise two."""
+    if not keys:
+        return
+    mine, theirs = lowest_gaits(path, keys), lowest_gaits(reference, keys)
+    solvers = {}
+    for line in grid.lines():
+        spec = spec_of(line, line.step_lengths[0])
+        solvers[(spec.cost_name, round(spec.step_width, 4), spec.turning)] = solver_for(line)
+    one, lower, higher, failed = 0, [], [], []
+    for key in sorted(keys):
+        a, b = mine.get(key), theirs.get(key)
+        solver = solvers.get((key[0], key[2], key[3]))
+        if a is None or b is None or solver is None:
+            failed.append(key)
+            continue
+        n = fine_intervals(a, b)
+        fine = [refined_cost(solver, g, n) for g in (a, b)]
+        if None in fine:
+            failed.append(key)
+            continue
+        gap = (fine[0] - fine[1]) / max(abs(fine[1]), 1e-12)
+        if abs(gap) <= 1e-3:
+            one += 1
+        else:
+            (lower if gap < 0 else higher).append((key, gap))
+    print(
+        f"  of the {len(keys)} points that differ by more than 0.1 %, re-solved on a fine mesh: "
+        f"{one} one optimum, {len(lower)} a lower optimum here, {len(higher)} a higher one, "
+        f"{len(failed)} not compared"
+    )
+    for key, gap in lower + higher:
+        print(f"    {key}: {gap:+.3%} on the fine mesh")
+    for key in failed:
+        print(f"    {key}: not compared (a fine solve failed or left the gait's optimum)")
+
+
+def compare(path, reference, name: str) -> list[tuple]:
+    """How many points have the same lowest verified cost as ``reference`` (to 0.1 %); the
+    points that differ."""
     mine, theirs = lowest_costs(path), lowest_costs(reference)
     points = sorted(set(mine) | set(theirs))
     same = lower = higher = missing = 0
     worst = (0.0, None)
+    differ = []
     for p in points:
         if p not in mine or p not in theirs:
             missing += 1
@@ -101,6 +205,8 @@ def compare(path, reference, name: str) -> None:
             lower += 1
         else:
             higher += 1
+        if abs(gap) > 1e-3:
+            differ.append(p)
         if abs(gap) > abs(worst[0]):
             worst = (gap, p)
     print(
@@ -108,6 +214,7 @@ def compare(path, reference, name: str) -> None:
         f"{lower} lower, {higher} higher, {missing} verified in one only; largest gap "
         f"{worst[0]:+.3%} at {worst[1]}"
     )
+    return differ
 
 
 def half_metre(path) -> None:
@@ -186,9 +293,16 @@ def main() -> None:
     parser.add_argument(
         "--compare", nargs=2, metavar=("LIB", "REFERENCE"), help="only compare two libraries"
     )
+    parser.add_argument(
+        "--no-converge",
+        action="store_true",
+        help="do not re-solve the points whose costs differ on a fine mesh",
+    )
     args = parser.parse_args()
     if args.compare:  # e.g. a library still being swept: the points it holds so far
-        compare(*args.compare, args.compare[1])
+        differ = compare(*args.compare, args.compare[1])
+        if not args.no_converge:
+            same_optima(CASES[args.case], *args.compare, differ)
         return
     if args.replay:
         print(f"task graph {args.replay}")
@@ -210,7 +324,9 @@ def main() -> None:
         print(f"{args.case}: the task graph of the {last}-worker run, replayed")
         print_graph(TaskGraph.read(tasks_path(libraries[last])), measured)
         if args.reference:
-            compare(libraries[last], args.reference, args.reference)
+            differ = compare(libraries[last], args.reference, args.reference)
+            if not args.no_converge:
+                same_optima(grid, libraries[last], args.reference, differ)
         if args.case == "study":
             half_metre(libraries[last])
         for w in counts[:-1]:
