@@ -414,3 +414,31 @@ def test_serial_and_segments_reach_the_same_refined_optima_on_a_smooth_line(tmp_
     _assert_one_chain_per_line(TaskGraph.read(reports["serial"].tasks_file), costs, 1)
     segmented = TaskGraph.read(reports["segments"].tasks_file)
     assert {"anchor", "reconcile"} <= {t.kind for t in segmented.tasks}
+
+
+def test_an_anchors_candidates_on_one_branch_start_once(monkeypatch):
+    """An anchor's pass candidates near one another in step time are one optimum once refined:
+    the first one's start is reused for the second; a candidate on another branch (another
+    step time) starts on its own."""
+    import gaitopt.sweeps.tasks as tasks
+    from gaitopt.sweeps.grid import Grid
+
+    class Solver:
+        def verify(self, gait, engine, tolerance):
+            gait.verification["verified"] = gait.verified
+
+    starts = []
+
+    def start_on(solver, coarse, model, tolerance, budget=None):
+        starts.append(coarse)
+        return FakeGait(coarse.step_length, coarse.branch)
+
+    monkeypatch.setattr(tasks, "solver_for", lambda line: Solver())
+    monkeypatch.setattr(tasks, "start_on", start_on)
+    (line,) = Grid(step_length=(0.3,), cost=("effort",)).lines()
+    coarse = [FakeGait(0.3, b, warm=None, verified=False) for b in ("high", "high", "low")]
+    model = FakeGait(0.1, "high")
+    out = tasks.verify_many(line, coarse, None, True, (), [model])
+    assert starts == [coarse[0], coarse[2]]  # one start per branch
+    assert out[1] is out[0] and out[2] is not out[0] and out[2].branch == "low"
+    assert all(g.verified for g in out)
