@@ -442,3 +442,26 @@ def test_an_anchors_candidates_on_one_branch_start_once(monkeypatch):
     assert starts == [coarse[0], coarse[2]]  # one start per branch
     assert out[1] is out[0] and out[2] is not out[0] and out[2].branch == "low"
     assert all(g.verified for g in out)
+
+
+def test_a_serial_sweep_bound_by_its_longest_line_says_what_segments_are_for():
+    """A serial task graph shaped like the study grid's (work 184 s, a swing-angle chain of
+    seed and continuations 114 s): on 2 workers its work bounds it (no note); on 32 its chain
+    does (a note naming --schedule segments); a segments sweep, one on a single worker, or a
+    sweep of single points (no chain of continuations) gets none."""
+    from gaitopt.sweeps.pipeline import schedule_note
+
+    def graph(kinds_seconds):
+        tasks = [TaskRecord(i, k, f"{k} {i}", (i - 1,) if i else (), s)
+                 for i, (k, s) in enumerate(kinds_seconds)]  # fmt: skip
+        return TaskGraph(tasks=tasks)
+
+    chain = [("pass", 1.0), ("seed", 11.0), ("up", 50.0), ("up", 52.0)]
+    study = graph(chain)
+    study.tasks += [TaskRecord(4 + i, "up", f"other {i}", (), 17.5) for i in range(4)]
+    assert schedule_note("serial", 2, study) is None  # 184 s of work, 114 s of chain
+    note = schedule_note("serial", 32, study)
+    assert "--schedule segments" in note and "114 s of the 184 s of work on 32 workers" in note
+    assert schedule_note("segments", 32, study) is None
+    assert schedule_note("serial", 1, study) is None
+    assert schedule_note("serial", 32, graph([("pass", 1.0), ("seed", 20.0)])) is None

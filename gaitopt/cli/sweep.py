@@ -168,7 +168,7 @@ def register(sub) -> None:
         "--schedule",
         default=SCHEDULES[0],
         type=arg(inputs.choice, "--schedule", SCHEDULES),
-        help="serial (default): each line refined as one chain, the same optima on any number "
+        help="serial (default): each line refined as one chain, the same library on any number "
         "of workers; segments: lines cut into segments refined side by side (shorter critical "
         "path; docs/scaleout.md)",
     )

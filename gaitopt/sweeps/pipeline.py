@@ -19,10 +19,11 @@ How a sweep runs, and why:
    one continued on its neighbour's refined mesh, lower branches followed back pass segment by
    pass segment; lines run side by side. With ``schedule="segments"`` a refined line is cut
    (more finely the more workers) into segments that start on their own — the line's first
-   point refined cold, the others' anchors on its verified mesh — refined down and up from their
-   anchors, then reconciled where they meet (:mod:`gaitopt.sweeps.schedule`). Why ``serial`` is
-   the default: cut for 2 workers, 20 of the study grid's 324 points reach a neighbouring
-   optimum 0.1-1.4 % away, and a library must hold the same optima on any number of workers.
+   point refined cold, the others' anchors at its verified resolution — refined down and up
+   from their anchors, then reconciled where they meet (:mod:`gaitopt.sweeps.schedule`). Why
+   ``serial`` is the default: its library is the same, gait for gait, on any number of workers;
+   a segments library holds the same optima verified on meshes that depend on the worker count
+   it was cut for.
    A line is stored once it is reconciled. A restarted sweep skips the lines
    its library already holds whole, and never stores a point twice.
 
@@ -47,7 +48,7 @@ from gaitopt.sweeps.executors import make_executor
 from gaitopt.sweeps.grid import Grid, Line, segments, validate_grid
 from gaitopt.sweeps.report import SweepReport, progress_bar, sweep_report
 from gaitopt.sweeps.schedule import SCHEDULES, Schedule, TaskRunner, cut, line_cuts
-from gaitopt.sweeps.taskgraph import tasks_path
+from gaitopt.sweeps.taskgraph import TaskGraph, critical_path, tasks_path
 from gaitopt.sweeps.tasks import default_starts, spec_of
 from gaitopt.sweeps.writer import open_library, without_derived
 
@@ -82,8 +83,8 @@ def sweep(
     segment. ``schedule``: ``"serial"`` (default) refines each line as one chain, whatever the
     number of workers (lines run side by side), and gives the optima sweeps gave before;
     ``"segments"`` cuts refined lines into segments refined side by side, for a shorter critical
-    path, but 20 of the study grid's 324 points then land on a neighbouring optimum 0.1-1.4 %
-    away (:mod:`gaitopt.sweeps.schedule`). ``parallelism``: with ``"segments"``, the number of
+    path, reaching the same optima on meshes that depend on the worker count it is cut for
+    (:mod:`gaitopt.sweeps.schedule`). ``parallelism``: with ``"segments"``, the number of
     workers the refined lines are cut for (default: the workers the sweep runs on; see
     :func:`gaitopt.sweeps.schedule.segment_count`).
     ``budget``: an optional wall-clock cap (s) on each gait's refinement, on top of its rounds
@@ -228,12 +229,42 @@ def _add_facts(report: SweepReport, graph, facts: dict, library) -> None:
     report.tasks_file = str(tasks_path(library))
     report.lost_workers = list(facts.get("lost_workers", []))
     report.resubmitted = sum(t.attempts - 1 for t in graph.tasks)
+    note = schedule_note(report.schedule, report.workers, graph)
+    if note:
+        report.notes.append(note)
     if report.lost_workers:
         report.notes.append(
             f"{len(report.lost_workers)} Dask worker(s) lost during the sweep "
             f"({', '.join(report.lost_workers)}): {report.resubmitted} of its tasks were run "
             "again on the others; every gait is stored once"
         )
+
+
+#: A critical path this many times the work per worker bounded the sweep's wall time.
+BOUND_BY_CHAIN = 1.5
+
+
+def schedule_note(schedule: str, workers: int, graph: TaskGraph) -> str | None:
+    """A note for a serial sweep whose longest line, not its workers, bounded its wall time: its
+    critical path runs through a line's chain of continuations ("up" tasks) and is more than
+    :data:`BOUND_BY_CHAIN` times the work per worker.
+
+    Why: ``serial`` is the default (its library is the same on any number of workers), so a
+    sweep run on a cluster with it refines each line on one worker at a time; the note says
+    what ``--schedule segments`` is for, where it would help (not for a sweep of single points,
+    whose critical path is one solve)."""
+    work = graph.work_seconds
+    if schedule != "serial" or workers <= 1 or work <= 0.0:
+        return None
+    seconds, chain = critical_path(graph.tasks)
+    kinds = {graph.tasks[i].kind for i in chain}
+    if "up" not in kinds or seconds <= BOUND_BY_CHAIN * work / workers:
+        return None
+    return (
+        f"the serial schedule refines each line as one chain: its longest took {seconds:.0f} s "
+        f"of the {work:.0f} s of work on {workers} workers; --schedule segments cuts lines so "
+        "that more workers finish sooner (docs/scaleout.md)"
+    )
 
 
 class SweepInterrupted(Interrupted):

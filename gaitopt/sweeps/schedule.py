@@ -28,12 +28,11 @@ That is the ``segments`` schedule. The default, ``serial``, refines each line as
 the sweeps before it did (lines still run side by side): the seed, then a continuation up the
 line, one pass segment after another (:func:`chain_pieces`); a pass segment's lower branches are
 followed back (:func:`gaitopt.sweeps.branches.follow_back`) beside the next one's refinement.
-Why it is the default: a library must hold the same verified optima whatever the worker count.
-On the study grid, ``serial`` stores the very gaits the code before ``segments`` did (324/324
-points, all 437 gaits; docs/scaleout.md); ``segments`` cut for 2 workers gives 304 of the 324
-points the serial schedule's lowest verified cost to 0.1 %, and the other 20, on the slow effort
-branch at TL 0.61-0.82, differ by 0.1-1.4 % (two neighbouring optima; which one a chain reaches
-depends on the mesh it came from).
+Why it is the default: its library is the same, gait for gait, whatever the worker count.
+``segments`` reaches the same optima on other meshes (the study grid cut for 32: 291 of 324
+points at the serial schedule's lowest verified cost to 0.1 %; of the other 33, re-solved on one
+fine mesh, 31 are one optimum and 2 lower ones the serial schedule missed; docs/scaleout.md),
+so its library depends on the worker count it was cut for.
 
 Every task is recorded with its duration and dependencies (:mod:`gaitopt.sweeps.taskgraph`).
 Coarse lines (``refine=False``) finish each pass segment on its own; a turning line is one task.
