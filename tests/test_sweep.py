@@ -350,3 +350,34 @@ def test_both_schedules_give_the_same_coarse_points_and_say_which_ran(tmp_path):
     with pytest.raises(inputs.InputError, match="unknown schedule 'parallel'"):
         sweep(SMALL, tmp_path / "bad.sqlite", executor="serial", schedule="parallel")
     assert not (tmp_path / "bad.sqlite").exists()
+
+
+def test_cut_for_pins_how_a_segments_sweep_cuts_its_lines(tmp_path, capsys):
+    """``--cut-for N`` cuts lines for N workers whatever the sweep runs on: a 9-point line run
+    in-process (one worker) is cut for 4 into 3 segments (two anchors), where without it it is
+    cut for its one worker into 2 (one anchor). Without --schedule segments, or below 1, it is
+    refused in one line before a file is written."""
+    from gaitopt.cli import main
+
+    def anchors(name: str, *extra: str) -> int:
+        path = tmp_path / f"{name}.sqlite"
+        argv = ["sweep", "--executor", "serial", "--step-length", "0.40:0.48:0.01", "--cost",
+                "effort", "--library", str(path), "--json", "--schedule", "segments", *extra]  # fmt: skip
+        assert main(argv) == 0
+        report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+        assert report["n_verified"] == 9
+        return [t.kind for t in TaskGraph.read(report["tasks_file"]).tasks].count("anchor")
+
+    assert anchors("own") == 1
+    assert anchors("four", "--cut-for", "4") == 2
+    for extra in (["--cut-for", "4"], ["--schedule", "segments", "--cut-for", "0"]):
+        path = tmp_path / "refused.sqlite"
+        argv = ["sweep", "--step-length", "0.4", "--cost", "effort", "--library", str(path),
+                *extra]  # fmt: skip
+        try:
+            status = main(argv)
+        except SystemExit as exc:  # argparse's refusal of a bad number
+            status = exc.code
+        assert status == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--cut-for" in err[0] and not path.exists()

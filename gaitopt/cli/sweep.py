@@ -79,6 +79,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.heat_map:
         inputs.output_file(args.heat_map, "--heat-map", allowed=figure_formats())
     grid = grid_from_args(args)
+    if args.cut_for is not None and args.schedule != "segments":
+        raise inputs.InputError(
+            f"--cut-for {args.cut_for} cuts lines into segments: add --schedule segments "
+            "(the serial schedule cuts no line)"
+        )
     # Ctrl-C and SIGTERM (gaitopt.cli.commands turns both into Interrupted) end a sweep with its
     # workers stopped and a summary of what was kept.
     try:
@@ -94,6 +99,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             budget=args.budget,
             verbose=args.verbose,
             schedule=args.schedule,
+            parallelism=args.cut_for,
         )
     except SweepInterrupted as stop:
         r = stop.report
@@ -171,6 +177,14 @@ def register(sub) -> None:
         help="serial (default): each line refined as one chain, the same library on any number "
         "of workers; segments: lines cut into segments refined side by side (shorter critical "
         "path; docs/scaleout.md)",
+    )
+    p.add_argument(
+        "--cut-for",
+        type=arg(inputs.integer, "--cut-for", inputs.WORKERS),
+        default=None,
+        metavar="N",
+        help="with --schedule segments: cut lines for N workers (default: the workers it runs "
+        "on); the same N gives the same library on any machine",
     )
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"

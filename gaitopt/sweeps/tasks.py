@@ -135,8 +135,8 @@ def verify_many(
     and multipliers (continuation on the refined mesh: often one solve instead of a refinement).
     ``predicted``: refined, verified gaits of a point farther along the line (a segment that
     starts on its own, :mod:`gaitopt.sweeps.schedule`); a gait with no neighbour to continue
-    from is solved on the mesh of the one nearest to it in step time (:func:`start_on`) instead
-    of being refined up from its own mesh. A later candidate near (in step time) a gait an
+    from is solved at the resolution of the one nearest to it in step time (:func:`start_on`)
+    instead of being refined up from its own mesh. A later candidate near (in step time) a gait an
     earlier one started so reuses it, as two candidates with one guide do.
 
     Why reuse: the pass's candidates are distinct on 10 intervals (cost to 1e-4), but where the
