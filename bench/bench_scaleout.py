@@ -75,34 +75,33 @@ def load() -> str:
     return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def lowest_costs(path) -> dict[tuple, float]:
-    """Each point's lowest verified cost, by (cost name, step length, width, turning)."""
-    out: dict[tuple, float] = {}
-    with Library(path) as lib:
-        for e in lib.query(verified=True):
-            if (e.summary.get("stride") or {}).get("step") == "B":
-                continue
-            s = e.spec
-            key = (s.cost_name, round(s.step_length, 4), round(s.step_width, 4), s.turning)
-            out[key] = min(out.get(key, np.inf), e.cost)
-    return out
-
-
 def point_key(spec) -> tuple:
+    """A point of a grid: (cost name, step length, width, turning)."""
     return (spec.cost_name, round(spec.step_length, 4), round(spec.step_width, 4), spec.turning)
 
 
-def lowest_gaits(path, keys) -> dict[tuple, object]:
-    """The lowest verified gait of each point in ``keys`` (stride B steps left out)."""
+def _lowest_entries(lib: Library) -> dict[tuple, object]:
+    """Each point's lowest verified library entry (stride B steps left out)."""
     best: dict[tuple, object] = {}
+    for e in lib.query(verified=True):
+        if (e.summary.get("stride") or {}).get("step") == "B":
+            continue
+        key = point_key(e.spec)
+        if key not in best or e.cost < best[key].cost:
+            best[key] = e
+    return best
+
+
+def lowest_costs(path) -> dict[tuple, float]:
+    """Each point's lowest verified cost, by :func:`point_key`."""
     with Library(path) as lib:
-        for e in lib.query(verified=True):
-            if (e.summary.get("stride") or {}).get("step") == "B":
-                continue
-            key = point_key(e.spec)
-            if key in keys and (key not in best or e.cost < best[key].cost):
-                best[key] = e
-        return {k: e.gait() for k, e in best.items()}
+        return {k: e.cost for k, e in _lowest_entries(lib).items()}
+
+
+def lowest_gaits(path, keys) -> dict[tuple, object]:
+    """The lowest verified gait of each point in ``keys``."""
+    with Library(path) as lib:
+        return {k: e.gait() for k, e in _lowest_entries(lib).items() if k in keys}
 
 
 #: A fine re-solve that moves a gait's cost by more than this fraction left its optimum's basin.
